@@ -1,0 +1,777 @@
+//! An adaptive Dormand–Prince 5(4) integrator on a fixed-size state, with
+//! dense output and located, direction-filtered events.
+//!
+//! Why it is written here and not taken from a crate is recorded in
+//! `shared/DEPENDENCIES.md`: the crates that fit either locate events on a
+//! low-order interpolant (event times off by up to 2e-4) or keep their state on
+//! the heap. This module does neither:
+//!
+//! * the state is a `[f64; N]` array; one step allocates nothing;
+//! * the method is Dormand & Prince's RK5(4)7FM (FSAL, 6 new right-hand-side
+//!   evaluations per step) with the PI step-size controller and the 4th-order
+//!   continuous extension of Hairer, Nørsett & Wanner, *Solving Ordinary
+//!   Differential Equations I*, 2nd ed., Sec. II.4–II.6 (code `DOPRI5`);
+//! * after every accepted step each event function `g_k(t, y)` is compared
+//!   with its value at the start of the step; a sign change in the requested
+//!   direction is located on the dense output by the Illinois variant of
+//!   regula falsi, which keeps the root bracketed, to a time tolerance of
+//!   [`IntegratorOptions::event_tol`] (default 1e-13 s). The earliest event
+//!   of the step ends the integration; the returned point lies on the far
+//!   side of the crossing (or on it), so an event whose function is exactly
+//!   zero at the start of the next phase cannot fire again at once: a
+//!   crossing needs a strictly signed value before it.
+//!
+//! All events are terminal: the caller decides what happens next (a phase
+//! change in the walking model, a bounce in a test).
+
+/// Which sign changes of an event function count.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Direction {
+    /// From strictly negative to non-negative.
+    Rising,
+    /// From strictly positive to non-positive.
+    Falling,
+    /// Either of the above.
+    Either,
+}
+
+impl Direction {
+    fn crossed(self, before: f64, after: f64) -> bool {
+        match self {
+            Direction::Rising => before < 0.0 && after >= 0.0,
+            Direction::Falling => before > 0.0 && after <= 0.0,
+            Direction::Either => {
+                (before < 0.0 && after >= 0.0) || (before > 0.0 && after <= 0.0)
+            }
+        }
+    }
+    /// True when `g` lies on the far side of (or on) the crossing that
+    /// started from `before`.
+    fn is_past(before: f64, g: f64) -> bool {
+        if before < 0.0 { g >= 0.0 } else { g <= 0.0 }
+    }
+}
+
+/// An initial-value problem with `N` states and `M` event functions.
+pub trait Problem<const N: usize, const M: usize> {
+    /// The vector field `y' = f(t, y)`.
+    fn rhs(&self, t: f64, y: &[f64; N]) -> [f64; N];
+    /// The event functions `g_k(t, y)`; event `k` fires where `g_k`
+    /// crosses zero in direction `directions()[k]`.
+    fn events(&self, t: f64, y: &[f64; N]) -> [f64; M];
+    /// The direction filter of each event.
+    fn directions(&self) -> [Direction; M];
+    /// How many leading components enter the error norm (default all).
+    /// Quadrature states that only accumulate an integral can be left out.
+    fn error_dims(&self) -> usize {
+        N
+    }
+}
+
+/// Tolerances and limits of one integration. All times in seconds.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct IntegratorOptions {
+    /// Relative tolerance of the local error, in (0, 0.1]; default 1e-8.
+    pub rtol: f64,
+    /// Absolute tolerance of the local error, > 0; default 1e-10.
+    pub atol: f64,
+    /// Largest step, s; bounds how far an event can hide inside one step.
+    /// Default 0.05.
+    pub h_max: f64,
+    /// Smallest step before giving up, s; default 1e-12.
+    pub h_min: f64,
+    /// Accepted plus rejected steps before giving up; default 100 000.
+    pub max_steps: usize,
+    /// Width of the final bracket around an event time, s; default 1e-13.
+    pub event_tol: f64,
+    /// When set, take steps of exactly this size with no error control
+    /// (used to measure the order of the method). Default `None`.
+    pub fixed_step: Option<f64>,
+}
+
+impl Default for IntegratorOptions {
+    fn default() -> Self {
+        Self {
+            rtol: 1e-8,
+            atol: 1e-10,
+            h_max: 0.05,
+            h_min: 1e-12,
+            max_steps: 100_000,
+            event_tol: 1e-13,
+            fixed_step: None,
+        }
+    }
+}
+
+/// Work counters, accumulated over every call that receives them.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+pub struct Stats {
+    /// Right-hand-side evaluations.
+    pub rhs_evals: u64,
+    /// Accepted steps.
+    pub accepted: u64,
+    /// Rejected steps.
+    pub rejected: u64,
+    /// Evaluations of the event functions (step ends and root iterations).
+    pub event_evals: u64,
+}
+
+impl Stats {
+    /// Adds another counter set into this one.
+    pub fn add(&mut self, other: &Stats) {
+        self.rhs_evals += other.rhs_evals;
+        self.accepted += other.accepted;
+        self.rejected += other.rejected;
+        self.event_evals += other.event_evals;
+    }
+}
+
+/// Why an integration could not go on.
+#[derive(Debug, Clone, Copy, PartialEq, thiserror::Error)]
+pub enum IntegratorError {
+    /// The step size controller asked for a step below `h_min`.
+    #[error("step size {h:e} s below the minimum at t = {t} s")]
+    StepSizeTooSmall {
+        /// Time reached, s.
+        t: f64,
+        /// Step size requested, s.
+        h: f64,
+    },
+    /// `max_steps` steps were taken.
+    #[error("more than {steps} steps before t = {t} s")]
+    TooManySteps {
+        /// Time reached, s.
+        t: f64,
+        /// Steps taken.
+        steps: usize,
+    },
+    /// The right-hand side or the state became NaN or infinite.
+    #[error("non-finite state at t = {t} s")]
+    NonFinite {
+        /// Time reached, s.
+        t: f64,
+    },
+    /// The options are out of range.
+    #[error("invalid integrator option {field}: {why}")]
+    BadOption {
+        /// The offending field.
+        field: &'static str,
+        /// What was expected.
+        why: &'static str,
+    },
+}
+
+/// Where an integration stopped.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Stop<const N: usize> {
+    /// Time, s.
+    pub t: f64,
+    /// State at `t`.
+    pub y: [f64; N],
+    /// Index of the event that stopped it, `None` when `t_end` was reached.
+    pub event: Option<usize>,
+    /// A step size to start the next phase with.
+    pub h_next: f64,
+}
+
+/// One accepted step with its continuous extension, handed to observers.
+#[derive(Debug, Clone, Copy)]
+pub struct Segment<const N: usize> {
+    /// Start of the step.
+    pub t0: f64,
+    /// Full step size (the interpolant is defined on `[t0, t0 + h]`).
+    pub h: f64,
+    /// Where the step is cut: `t0 + h`, or an event time inside it.
+    pub t_end: f64,
+    rcont: [[f64; N]; 5],
+}
+
+impl<const N: usize> Segment<N> {
+    /// The 4th-order continuous extension at `t` in `[t0, t0 + h]`.
+    #[inline]
+    pub fn eval(&self, t: f64) -> [f64; N] {
+        let th = (t - self.t0) / self.h;
+        let th1 = 1.0 - th;
+        let r = &self.rcont;
+        let mut y = [0.0; N];
+        for i in 0..N {
+            y[i] = r[0][i] + th * (r[1][i] + th1 * (r[2][i] + th * (r[3][i] + th1 * r[4][i])));
+        }
+        y
+    }
+}
+
+// Dormand–Prince RK5(4)7FM coefficients (Hairer, Nørsett & Wanner, Table II.5.2).
+const C2: f64 = 1.0 / 5.0;
+const C3: f64 = 3.0 / 10.0;
+const C4: f64 = 4.0 / 5.0;
+const C5: f64 = 8.0 / 9.0;
+const A21: f64 = 1.0 / 5.0;
+const A31: f64 = 3.0 / 40.0;
+const A32: f64 = 9.0 / 40.0;
+const A41: f64 = 44.0 / 45.0;
+const A42: f64 = -56.0 / 15.0;
+const A43: f64 = 32.0 / 9.0;
+const A51: f64 = 19372.0 / 6561.0;
+const A52: f64 = -25360.0 / 2187.0;
+const A53: f64 = 64448.0 / 6561.0;
+const A54: f64 = -212.0 / 729.0;
+const A61: f64 = 9017.0 / 3168.0;
+const A62: f64 = -355.0 / 33.0;
+const A63: f64 = 46732.0 / 5247.0;
+const A64: f64 = 49.0 / 176.0;
+const A65: f64 = -5103.0 / 18656.0;
+const A71: f64 = 35.0 / 384.0;
+const A73: f64 = 500.0 / 1113.0;
+const A74: f64 = 125.0 / 192.0;
+const A75: f64 = -2187.0 / 6784.0;
+const A76: f64 = 11.0 / 84.0;
+// Error estimate: 5th- minus 4th-order weights.
+const E1: f64 = 71.0 / 57600.0;
+const E3: f64 = -71.0 / 16695.0;
+const E4: f64 = 71.0 / 1920.0;
+const E5: f64 = -17253.0 / 339200.0;
+const E6: f64 = 22.0 / 525.0;
+const E7: f64 = -1.0 / 40.0;
+// Continuous extension (Hairer's DOPRI5 `CONTD5`).
+const D1: f64 = -12715105075.0 / 11282082432.0;
+const D3: f64 = 87487479700.0 / 32700410799.0;
+const D4: f64 = -10690763975.0 / 1880347072.0;
+const D5: f64 = 701980252875.0 / 199316789632.0;
+const D6: f64 = -1453857185.0 / 822651844.0;
+const D7: f64 = 69997945.0 / 29380423.0;
+
+// PI controller constants of DOPRI5.
+const SAFE: f64 = 0.9;
+const BETA: f64 = 0.04;
+const EXPO1: f64 = 0.2 - BETA * 0.75;
+const FAC_MIN: f64 = 0.2; // step may shrink by at most 5x
+const FAC_MAX: f64 = 10.0; // and grow by at most 10x
+
+#[inline]
+fn all_finite<const N: usize>(y: &[f64; N]) -> bool {
+    y.iter().all(|v| v.is_finite())
+}
+
+impl IntegratorOptions {
+    /// Checks every field; the error names the field and the allowed range.
+    pub fn validate(&self) -> Result<(), IntegratorError> {
+        let bad = |field, why| Err(IntegratorError::BadOption { field, why });
+        if !(self.rtol > 0.0 && self.rtol <= 0.1) {
+            return bad("rtol", "must be in (0, 0.1]");
+        }
+        if !(self.atol > 0.0 && self.atol.is_finite()) {
+            return bad("atol", "must be finite and > 0");
+        }
+        if !(self.h_max > 0.0 && self.h_max.is_finite()) {
+            return bad("h_max", "must be finite and > 0");
+        }
+        if !(self.h_min > 0.0 && self.h_min < self.h_max) {
+            return bad("h_min", "must be > 0 and below h_max");
+        }
+        if self.max_steps == 0 {
+            return bad("max_steps", "must be at least 1");
+        }
+        if !(self.event_tol > 0.0 && self.event_tol <= 1e-6) {
+            return bad("event_tol", "must be in (0, 1e-6]");
+        }
+        if let Some(h) = self.fixed_step
+            && !(h > 0.0 && h.is_finite())
+        {
+            return bad("fixed_step", "must be finite and > 0");
+        }
+        Ok(())
+    }
+}
+
+/// A starting step size from the vector field alone (Hairer's `HINIT`).
+pub fn initial_step<const N: usize, const M: usize, P: Problem<N, M>>(
+    p: &P,
+    t0: f64,
+    y0: &[f64; N],
+    f0: &[f64; N],
+    opts: &IntegratorOptions,
+    stats: &mut Stats,
+) -> f64 {
+    let nd = p.error_dims().clamp(1, N);
+    let sc = |i: usize| opts.atol + opts.rtol * y0[i].abs();
+    let (mut dnf, mut dny) = (0.0, 0.0);
+    for i in 0..nd {
+        dnf += (f0[i] / sc(i)).powi(2);
+        dny += (y0[i] / sc(i)).powi(2);
+    }
+    let mut h = if dnf <= 1e-10 || dny <= 1e-10 {
+        1e-6
+    } else {
+        0.01 * (dny / dnf).sqrt()
+    };
+    h = h.min(opts.h_max);
+    let mut y1 = [0.0; N];
+    for i in 0..N {
+        y1[i] = y0[i] + h * f0[i];
+    }
+    let f1 = p.rhs(t0 + h, &y1);
+    stats.rhs_evals += 1;
+    let mut der2 = 0.0;
+    for i in 0..nd {
+        der2 += ((f1[i] - f0[i]) / sc(i)).powi(2);
+    }
+    let der2 = der2.sqrt() / h;
+    let der12 = der2.max(dnf.sqrt());
+    let h1 = if der12 <= 1e-15 {
+        (h * 1e-3).max(1e-6)
+    } else {
+        (0.01 / der12).powf(0.2)
+    };
+    (100.0 * h).min(h1).min(opts.h_max).max(opts.h_min * 10.0)
+}
+
+/// Integrates `p` from `(t0, y0)` until the first event or `t_end`.
+///
+/// `h0` is the first trial step (`None`: estimated with [`initial_step`]).
+/// `observe` is called once per accepted step with its continuous extension,
+/// cut at the event time for the last one. Work is added to `stats`.
+pub fn integrate<const N: usize, const M: usize, P, O>(
+    p: &P,
+    t0: f64,
+    y0: [f64; N],
+    t_end: f64,
+    h0: Option<f64>,
+    opts: &IntegratorOptions,
+    stats: &mut Stats,
+    mut observe: O,
+) -> Result<Stop<N>, IntegratorError>
+where
+    P: Problem<N, M>,
+    O: FnMut(&Segment<N>),
+{
+    opts.validate()?;
+    if !all_finite(&y0) || !t0.is_finite() {
+        return Err(IntegratorError::NonFinite { t: t0 });
+    }
+    let dirs = p.directions();
+    let nd = p.error_dims().clamp(1, N);
+    let mut t = t0;
+    let mut y = y0;
+    let mut k1 = p.rhs(t, &y);
+    stats.rhs_evals += 1;
+    if !all_finite(&k1) {
+        return Err(IntegratorError::NonFinite { t });
+    }
+    let mut g_prev = p.events(t, &y);
+    stats.event_evals += 1;
+    let mut h = match (opts.fixed_step, h0) {
+        (Some(hf), _) => hf,
+        (None, Some(h)) if h > 0.0 && h.is_finite() => h.min(opts.h_max),
+        _ => initial_step(p, t, &y, &k1, opts, stats),
+    };
+    let mut facold: f64 = 1e-4;
+    let mut reject = false;
+    let mut steps = 0usize;
+    if t_end <= t {
+        return Ok(Stop { t, y, event: None, h_next: h });
+    }
+    loop {
+        if steps >= opts.max_steps {
+            return Err(IntegratorError::TooManySteps { t, steps });
+        }
+        let mut last = false;
+        if t + h >= t_end || (t + 1.01 * h >= t_end && opts.fixed_step.is_none()) {
+            h = t_end - t;
+            last = true;
+        }
+        if opts.fixed_step.is_none() && h < opts.h_min && !last {
+            return Err(IntegratorError::StepSizeTooSmall { t, h });
+        }
+        steps += 1;
+        // The six new stages.
+        let mut yt = [0.0; N];
+        for i in 0..N {
+            yt[i] = y[i] + h * A21 * k1[i];
+        }
+        let k2 = p.rhs(t + C2 * h, &yt);
+        for i in 0..N {
+            yt[i] = y[i] + h * (A31 * k1[i] + A32 * k2[i]);
+        }
+        let k3 = p.rhs(t + C3 * h, &yt);
+        for i in 0..N {
+            yt[i] = y[i] + h * (A41 * k1[i] + A42 * k2[i] + A43 * k3[i]);
+        }
+        let k4 = p.rhs(t + C4 * h, &yt);
+        for i in 0..N {
+            yt[i] = y[i] + h * (A51 * k1[i] + A52 * k2[i] + A53 * k3[i] + A54 * k4[i]);
+        }
+        let k5 = p.rhs(t + C5 * h, &yt);
+        for i in 0..N {
+            yt[i] = y[i]
+                + h * (A61 * k1[i] + A62 * k2[i] + A63 * k3[i] + A64 * k4[i] + A65 * k5[i]);
+        }
+        let t_new = if last { t_end } else { t + h };
+        let k6 = p.rhs(t_new, &yt);
+        let mut y_new = [0.0; N];
+        for i in 0..N {
+            y_new[i] = y[i]
+                + h * (A71 * k1[i] + A73 * k3[i] + A74 * k4[i] + A75 * k5[i] + A76 * k6[i]);
+        }
+        let k7 = p.rhs(t_new, &y_new);
+        stats.rhs_evals += 6;
+
+        let finite = all_finite(&y_new) && all_finite(&k7);
+        let err = if opts.fixed_step.is_some() {
+            0.0
+        } else if !finite {
+            f64::INFINITY
+        } else {
+            let mut s = 0.0;
+            for i in 0..nd {
+                let e = h
+                    * (E1 * k1[i] + E3 * k3[i] + E4 * k4[i] + E5 * k5[i] + E6 * k6[i]
+                        + E7 * k7[i]);
+                let sc = opts.atol + opts.rtol * y[i].abs().max(y_new[i].abs());
+                s += (e / sc) * (e / sc);
+            }
+            (s / nd as f64).sqrt()
+        };
+        if opts.fixed_step.is_some() && !finite {
+            return Err(IntegratorError::NonFinite { t: t_new });
+        }
+
+        if err <= 1.0 {
+            // Accepted.
+            stats.accepted += 1;
+            let mut rcont = [[0.0; N]; 5];
+            for i in 0..N {
+                let ydiff = y_new[i] - y[i];
+                let bspl = h * k1[i] - ydiff;
+                rcont[0][i] = y[i];
+                rcont[1][i] = ydiff;
+                rcont[2][i] = bspl;
+                rcont[3][i] = ydiff - h * k7[i] - bspl;
+                rcont[4][i] = h
+                    * (D1 * k1[i] + D3 * k3[i] + D4 * k4[i] + D5 * k5[i] + D6 * k6[i]
+                        + D7 * k7[i]);
+            }
+            let mut seg = Segment { t0: t, h, t_end: t_new, rcont };
+            let g_new = p.events(t_new, &y_new);
+            stats.event_evals += 1;
+
+            // Earliest event crossed in this step.
+            let mut first: Option<(usize, f64)> = None;
+            for k in 0..M {
+                if dirs[k].crossed(g_prev[k], g_new[k]) {
+                    let tk = locate(p, &seg, k, g_prev[k], g_new[k], opts.event_tol, stats);
+                    if first.is_none_or(|(_, tf)| tk < tf) {
+                        first = Some((k, tk));
+                    }
+                }
+            }
+            // Next step size from the PI controller.
+            let h_next = if opts.fixed_step.is_some() {
+                h
+            } else {
+                let fac11 = err.powf(EXPO1);
+                let fac = (fac11 / facold.powf(BETA) / SAFE).clamp(1.0 / FAC_MAX, 1.0 / FAC_MIN);
+                facold = err.max(1e-4);
+                let mut hn = h / fac;
+                if reject {
+                    hn = hn.min(h);
+                }
+                hn.min(opts.h_max)
+            };
+            reject = false;
+            if let Some((k, tk)) = first {
+                seg.t_end = tk;
+                let yk = if tk >= t_new { y_new } else { seg.eval(tk) };
+                observe(&seg);
+                return Ok(Stop { t: tk, y: yk, event: Some(k), h_next: h_next.max(opts.h_min * 10.0) });
+            }
+            observe(&seg);
+            t = t_new;
+            y = y_new;
+            k1 = k7;
+            g_prev = g_new;
+            if last {
+                return Ok(Stop { t, y, event: None, h_next });
+            }
+            h = h_next;
+        } else {
+            // Rejected: shrink and retry.
+            stats.rejected += 1;
+            reject = true;
+            let shrink = if err.is_finite() {
+                (err.powf(EXPO1) / SAFE).min(1.0 / FAC_MIN)
+            } else {
+                1.0 / FAC_MIN
+            };
+            h /= shrink;
+            if h < opts.h_min {
+                return Err(IntegratorError::StepSizeTooSmall { t, h });
+            }
+        }
+    }
+}
+
+/// Locates the crossing of event `k` inside `seg` by the Illinois method,
+/// returning a time on the far side of (or at) the crossing.
+fn locate<const N: usize, const M: usize, P: Problem<N, M>>(
+    p: &P,
+    seg: &Segment<N>,
+    k: usize,
+    g_a: f64,
+    g_b: f64,
+    tol: f64,
+    stats: &mut Stats,
+) -> f64 {
+    let before = g_a;
+    let (mut a, mut fa) = (seg.t0, g_a);
+    let (mut b, mut fb) = (seg.t_end, g_b);
+    if fb == 0.0 {
+        // Exactly on the surface at the step end: still search for an
+        // earlier zero only if the bracket says so (it does not: fa != 0).
+        // Fall through; the loop below shrinks [a, b] to the first zero.
+    }
+    let mut side = 0i8;
+    for _ in 0..200 {
+        if (b - a).abs() <= tol {
+            break;
+        }
+        let mut c = (a * fb - b * fa) / (fb - fa);
+        if !(c > a && c < b) {
+            c = 0.5 * (a + b);
+        }
+        let fc = p.events(c, &seg.eval(c))[k];
+        stats.event_evals += 1;
+        if Direction::is_past(before, fc) {
+            b = c;
+            fb = fc;
+            if fc == 0.0 {
+                break;
+            }
+            if side == 1 {
+                fa *= 0.5;
+            }
+            side = 1;
+        } else {
+            a = c;
+            fa = fc;
+            if side == -1 {
+                fb *= 0.5;
+            }
+            side = -1;
+        }
+    }
+    b
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// y' = [y1, -y0]: the harmonic oscillator, solution (sin t, cos t).
+    struct Oscillator;
+    impl Problem<2, 1> for Oscillator {
+        fn rhs(&self, _t: f64, y: &[f64; 2]) -> [f64; 2] {
+            [y[1], -y[0]]
+        }
+        fn events(&self, _t: f64, y: &[f64; 2]) -> [f64; 1] {
+            [y[0] - 0.5]
+        }
+        fn directions(&self) -> [Direction; 1] {
+            [Direction::Rising]
+        }
+    }
+
+    fn no_obs<const N: usize>(_: &Segment<N>) {}
+
+    #[test]
+    fn fifth_order_convergence_with_fixed_steps() {
+        // Exact solution sin/cos; the global error of an order-5 method
+        // falls by 2^5 = 32 when the step is halved.
+        let errs: Vec<f64> = [0.2, 0.1, 0.05]
+            .iter()
+            .map(|&h| {
+                struct Free;
+                impl Problem<2, 0> for Free {
+                    fn rhs(&self, _t: f64, y: &[f64; 2]) -> [f64; 2] {
+                        [y[1], -y[0]]
+                    }
+                    fn events(&self, _t: f64, _y: &[f64; 2]) -> [f64; 0] {
+                        []
+                    }
+                    fn directions(&self) -> [Direction; 0] {
+                        []
+                    }
+                }
+                let opts = IntegratorOptions { fixed_step: Some(h), ..Default::default() };
+                let mut st = Stats::default();
+                let s = integrate(&Free, 0.0, [0.0, 1.0], 4.0, None, &opts, &mut st, no_obs).unwrap();
+                ((s.y[0] - 4f64.sin()).powi(2) + (s.y[1] - 4f64.cos()).powi(2)).sqrt()
+            })
+            .collect();
+        for w in errs.windows(2) {
+            let order = (w[0] / w[1]).log2();
+            assert!((order - 5.0).abs() < 0.3, "observed order {order}, errors {errs:?}");
+        }
+    }
+
+    #[test]
+    fn dense_output_is_fourth_order() {
+        // The continuous extension has order 4: the midpoint error of one
+        // step from t = 0 falls by about 2^5 (local error O(h^5)).
+        let mut errs = vec![];
+        for &h in &[0.4, 0.2, 0.1] {
+            let opts = IntegratorOptions { fixed_step: Some(h), ..Default::default() };
+            let mut st = Stats::default();
+            let mut mid = f64::NAN;
+            struct Free;
+            impl Problem<2, 0> for Free {
+                fn rhs(&self, _t: f64, y: &[f64; 2]) -> [f64; 2] {
+                    [y[1], -y[0]]
+                }
+                fn events(&self, _t: f64, _y: &[f64; 2]) -> [f64; 0] {
+                    []
+                }
+                fn directions(&self) -> [Direction; 0] {
+                    []
+                }
+            }
+            integrate(&Free, 0.0, [0.0, 1.0], h, None, &opts, &mut st, |s: &Segment<2>| {
+                let tm = s.t0 + 0.5 * s.h;
+                mid = (s.eval(tm)[0] - tm.sin()).abs();
+            })
+            .unwrap();
+            errs.push(mid);
+        }
+        for w in errs.windows(2) {
+            let order = (w[0] / w[1]).log2();
+            assert!(order > 4.5, "local dense-output order {order}, errors {errs:?}");
+        }
+    }
+
+    #[test]
+    fn adaptive_error_tracks_tolerance() {
+        // sin t over 10 periods, against the exact solution.
+        for &tol in &[1e-6, 1e-9, 1e-12] {
+            struct Free;
+            impl Problem<2, 0> for Free {
+                fn rhs(&self, _t: f64, y: &[f64; 2]) -> [f64; 2] {
+                    [y[1], -y[0]]
+                }
+                fn events(&self, _t: f64, _y: &[f64; 2]) -> [f64; 0] {
+                    []
+                }
+                fn directions(&self) -> [Direction; 0] {
+                    []
+                }
+            }
+            let opts = IntegratorOptions { rtol: tol, atol: tol, h_max: 1.0, ..Default::default() };
+            let mut st = Stats::default();
+            let tf = 20.0 * std::f64::consts::PI;
+            let s = integrate(&Free, 0.0, [0.0, 1.0], tf, None, &opts, &mut st, no_obs).unwrap();
+            let e = (s.y[0] - tf.sin()).abs().max((s.y[1] - tf.cos()).abs());
+            assert!(e < 200.0 * tol, "tol {tol}: error {e}");
+            assert_eq!(st.rhs_evals, 6 * (st.accepted + st.rejected) + 2);
+        }
+    }
+
+    #[test]
+    fn event_time_matches_analytic_crossing() {
+        // sin t = 0.5 rising first at t = pi/6.
+        let opts = IntegratorOptions { rtol: 1e-10, atol: 1e-12, h_max: 1.0, ..Default::default() };
+        let mut st = Stats::default();
+        let s = integrate(&Oscillator, 0.0, [0.0, 1.0], 10.0, None, &opts, &mut st, no_obs).unwrap();
+        assert_eq!(s.event, Some(0));
+        let exact = std::f64::consts::PI / 6.0;
+        assert!((s.t - exact).abs() < 1e-9, "event at {} vs {exact}", s.t);
+        // On the far side of the crossing, within the event tolerance.
+        assert!(s.y[0] >= 0.5 - 1e-9);
+    }
+
+    /// Uniform motion y = t with three thresholds crossed in one big step.
+    struct Ramp;
+    impl Problem<1, 3> for Ramp {
+        fn rhs(&self, _t: f64, _y: &[f64; 1]) -> [f64; 1] {
+            [1.0]
+        }
+        fn events(&self, _t: f64, y: &[f64; 1]) -> [f64; 3] {
+            [y[0] - 0.7, y[0] - 0.3, 0.5 - y[0]]
+        }
+        fn directions(&self) -> [Direction; 3] {
+            [Direction::Rising, Direction::Rising, Direction::Rising]
+        }
+    }
+
+    #[test]
+    fn several_events_in_one_step_report_the_earliest_first() {
+        // One fixed step of 1 s crosses y = 0.3, 0.7 rising; the third event
+        // falls (0.5 - y), so the Rising filter must ignore it.
+        let opts = IntegratorOptions { fixed_step: Some(1.0), ..Default::default() };
+        let mut st = Stats::default();
+        let s = integrate(&Ramp, 0.0, [0.0], 5.0, None, &opts, &mut st, no_obs).unwrap();
+        assert_eq!(s.event, Some(1));
+        assert!((s.t - 0.3).abs() < 1e-12, "{}", s.t);
+        // Continue from there: the next one is 0.7 (0.3's function is now
+        // exactly zero or just past it and must not fire again).
+        let s2 = integrate(&Ramp, s.t, s.y, 5.0, None, &opts, &mut st, no_obs).unwrap();
+        assert_eq!(s2.event, Some(0));
+        assert!((s2.t - 0.7).abs() < 1e-12, "{}", s2.t);
+        let s3 = integrate(&Ramp, s2.t, s2.y, 5.0, None, &opts, &mut st, no_obs).unwrap();
+        assert_eq!(s3.event, None);
+        assert_eq!(s3.t, 5.0);
+    }
+
+    /// A ball under gravity, bouncing with restitution e.
+    struct Ball;
+    impl Problem<2, 1> for Ball {
+        fn rhs(&self, _t: f64, y: &[f64; 2]) -> [f64; 2] {
+            [y[1], -9.81]
+        }
+        fn events(&self, _t: f64, y: &[f64; 2]) -> [f64; 1] {
+            [y[0]]
+        }
+        fn directions(&self) -> [Direction; 1] {
+            [Direction::Falling]
+        }
+    }
+
+    #[test]
+    fn bouncing_ball_event_times_and_no_retrigger_after_reset() {
+        // Dropped from h0 = 1 m, restitution e = 0.8. Analytic impact times:
+        // t1 = sqrt(2 h0 / g), then flights of 2 e^k v1 / g.
+        let (g, e, h0): (f64, f64, f64) = (9.81, 0.8, 1.0);
+        let v1 = (2.0 * g * h0).sqrt();
+        let mut exact = vec![(2.0 * h0 / g).sqrt()];
+        for k in 1..6 {
+            exact.push(exact[k - 1] + 2.0 * e.powi(k as i32) * v1 / g);
+        }
+        let opts = IntegratorOptions { rtol: 1e-10, atol: 1e-12, h_max: 10.0, ..Default::default() };
+        let mut st = Stats::default();
+        let (mut t, mut y) = (0.0, [h0, 0.0]);
+        for (k, &te) in exact.iter().enumerate() {
+            let s = integrate(&Ball, t, y, 100.0, None, &opts, &mut st, no_obs).unwrap();
+            assert_eq!(s.event, Some(0), "bounce {k}");
+            // A re-trigger right after the reset would stop at s.t ~ t.
+            assert!(s.t - t > 0.1, "bounce {k} re-triggered at {}", s.t);
+            assert!((s.t - te).abs() < 1e-9, "bounce {k}: {} vs {te}", s.t);
+            t = s.t;
+            y = [s.y[0], -e * s.y[1]];
+        }
+    }
+
+    #[test]
+    fn bad_options_name_the_field() {
+        let opts = IntegratorOptions { rtol: -1.0, ..Default::default() };
+        let err = opts.validate().unwrap_err();
+        assert!(err.to_string().contains("rtol"));
+        let opts = IntegratorOptions { h_min: 1.0, h_max: 0.1, ..Default::default() };
+        assert!(opts.validate().unwrap_err().to_string().contains("h_min"));
+    }
+
+    #[test]
+    fn non_finite_initial_state_is_an_error() {
+        let mut st = Stats::default();
+        let r = integrate(&Oscillator, 0.0, [f64::NAN, 1.0], 1.0, None, &IntegratorOptions::default(), &mut st, no_obs);
+        assert!(matches!(r, Err(IntegratorError::NonFinite { .. })));
+    }
+}

@@ -1,0 +1,59 @@
+//! # fmch-model: the BTSLIP walking template with a compliant hip
+//!
+//! A rigid trunk on two massless spring legs (BTSLIP), with the hip torque
+//! from FMCH (force-modulated compliant hip), a linear hip spring, VPP
+//! control or none, and the swing leg placed by VBLA or at a fixed angle of
+//! attack. The equations and conventions are those of `shared/MODEL.md`.
+//!
+//! ## Simulate a step
+//!
+//! ```
+//! use fmch_model::{Model, NoObserver, Params, SectionState, SimOptions, Stats, step};
+//! let params = Params::default(); // the paper's Table II case
+//! let model = Model::new(&params);
+//! let mut stats = Stats::default();
+//! let s = step(&model, &SimOptions::default(), &SectionState::default(), None, &mut stats, &mut NoObserver)
+//!     .expect("the paper's gait takes a step");
+//! assert!((s.next.vx - 1.0).abs() < 0.05);
+//! ```
+//!
+//! ## Walk many steps
+//!
+//! [`walk`] runs up to `n` steps, returning each step's [`StepMetrics`] and,
+//! if it stopped early, the [`FailureReason`]. A [`TrajectoryRecorder`]
+//! samples the trajectory for tables and plots.
+//!
+//! ## Modules
+//!
+//! * [`params`]: [`Params`] (every parameter, with units, ranges and the
+//!   paper's defaults), [`HipController`], [`LegPlacement`], validation.
+//! * [`dynamics`]: the equations of motion (eq. 1–5) on any [`Scalar`].
+//! * [`walk`]: the hybrid cycle (single support, touchdown, double support,
+//!   takeoff, mid-stance section), failures, metrics.
+//! * [`integrator`]: Dormand–Prince 5(4) with dense output and events.
+//! * [`scalar`]: `f64` and forward-mode [`Dual`] numbers.
+//! * [`trajectory`]: uniform-time sampling of a walk.
+//!
+//! ## Reference
+//! M. A. Sharbafi and A. Seyfarth, "FMCH: a new model for human-like postural
+//! control in walking" (eq. 1–19, Tables I–II).
+
+#![warn(missing_docs)]
+
+pub mod dynamics;
+pub mod integrator;
+pub mod params;
+pub mod scalar;
+pub mod trajectory;
+pub mod walk;
+
+pub use dynamics::{Leg, Model, idx, wrap_angle};
+pub use integrator::{Direction, IntegratorError, IntegratorOptions, Problem, Segment, Stats, Stop, integrate};
+pub use params::{HipController, HipKind, LegKind, LegPlacement, PARAM_NAMES, ParamError, Params};
+pub use scalar::{Dual, Scalar};
+pub use trajectory::{LegSample, TrajectoryPoint, TrajectoryRecorder};
+pub use walk::{
+    FailureReason, Limits, MetricsObserver, NoObserver, Phase, SectionState, SimOptions, Step,
+    StepContext, StepEvents, StepFailure, StepMetrics, StepObserver, StepOutcome, StepRecord, Walk,
+    WalkObserver, step, walk,
+};

@@ -1,0 +1,227 @@
+//! A scalar abstraction so that one implementation of the equations of motion
+//! serves both plain evaluation (`f64`) and exact forward-mode derivatives
+//! ([`Dual`]), which the Poincaré crate uses for the variational equations
+//! and the saltation matrices.
+
+use std::ops::{Add, Div, Mul, Neg, Sub};
+
+/// The operations the model's formulas need.
+pub trait Scalar:
+    Copy
+    + Add<Output = Self>
+    + Sub<Output = Self>
+    + Mul<Output = Self>
+    + Div<Output = Self>
+    + Neg<Output = Self>
+    + PartialOrd
+{
+    /// A constant (zero derivative).
+    fn cst(v: f64) -> Self;
+    /// The value, without derivative parts.
+    fn re(self) -> f64;
+    /// Sine.
+    fn sin(self) -> Self;
+    /// Cosine.
+    fn cos(self) -> Self;
+    /// Square root.
+    fn sqrt(self) -> Self;
+    /// `atan2(self, x)`, the angle of the vector `(x, self)`.
+    fn atan2(self, x: Self) -> Self;
+    /// Multiplication by a constant.
+    #[inline]
+    fn scale(self, k: f64) -> Self {
+        self * Self::cst(k)
+    }
+}
+
+impl Scalar for f64 {
+    #[inline]
+    fn cst(v: f64) -> Self {
+        v
+    }
+    #[inline]
+    fn re(self) -> f64 {
+        self
+    }
+    #[inline]
+    fn sin(self) -> Self {
+        f64::sin(self)
+    }
+    #[inline]
+    fn cos(self) -> Self {
+        f64::cos(self)
+    }
+    #[inline]
+    fn sqrt(self) -> Self {
+        f64::sqrt(self)
+    }
+    #[inline]
+    fn atan2(self, x: Self) -> Self {
+        f64::atan2(self, x)
+    }
+    #[inline]
+    fn scale(self, k: f64) -> Self {
+        self * k
+    }
+}
+
+/// A forward-mode dual number with `D` derivative directions:
+/// `v + sum_k d_k eps_k`, `eps_j eps_k = 0`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Dual<const D: usize> {
+    /// Value.
+    pub v: f64,
+    /// Derivatives along each direction.
+    pub d: [f64; D],
+}
+
+impl<const D: usize> Dual<D> {
+    /// A variable with the given derivative row.
+    pub fn new(v: f64, d: [f64; D]) -> Self {
+        Self { v, d }
+    }
+    /// Seeds direction `k`: value `v`, derivative 1 along `k`, 0 elsewhere.
+    pub fn var(v: f64, k: usize) -> Self {
+        let mut d = [0.0; D];
+        d[k] = 1.0;
+        Self { v, d }
+    }
+    #[inline]
+    fn chain(self, fv: f64, dfdv: f64) -> Self {
+        let mut d = self.d;
+        for x in d.iter_mut() {
+            *x *= dfdv;
+        }
+        Self { v: fv, d }
+    }
+}
+
+impl<const D: usize> Add for Dual<D> {
+    type Output = Self;
+    #[inline]
+    fn add(self, o: Self) -> Self {
+        let mut d = self.d;
+        for k in 0..D {
+            d[k] += o.d[k];
+        }
+        Self { v: self.v + o.v, d }
+    }
+}
+impl<const D: usize> Sub for Dual<D> {
+    type Output = Self;
+    #[inline]
+    fn sub(self, o: Self) -> Self {
+        let mut d = self.d;
+        for k in 0..D {
+            d[k] -= o.d[k];
+        }
+        Self { v: self.v - o.v, d }
+    }
+}
+impl<const D: usize> Mul for Dual<D> {
+    type Output = Self;
+    #[inline]
+    fn mul(self, o: Self) -> Self {
+        let mut d = [0.0; D];
+        for k in 0..D {
+            d[k] = self.d[k] * o.v + self.v * o.d[k];
+        }
+        Self { v: self.v * o.v, d }
+    }
+}
+impl<const D: usize> Div for Dual<D> {
+    type Output = Self;
+    #[inline]
+    fn div(self, o: Self) -> Self {
+        let inv = 1.0 / o.v;
+        let q = self.v * inv;
+        let mut d = [0.0; D];
+        for k in 0..D {
+            d[k] = (self.d[k] - q * o.d[k]) * inv;
+        }
+        Self { v: q, d }
+    }
+}
+impl<const D: usize> Neg for Dual<D> {
+    type Output = Self;
+    #[inline]
+    fn neg(self) -> Self {
+        let mut d = self.d;
+        for x in d.iter_mut() {
+            *x = -*x;
+        }
+        Self { v: -self.v, d }
+    }
+}
+impl<const D: usize> PartialOrd for Dual<D> {
+    fn partial_cmp(&self, o: &Self) -> Option<std::cmp::Ordering> {
+        self.v.partial_cmp(&o.v)
+    }
+}
+
+impl<const D: usize> Scalar for Dual<D> {
+    #[inline]
+    fn cst(v: f64) -> Self {
+        Self { v, d: [0.0; D] }
+    }
+    #[inline]
+    fn re(self) -> f64 {
+        self.v
+    }
+    #[inline]
+    fn sin(self) -> Self {
+        let (s, c) = self.v.sin_cos();
+        self.chain(s, c)
+    }
+    #[inline]
+    fn cos(self) -> Self {
+        let (s, c) = self.v.sin_cos();
+        self.chain(c, -s)
+    }
+    #[inline]
+    fn sqrt(self) -> Self {
+        let r = self.v.sqrt();
+        self.chain(r, 0.5 / r)
+    }
+    #[inline]
+    fn atan2(self, x: Self) -> Self {
+        // d atan2(y, x) = (x dy - y dx) / (x^2 + y^2)
+        let r2 = x.v * x.v + self.v * self.v;
+        let mut d = [0.0; D];
+        for k in 0..D {
+            d[k] = (x.v * self.d[k] - self.v * x.d[k]) / r2;
+        }
+        Self { v: self.v.atan2(x.v), d }
+    }
+    #[inline]
+    fn scale(self, k: f64) -> Self {
+        let mut d = self.d;
+        for x in d.iter_mut() {
+            *x *= k;
+        }
+        Self { v: self.v * k, d }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn dual_derivatives_match_calculus() {
+        // f(x, y) = atan2(y, x) * sqrt(x) + sin(x y) / cos(y) at (0.7, 0.3);
+        // partial derivatives by hand (product, quotient and chain rules).
+        let (x0, y0) = (0.7f64, 0.3f64);
+        let x = Dual::<2>::var(x0, 0);
+        let y = Dual::<2>::var(y0, 1);
+        let f = y.atan2(x) * x.sqrt() + (x * y).sin() / y.cos();
+        let r2 = x0 * x0 + y0 * y0;
+        let at = y0.atan2(x0);
+        let dfdx = (-y0 / r2) * x0.sqrt() + at * 0.5 / x0.sqrt() + (x0 * y0).cos() * y0 / y0.cos();
+        let dfdy = (x0 / r2) * x0.sqrt()
+            + ((x0 * y0).cos() * x0 * y0.cos() + (x0 * y0).sin() * y0.sin()) / (y0.cos() * y0.cos());
+        assert!((f.d[0] - dfdx).abs() < 1e-14, "{} {}", f.d[0], dfdx);
+        assert!((f.d[1] - dfdy).abs() < 1e-14, "{} {}", f.d[1], dfdy);
+        assert!((f.v - (at * x0.sqrt() + (x0 * y0).sin() / y0.cos())).abs() < 1e-15);
+    }
+}
