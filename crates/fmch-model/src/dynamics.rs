@@ -66,30 +66,50 @@ impl Model {
     #[inline]
     pub fn hip<S: Scalar>(&self, q: &[S; 6]) -> (S, S) {
         let phi = q[idx::PHI];
-        (q[idx::X] - phi.cos().scale(self.r_h), q[idx::Y] - phi.sin().scale(self.r_h))
+        (
+            q[idx::X] - phi.cos().scale(self.r_h),
+            q[idx::Y] - phi.sin().scale(self.r_h),
+        )
     }
 
     /// Hip velocity.
     #[inline]
     pub fn hip_velocity<S: Scalar>(&self, q: &[S; 6]) -> (S, S) {
         let (phi, w) = (q[idx::PHI], q[idx::DPHI]);
-        (q[idx::VX] + (phi.sin() * w).scale(self.r_h), q[idx::VY] - (phi.cos() * w).scale(self.r_h))
+        (
+            q[idx::VX] + (phi.sin() * w).scale(self.r_h),
+            q[idx::VY] - (phi.cos() * w).scale(self.r_h),
+        )
     }
 
     /// Everything about leg `i` with its foot at `(foot, 0)` (eq. 2, 5, 7–12).
     #[inline]
     pub fn leg<S: Scalar>(&self, q: &[S; 6], foot: S) -> Leg<S> {
         let (xh, yh) = self.hip(q);
+        self.leg_at(xh, yh, q[idx::PHI], foot)
+    }
+
+    /// [`Model::leg`] with the hip position `(xh, yh)` already known.
+    #[inline]
+    fn leg_at<S: Scalar>(&self, xh: S, yh: S, phi: S, foot: S) -> Leg<S> {
         let dx = xh - foot;
         let l2 = dx * dx + yh * yh;
         let l = l2.sqrt();
         let f = (S::cst(self.l0) - l).scale(self.k);
         let theta = yh.atan2(dx);
-        let psi = wrap_angle(theta - q[idx::PHI]);
+        let psi = wrap_angle(theta - phi);
         let tau = self.hip.torque(f, l, psi);
         let grf_x = f * dx / l + tau * yh / l2;
         let grf_y = f * yh / l - tau * dx / l2;
-        Leg { l, f, theta, psi, tau, grf_x, grf_y }
+        Leg {
+            l,
+            f,
+            theta,
+            psi,
+            tau,
+            grf_x,
+            grf_y,
+        }
     }
 
     /// The vector field `q' = f(q)` with the legs whose feet are given in
@@ -105,13 +125,15 @@ impl Model {
         let mut fx = S::cst(0.0);
         let mut fy = S::cst(0.0);
         let mut tau = S::cst(0.0);
+        let phi = q[idx::PHI];
+        let (s, c) = (phi.sin(), phi.cos());
+        let (xh, yh) = (q[idx::X] - c.scale(self.r_h), q[idx::Y] - s.scale(self.r_h));
         for &foot in feet {
-            let leg = self.leg(q, foot);
+            let leg = self.leg_at(xh, yh, phi, foot);
             fx = fx + leg.grf_x;
             fy = fy + leg.grf_y;
             tau = tau + leg.tau;
         }
-        let (s, c) = (q[idx::PHI].sin(), q[idx::PHI].cos());
         let ddx = fx.scale(1.0 / self.m);
         let ddy = fy.scale(1.0 / self.m) - S::cst(self.g);
         let ddphi = (tau + (fx * s - fy * c).scale(self.r_h)).scale(1.0 / self.j);
@@ -218,7 +240,10 @@ mod tests {
     use crate::params::HipKind;
 
     fn model(hip: HipKind) -> Model {
-        Model::new(&Params { hip, ..Default::default() })
+        Model::new(&Params {
+            hip,
+            ..Default::default()
+        })
     }
 
     #[test]

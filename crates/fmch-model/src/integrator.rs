@@ -40,9 +40,7 @@ impl Direction {
         match self {
             Direction::Rising => before < 0.0 && after >= 0.0,
             Direction::Falling => before > 0.0 && after <= 0.0,
-            Direction::Either => {
-                (before < 0.0 && after >= 0.0) || (before > 0.0 && after <= 0.0)
-            }
+            Direction::Either => (before < 0.0 && after >= 0.0) || (before > 0.0 && after <= 0.0),
         }
     }
     /// True when `g` lies on the far side of (or on) the crossing that
@@ -74,7 +72,7 @@ pub trait Problem<const N: usize, const M: usize> {
 pub struct IntegratorOptions {
     /// Relative tolerance of the local error, in (0, 0.1]; default 1e-8.
     pub rtol: f64,
-    /// Absolute tolerance of the local error, > 0; default 1e-10.
+    /// Absolute tolerance of the local error, > 0; default 1e-8.
     pub atol: f64,
     /// Largest step, s; bounds how far an event can hide inside one step.
     /// Default 0.05.
@@ -94,7 +92,7 @@ impl Default for IntegratorOptions {
     fn default() -> Self {
         Self {
             rtol: 1e-8,
-            atol: 1e-10,
+            atol: 1e-8,
             h_max: 0.05,
             h_min: 1e-12,
             max_steps: 100_000,
@@ -370,7 +368,12 @@ where
     let mut reject = false;
     let mut steps = 0usize;
     if t_end <= t {
-        return Ok(Stop { t, y, event: None, h_next: h });
+        return Ok(Stop {
+            t,
+            y,
+            event: None,
+            h_next: h,
+        });
     }
     loop {
         if steps >= opts.max_steps {
@@ -404,15 +407,15 @@ where
         }
         let k5 = p.rhs(t + C5 * h, &yt);
         for i in 0..N {
-            yt[i] = y[i]
-                + h * (A61 * k1[i] + A62 * k2[i] + A63 * k3[i] + A64 * k4[i] + A65 * k5[i]);
+            yt[i] =
+                y[i] + h * (A61 * k1[i] + A62 * k2[i] + A63 * k3[i] + A64 * k4[i] + A65 * k5[i]);
         }
         let t_new = if last { t_end } else { t + h };
         let k6 = p.rhs(t_new, &yt);
         let mut y_new = [0.0; N];
         for i in 0..N {
-            y_new[i] = y[i]
-                + h * (A71 * k1[i] + A73 * k3[i] + A74 * k4[i] + A75 * k5[i] + A76 * k6[i]);
+            y_new[i] =
+                y[i] + h * (A71 * k1[i] + A73 * k3[i] + A74 * k4[i] + A75 * k5[i] + A76 * k6[i]);
         }
         let k7 = p.rhs(t_new, &y_new);
         stats.rhs_evals += 6;
@@ -426,8 +429,7 @@ where
             let mut s = 0.0;
             for i in 0..nd {
                 let e = h
-                    * (E1 * k1[i] + E3 * k3[i] + E4 * k4[i] + E5 * k5[i] + E6 * k6[i]
-                        + E7 * k7[i]);
+                    * (E1 * k1[i] + E3 * k3[i] + E4 * k4[i] + E5 * k5[i] + E6 * k6[i] + E7 * k7[i]);
                 let sc = opts.atol + opts.rtol * y[i].abs().max(y_new[i].abs());
                 s += (e / sc) * (e / sc);
             }
@@ -449,10 +451,14 @@ where
                 rcont[2][i] = bspl;
                 rcont[3][i] = ydiff - h * k7[i] - bspl;
                 rcont[4][i] = h
-                    * (D1 * k1[i] + D3 * k3[i] + D4 * k4[i] + D5 * k5[i] + D6 * k6[i]
-                        + D7 * k7[i]);
+                    * (D1 * k1[i] + D3 * k3[i] + D4 * k4[i] + D5 * k5[i] + D6 * k6[i] + D7 * k7[i]);
             }
-            let mut seg = Segment { t0: t, h, t_end: t_new, rcont };
+            let mut seg = Segment {
+                t0: t,
+                h,
+                t_end: t_new,
+                rcont,
+            };
             let g_new = p.events(t_new, &y_new);
             stats.event_evals += 1;
 
@@ -484,7 +490,12 @@ where
                 seg.t_end = tk;
                 let yk = if tk >= t_new { y_new } else { seg.eval(tk) };
                 observe(&seg);
-                return Ok(Stop { t: tk, y: yk, event: Some(k), h_next: h_next.max(opts.h_min * 10.0) });
+                return Ok(Stop {
+                    t: tk,
+                    y: yk,
+                    event: Some(k),
+                    h_next: h_next.max(opts.h_min * 10.0),
+                });
             }
             observe(&seg);
             t = t_new;
@@ -492,7 +503,12 @@ where
             k1 = k7;
             g_prev = g_new;
             if last {
-                return Ok(Stop { t, y, event: None, h_next });
+                return Ok(Stop {
+                    t,
+                    y,
+                    event: None,
+                    h_next,
+                });
             }
             h = h_next;
         } else {
@@ -603,15 +619,22 @@ mod tests {
                         []
                     }
                 }
-                let opts = IntegratorOptions { fixed_step: Some(h), ..Default::default() };
+                let opts = IntegratorOptions {
+                    fixed_step: Some(h),
+                    ..Default::default()
+                };
                 let mut st = Stats::default();
-                let s = integrate(&Free, 0.0, [0.0, 1.0], 4.0, None, &opts, &mut st, no_obs).unwrap();
+                let s =
+                    integrate(&Free, 0.0, [0.0, 1.0], 4.0, None, &opts, &mut st, no_obs).unwrap();
                 ((s.y[0] - 4f64.sin()).powi(2) + (s.y[1] - 4f64.cos()).powi(2)).sqrt()
             })
             .collect();
         for w in errs.windows(2) {
             let order = (w[0] / w[1]).log2();
-            assert!((order - 5.0).abs() < 0.3, "observed order {order}, errors {errs:?}");
+            assert!(
+                (order - 5.0).abs() < 0.3,
+                "observed order {order}, errors {errs:?}"
+            );
         }
     }
 
@@ -621,7 +644,10 @@ mod tests {
         // step from t = 0 falls by about 2^5 (local error O(h^5)).
         let mut errs = vec![];
         for &h in &[0.4, 0.2, 0.1] {
-            let opts = IntegratorOptions { fixed_step: Some(h), ..Default::default() };
+            let opts = IntegratorOptions {
+                fixed_step: Some(h),
+                ..Default::default()
+            };
             let mut st = Stats::default();
             let mut mid = f64::NAN;
             struct Free;
@@ -636,16 +662,28 @@ mod tests {
                     []
                 }
             }
-            integrate(&Free, 0.0, [0.0, 1.0], h, None, &opts, &mut st, |s: &Segment<2>| {
-                let tm = s.t0 + 0.5 * s.h;
-                mid = (s.eval(tm)[0] - tm.sin()).abs();
-            })
+            integrate(
+                &Free,
+                0.0,
+                [0.0, 1.0],
+                h,
+                None,
+                &opts,
+                &mut st,
+                |s: &Segment<2>| {
+                    let tm = s.t0 + 0.5 * s.h;
+                    mid = (s.eval(tm)[0] - tm.sin()).abs();
+                },
+            )
             .unwrap();
             errs.push(mid);
         }
         for w in errs.windows(2) {
             let order = (w[0] / w[1]).log2();
-            assert!(order > 4.5, "local dense-output order {order}, errors {errs:?}");
+            assert!(
+                order > 4.5,
+                "local dense-output order {order}, errors {errs:?}"
+            );
         }
     }
 
@@ -665,7 +703,12 @@ mod tests {
                     []
                 }
             }
-            let opts = IntegratorOptions { rtol: tol, atol: tol, h_max: 1.0, ..Default::default() };
+            let opts = IntegratorOptions {
+                rtol: tol,
+                atol: tol,
+                h_max: 1.0,
+                ..Default::default()
+            };
             let mut st = Stats::default();
             let tf = 20.0 * std::f64::consts::PI;
             let s = integrate(&Free, 0.0, [0.0, 1.0], tf, None, &opts, &mut st, no_obs).unwrap();
@@ -678,9 +721,24 @@ mod tests {
     #[test]
     fn event_time_matches_analytic_crossing() {
         // sin t = 0.5 rising first at t = pi/6.
-        let opts = IntegratorOptions { rtol: 1e-10, atol: 1e-12, h_max: 1.0, ..Default::default() };
+        let opts = IntegratorOptions {
+            rtol: 1e-10,
+            atol: 1e-12,
+            h_max: 1.0,
+            ..Default::default()
+        };
         let mut st = Stats::default();
-        let s = integrate(&Oscillator, 0.0, [0.0, 1.0], 10.0, None, &opts, &mut st, no_obs).unwrap();
+        let s = integrate(
+            &Oscillator,
+            0.0,
+            [0.0, 1.0],
+            10.0,
+            None,
+            &opts,
+            &mut st,
+            no_obs,
+        )
+        .unwrap();
         assert_eq!(s.event, Some(0));
         let exact = std::f64::consts::PI / 6.0;
         assert!((s.t - exact).abs() < 1e-9, "event at {} vs {exact}", s.t);
@@ -706,7 +764,10 @@ mod tests {
     fn several_events_in_one_step_report_the_earliest_first() {
         // One fixed step of 1 s crosses y = 0.3, 0.7 rising; the third event
         // falls (0.5 - y), so the Rising filter must ignore it.
-        let opts = IntegratorOptions { fixed_step: Some(1.0), ..Default::default() };
+        let opts = IntegratorOptions {
+            fixed_step: Some(1.0),
+            ..Default::default()
+        };
         let mut st = Stats::default();
         let s = integrate(&Ramp, 0.0, [0.0], 5.0, None, &opts, &mut st, no_obs).unwrap();
         assert_eq!(s.event, Some(1));
@@ -745,7 +806,12 @@ mod tests {
         for k in 1..6 {
             exact.push(exact[k - 1] + 2.0 * e.powi(k as i32) * v1 / g);
         }
-        let opts = IntegratorOptions { rtol: 1e-10, atol: 1e-12, h_max: 10.0, ..Default::default() };
+        let opts = IntegratorOptions {
+            rtol: 1e-10,
+            atol: 1e-12,
+            h_max: 10.0,
+            ..Default::default()
+        };
         let mut st = Stats::default();
         let (mut t, mut y) = (0.0, [h0, 0.0]);
         for (k, &te) in exact.iter().enumerate() {
@@ -761,17 +827,33 @@ mod tests {
 
     #[test]
     fn bad_options_name_the_field() {
-        let opts = IntegratorOptions { rtol: -1.0, ..Default::default() };
+        let opts = IntegratorOptions {
+            rtol: -1.0,
+            ..Default::default()
+        };
         let err = opts.validate().unwrap_err();
         assert!(err.to_string().contains("rtol"));
-        let opts = IntegratorOptions { h_min: 1.0, h_max: 0.1, ..Default::default() };
+        let opts = IntegratorOptions {
+            h_min: 1.0,
+            h_max: 0.1,
+            ..Default::default()
+        };
         assert!(opts.validate().unwrap_err().to_string().contains("h_min"));
     }
 
     #[test]
     fn non_finite_initial_state_is_an_error() {
         let mut st = Stats::default();
-        let r = integrate(&Oscillator, 0.0, [f64::NAN, 1.0], 1.0, None, &IntegratorOptions::default(), &mut st, no_obs);
+        let r = integrate(
+            &Oscillator,
+            0.0,
+            [f64::NAN, 1.0],
+            1.0,
+            None,
+            &IntegratorOptions::default(),
+            &mut st,
+            no_obs,
+        );
         assert!(matches!(r, Err(IntegratorError::NonFinite { .. })));
     }
 }

@@ -43,7 +43,13 @@ pub struct SectionState {
 impl Default for SectionState {
     /// The paper's initial condition (Table II): `(0.99, 1.0, 0, pi/2, 0)`.
     fn default() -> Self {
-        Self { y_h: 0.99, vx: 1.0, vy: 0.0, phi: FRAC_PI_2, dphi: 0.0 }
+        Self {
+            y_h: 0.99,
+            vx: 1.0,
+            vy: 0.0,
+            phi: FRAC_PI_2,
+            dphi: 0.0,
+        }
     }
 }
 
@@ -57,7 +63,13 @@ impl SectionState {
     }
     /// From an array `[y_h, vx, vy, phi, dphi]`.
     pub fn from_array(a: [f64; 5]) -> Self {
-        Self { y_h: a[0], vx: a[1], vy: a[2], phi: a[3], dphi: a[4] }
+        Self {
+            y_h: a[0],
+            vx: a[1],
+            vy: a[2],
+            phi: a[3],
+            dphi: a[4],
+        }
     }
     /// The full state with the stance foot at `foot` and the hip above it:
     /// `x = foot + r_h cos phi`, `y = y_h + r_h sin phi` (eq. 1).
@@ -99,7 +111,11 @@ pub struct Limits {
 
 impl Default for Limits {
     fn default() -> Self {
-        Self { y_h_min: 0.5, trunk_max: 1.0, t_max: 5.0 }
+        Self {
+            y_h_min: 0.5,
+            trunk_max: 1.0,
+            t_max: 5.0,
+        }
     }
 }
 
@@ -114,12 +130,12 @@ pub struct SimOptions {
 }
 
 impl SimOptions {
-    /// Options with the given relative tolerance (absolute tolerance
-    /// `rtol / 100`).
+    /// Options with the given relative tolerance and the same absolute
+    /// tolerance (the state components are of order one in SI units).
     pub fn with_rtol(rtol: f64) -> Self {
         let mut o = Self::default();
         o.integrator.rtol = rtol;
-        o.integrator.atol = rtol * 1e-2;
+        o.integrator.atol = rtol;
         o
     }
     /// Checks the limits and the integrator options.
@@ -269,7 +285,7 @@ pub struct StepEvents {
     pub t_td: f64,
     /// State at touchdown.
     pub q_td: [f64; 6],
-    /// Foot of leg B, m.
+    /// Foot of leg B relative to foot A (the step length), m.
     pub foot_b: f64,
     /// Takeoff time of leg A, s.
     pub t_to: f64,
@@ -368,12 +384,24 @@ impl Problem<6, 5> for PhaseProblem<'_> {
             Phase::SingleSupportB => Direction::Rising,
             _ => Direction::Falling,
         };
-        [primary, Direction::Falling, Direction::Falling, Direction::Falling, Direction::Falling]
+        [
+            primary,
+            Direction::Falling,
+            Direction::Falling,
+            Direction::Falling,
+            Direction::Falling,
+        ]
     }
 }
 
 fn fail(reason: FailureReason, phase: Phase, t: f64, q: [f64; 6]) -> StepFailure {
-    StepFailure { reason, phase, t, q, integrator_error: None }
+    StepFailure {
+        reason,
+        phase,
+        t,
+        q,
+        integrator_error: None,
+    }
 }
 
 /// The failure named by a non-primary event of `phase`.
@@ -450,9 +478,16 @@ fn run_phase<O: StepObserver>(
     check_entry(p, t0, &q0)?;
     let feet = p.feet();
     obs.phase_start(p.phase, feet, t0, &q0);
-    let stop = integrate(p, t0, q0, opts.limits.t_max, h0, &opts.integrator, stats, |s| {
-        obs.segment(p.phase, feet, s)
-    })
+    let stop = integrate(
+        p,
+        t0,
+        q0,
+        opts.limits.t_max,
+        h0,
+        &opts.integrator,
+        stats,
+        |s| obs.segment(p.phase, feet, s),
+    )
     .map_err(|e| {
         let t = match e {
             IntegratorError::StepSizeTooSmall { t, .. }
@@ -486,15 +521,35 @@ pub fn step<O: StepObserver>(
     stats: &mut Stats,
     obs: &mut O,
 ) -> StepOutcome {
-    let q0 = z.to_q(model.r_h, 0.0);
+    step_at(model, opts, z, 0.0, h0, stats, obs)
+}
+
+/// [`step`] with the stance foot A at `x = foot_a` instead of 0 (the model is
+/// invariant under horizontal translation; positions in the returned
+/// [`StepEvents`] and failures are then in that frame).
+pub fn step_at<O: StepObserver>(
+    model: &Model,
+    opts: &SimOptions,
+    z: &SectionState,
+    foot_a: f64,
+    h0: Option<f64>,
+    stats: &mut Stats,
+    obs: &mut O,
+) -> StepOutcome {
+    let q0 = z.to_q(model.r_h, foot_a);
     if !z.to_array().iter().all(|v| v.is_finite()) {
-        return Err(fail(FailureReason::InvalidState, Phase::SingleSupportA, 0.0, q0));
+        return Err(fail(
+            FailureReason::InvalidState,
+            Phase::SingleSupportA,
+            0.0,
+            q0,
+        ));
     }
     let mut p = PhaseProblem {
         model,
         limits: &opts.limits,
         phase: Phase::SingleSupportA,
-        foot_a: 0.0,
+        foot_a,
         foot_b: f64::NAN,
     };
     let td = run_phase(&p, 0.0, q0, h0, opts, stats, obs)?;
@@ -511,7 +566,7 @@ pub fn step<O: StepObserver>(
         events: StepEvents {
             t_td: td.t,
             q_td: td.y,
-            foot_b: p.foot_b,
+            foot_b: p.foot_b - foot_a,
             t_to: to.t,
             q_to: to.y,
             t_end: ms.t,
@@ -587,7 +642,11 @@ impl MetricsObserver {
     pub fn new(model: Model) -> Self {
         Self {
             model,
-            m: StepMetrics { phi_min: f64::INFINITY, phi_max: f64::NEG_INFINITY, ..Default::default() },
+            m: StepMetrics {
+                phi_min: f64::INFINITY,
+                phi_max: f64::NEG_INFINITY,
+                ..Default::default()
+            },
         }
     }
     fn sample(&mut self, feet: [Option<f64>; 2], q: &[f64; 6]) -> f64 {
@@ -702,9 +761,24 @@ pub trait WalkObserver {
     /// As [`StepObserver::phase_start`], with the step number, global time
     /// offset and foot offset of the step, and which global leg (0 or 1) is
     /// leg A.
-    fn phase_start(&mut self, _ctx: &StepContext, _phase: Phase, _feet: [Option<f64>; 2], _t: f64, _q: &[f64; 6]) {}
+    fn phase_start(
+        &mut self,
+        _ctx: &StepContext,
+        _phase: Phase,
+        _feet: [Option<f64>; 2],
+        _t: f64,
+        _q: &[f64; 6],
+    ) {
+    }
     /// As [`StepObserver::segment`].
-    fn segment(&mut self, _ctx: &StepContext, _phase: Phase, _feet: [Option<f64>; 2], _seg: &Segment<6>) {}
+    fn segment(
+        &mut self,
+        _ctx: &StepContext,
+        _phase: Phase,
+        _feet: [Option<f64>; 2],
+        _seg: &Segment<6>,
+    ) {
+    }
 }
 
 impl WalkObserver for NoObserver {}
@@ -749,17 +823,39 @@ pub fn walk<W: WalkObserver>(
     params.validate()?;
     opts.validate(params.l0)?;
     let model = Model::new(params);
-    let mut out = Walk { steps: Vec::with_capacity(n_steps.min(100_000)), failure: None, stats: Stats::default() };
+    let mut out = Walk {
+        steps: Vec::with_capacity(n_steps.min(100_000)),
+        failure: None,
+        stats: Stats::default(),
+    };
     let (mut z, mut t_off, mut x_off, mut h) = (*z0, 0.0, 0.0, None);
     for index in 0..n_steps {
-        let ctx = StepContext { index, t_offset: t_off, x_offset: x_off, leg_a: index % 2 };
+        let ctx = StepContext {
+            index,
+            t_offset: t_off,
+            x_offset: x_off,
+            leg_a: index % 2,
+        };
         let mut metrics = MetricsObserver::new(model);
         let mut adapter = Adapter { ctx, inner: obs };
-        let res = step(&model, opts, &z, h, &mut out.stats, &mut Both(&mut metrics, &mut adapter));
+        let res = step(
+            &model,
+            opts,
+            &z,
+            h,
+            &mut out.stats,
+            &mut Both(&mut metrics, &mut adapter),
+        );
         match res {
             Ok(s) => {
                 let m = metrics.finish(&s);
-                out.steps.push(StepRecord { index, t_start: t_off, foot_start: x_off, step: s, metrics: m });
+                out.steps.push(StepRecord {
+                    index,
+                    t_start: t_off,
+                    foot_start: x_off,
+                    step: s,
+                    metrics: m,
+                });
                 t_off += s.events.t_end;
                 x_off += s.events.foot_b;
                 h = Some(s.events.h_next);
@@ -776,6 +872,11 @@ pub fn walk<W: WalkObserver>(
 
 /// Convenience: the leg quantities of leg `i` at state `q`, or `None` when
 /// that leg is in the air.
-pub fn leg_state(model: &Model, feet: [Option<f64>; 2], i: usize, q: &[f64; 6]) -> Option<Leg<f64>> {
+pub fn leg_state(
+    model: &Model,
+    feet: [Option<f64>; 2],
+    i: usize,
+    q: &[f64; 6],
+) -> Option<Leg<f64>> {
     feet[i].map(|x| model.leg(q, x))
 }

@@ -1,0 +1,401 @@
+//! Tests of the hybrid walking model against conservation laws, hand
+//! computations, the paper's reported behaviour and crafted failures.
+
+use fmch_model::*;
+use std::f64::consts::FRAC_PI_2;
+
+fn tight() -> SimOptions {
+    let mut o = SimOptions::default();
+    o.integrator.rtol = 1e-12;
+    o.integrator.atol = 1e-12;
+    o
+}
+
+/// Records the total energy at every phase start and segment end.
+struct EnergyProbe {
+    model: Model,
+    values: Vec<f64>,
+}
+impl WalkObserver for EnergyProbe {
+    fn phase_start(
+        &mut self,
+        _c: &StepContext,
+        _p: Phase,
+        feet: [Option<f64>; 2],
+        _t: f64,
+        q: &[f64; 6],
+    ) {
+        let f: Vec<f64> = feet.iter().flatten().copied().collect();
+        self.values.push(self.model.energy(q, &f));
+    }
+    fn segment(&mut self, _c: &StepContext, _p: Phase, feet: [Option<f64>; 2], seg: &Segment<6>) {
+        let f: Vec<f64> = feet.iter().flatten().copied().collect();
+        self.values
+            .push(self.model.energy(&seg.eval(seg.t_end), &f));
+        self.values
+            .push(self.model.energy(&seg.eval(0.5 * (seg.t0 + seg.t_end)), &f));
+    }
+}
+
+#[test]
+fn energy_is_conserved_without_hip_torque() {
+    // Conservation law (MODEL.md): with the controller `none` the total
+    // energy is constant. Without a hip torque the trunk is not stabilised,
+    // so the hip sits at the CoM (r_h = 0): the trunk then feels no moment
+    // and the BSLIP walks on; 20 steps are required of it here.
+    let params = Params {
+        hip: HipKind::None,
+        r_h: 0.0,
+        ..Default::default()
+    };
+    let model = Model::new(&params);
+    let mut probe = EnergyProbe {
+        model,
+        values: vec![],
+    };
+    let w = walk(&params, &tight(), &SectionState::default(), 20, &mut probe).unwrap();
+    assert!(w.failure.is_none(), "{:?}", w.failure);
+    assert_eq!(w.steps.len(), 20);
+    let e0 = probe.values[0];
+    let worst = probe
+        .values
+        .iter()
+        .map(|e| ((e - e0) / e0).abs())
+        .fold(0.0, f64::max);
+    assert!(worst < 1e-9, "relative energy drift {worst:e}");
+}
+
+#[test]
+fn energy_balance_with_hip_work() {
+    // Work-energy theorem: with a hip controller, the change of total energy
+    // over a step equals the work of the hip actuators (integrated
+    // independently by Gauss-Legendre quadrature on the dense output).
+    for hip in [HipKind::Fmch, HipKind::Linear, HipKind::Vpp] {
+        let params = Params {
+            hip,
+            k_hip: 150.0,
+            ..Default::default()
+        };
+        let model = Model::new(&params);
+        let w = walk(
+            &params,
+            &tight(),
+            &SectionState::default(),
+            3,
+            &mut NoObserver,
+        )
+        .unwrap();
+        assert!(!w.steps.is_empty(), "{hip:?}: {:?}", w.failure);
+        for s in &w.steps {
+            let q0 = s.step.start.to_q(params.r_h, 0.0);
+            let e0 = model.energy(&q0, &[0.0]);
+            let e1 = model.energy(&s.step.events.q_end, &[s.step.events.foot_b]);
+            let dw = s.metrics.hip_work;
+            assert!(
+                ((e1 - e0) - dw).abs() < 1e-7 * e0,
+                "{hip:?} step {}: dE = {}, W = {dw}",
+                s.index,
+                e1 - e0
+            );
+        }
+    }
+}
+
+#[test]
+fn table2_walks_100_steps_upright() {
+    // The paper (Sec. III-A, Table II) and MODEL.md: walking from z0
+    // continues indefinitely and the trunk stays near upright.
+    let params = Params::default();
+    let w = walk(
+        &params,
+        &SimOptions::default(),
+        &SectionState::default(),
+        100,
+        &mut NoObserver,
+    )
+    .unwrap();
+    assert!(w.failure.is_none(), "{:?}", w.failure);
+    assert_eq!(w.steps.len(), 100);
+    for s in &w.steps {
+        assert!(
+            (s.metrics.phi_min - FRAC_PI_2).abs() < 0.05
+                && (s.metrics.phi_max - FRAC_PI_2).abs() < 0.05
+        );
+        assert!(s.metrics.step_length > 0.1 && s.metrics.step_time > 0.1);
+        assert!((0.0..1.0).contains(&s.metrics.ds_fraction));
+    }
+}
+
+#[test]
+fn step_is_translation_invariant() {
+    // The model only sees foot-relative positions: a step taken with the
+    // stance foot at x = 123.456 gives the same next section state.
+    let model = Model::new(&Params::default());
+    let z = SectionState::default();
+    let opts = tight();
+    let mut st = Stats::default();
+    let a = step(&model, &opts, &z, None, &mut st, &mut NoObserver).unwrap();
+    let b = fmch_model::walk::step_at(&model, &opts, &z, 123.456, None, &mut st, &mut NoObserver)
+        .unwrap();
+    for (x, y) in a.next.to_array().iter().zip(b.next.to_array()) {
+        assert!((x - y).abs() < 1e-9, "{x} vs {y}");
+    }
+    assert!((a.events.foot_b - b.events.foot_b).abs() < 1e-9);
+    assert!((a.events.t_end - b.events.t_end).abs() < 1e-9);
+}
+
+/// Captures the leading leg's torque when double support begins.
+struct TouchdownTorque {
+    model: Model,
+    torque: Option<f64>,
+}
+impl StepObserver for TouchdownTorque {
+    fn phase_start(&mut self, phase: Phase, feet: [Option<f64>; 2], _t: f64, q: &[f64; 6]) {
+        if phase == Phase::DoubleSupport && self.torque.is_none() {
+            self.torque = Some(self.model.leg(q, feet[1].unwrap()).tau);
+        }
+    }
+}
+
+#[test]
+fn fmch_torque_vanishes_at_touchdown_linear_does_not() {
+    // MODEL.md: FMCH's torque is proportional to the leg force, which is
+    // zero at touchdown (rest length); the linear spring's is k (psi - psi0)
+    // with psi != psi0 there.
+    for (hip, zero) in [
+        (HipKind::Fmch, true),
+        (HipKind::FmchGeneral, true),
+        (HipKind::Vpp, true),
+        (HipKind::Linear, false),
+    ] {
+        let params = Params {
+            hip,
+            k_hip: 150.0,
+            ..Default::default()
+        };
+        let model = Model::new(&params);
+        let mut obs = TouchdownTorque {
+            model,
+            torque: None,
+        };
+        let mut st = Stats::default();
+        let _ = step(
+            &model,
+            &SimOptions::default(),
+            &SectionState::default(),
+            None,
+            &mut st,
+            &mut obs,
+        );
+        let tau = obs.torque.expect("touchdown reached");
+        if zero {
+            assert!(tau.abs() < 1e-6, "{hip:?}: {tau}");
+        } else {
+            assert!(tau.abs() > 1.0, "{hip:?}: {tau}");
+        }
+    }
+}
+
+fn failure_of(params: Params, opts: SimOptions, z: SectionState) -> FailureReason {
+    let w = walk(&params, &opts, &z, 10, &mut NoObserver).unwrap();
+    w.failure
+        .map(|(_, f)| f.reason)
+        .expect("the crafted case must fail")
+}
+
+#[test]
+fn each_failure_reason_is_produced_by_a_crafted_input() {
+    let base = Params::default();
+    let o = SimOptions::default();
+    let z = SectionState::default();
+    // A steep VBLA (large mu) with a soft leg puts the touchdown height
+    // (l0 |O_y|/|O| ~ 0.999 m for mu = 0.9) above the mid-stance hip height.
+    assert_eq!(
+        failure_of(
+            Params {
+                mu: 0.9,
+                k_n: 10.0,
+                ..base
+            },
+            o,
+            z
+        ),
+        FailureReason::SwingFootBelowGround
+    );
+    // Launched upwards at mid-stance the stance leg unloads: flight.
+    assert_eq!(
+        failure_of(base, o, SectionState { vy: 1.5, ..z }),
+        FailureReason::Flight
+    );
+    // A linear hip spring whose rest angle lies beyond the touchdown hip
+    // angle pulls the new foot into the ground at touchdown.
+    assert_eq!(
+        failure_of(
+            Params {
+                hip: HipKind::Linear,
+                k_hip: 500.0,
+                psi0: 0.6,
+                ..base
+            },
+            o,
+            z
+        ),
+        FailureReason::LeadingLegLiftoff
+    );
+    // A hip-height floor just below the mid-stance height.
+    let mut high_floor = o;
+    high_floor.limits.y_h_min = 0.985;
+    assert_eq!(failure_of(base, high_floor, z), FailureReason::Fell);
+    // A spinning trunk.
+    assert_eq!(
+        failure_of(base, o, SectionState { dphi: 8.0, ..z }),
+        FailureReason::TrunkOutOfRange
+    );
+    // Too slow to vault over a far-ahead leading leg (a flat VBLA, mu =
+    // 0.02, puts the foot ~0.7 m ahead): the forward speed reaches zero.
+    assert_eq!(
+        failure_of(
+            Params {
+                mu: 0.02,
+                k_n: 10.0,
+                ..base
+            },
+            o,
+            SectionState { vx: 0.05, ..z }
+        ),
+        FailureReason::Stalled
+    );
+    // A steep VBLA from a nearly extended leg puts the new foot just ahead
+    // of the hip: the hip passes over it before the trailing leg takes off.
+    assert_eq!(
+        failure_of(
+            Params { mu: 0.5, ..base },
+            o,
+            SectionState { y_h: 0.999, ..z }
+        ),
+        FailureReason::MidStanceInDoubleSupport
+    );
+    // A step-time limit shorter than a step.
+    let mut short = o;
+    short.limits.t_max = 0.05;
+    assert_eq!(failure_of(base, short, z), FailureReason::NoMidStance);
+    // A non-finite state.
+    assert_eq!(
+        failure_of(base, o, SectionState { y_h: f64::NAN, ..z }),
+        FailureReason::InvalidState
+    );
+    // An integrator allowed too few steps.
+    let mut few = o;
+    few.integrator.max_steps = 3;
+    assert_eq!(failure_of(base, few, z), FailureReason::IntegratorFailure);
+}
+
+#[test]
+fn invalid_parameters_are_errors_not_failures() {
+    let e = walk(
+        &Params {
+            mu: 1.5,
+            ..Default::default()
+        },
+        &SimOptions::default(),
+        &SectionState::default(),
+        1,
+        &mut NoObserver,
+    )
+    .unwrap_err();
+    assert_eq!(e.field, "mu");
+    let mut o = SimOptions::default();
+    o.limits.trunk_max = 3.0;
+    let e = walk(
+        &Params::default(),
+        &o,
+        &SectionState::default(),
+        1,
+        &mut NoObserver,
+    )
+    .unwrap_err();
+    assert_eq!(e.field, "limits.trunk_max");
+}
+
+#[test]
+fn trajectory_samples_are_ordered_and_consistent() {
+    let params = Params::default();
+    let model = Model::new(&params);
+    let mut rec = TrajectoryRecorder::new(model, 0.002);
+    let w = walk(
+        &params,
+        &SimOptions::default(),
+        &SectionState::default(),
+        4,
+        &mut rec,
+    )
+    .unwrap();
+    assert_eq!(w.steps.len(), 4);
+    let pts = &rec.points;
+    assert!(pts.len() > 400);
+    for p in pts.windows(2) {
+        assert!(p[1].t >= p[0].t);
+    }
+    let k = params.leg_stiffness();
+    for p in pts {
+        let n_contact = p.legs.iter().filter(|l| l.contact).count();
+        assert_eq!(
+            n_contact,
+            if p.phase == Phase::DoubleSupport {
+                2
+            } else {
+                1
+            }
+        );
+        for l in p.legs.iter().filter(|l| l.contact) {
+            assert!((l.force - k * (params.l0 - l.length)).abs() < 1e-6);
+        }
+    }
+}
+
+mod properties {
+    use super::*;
+    use proptest::prelude::*;
+
+    proptest! {
+        #![proptest_config(ProptestConfig { cases: 64, rng_seed: proptest::test_runner::RngSeed::Fixed(7), ..ProptestConfig::default() })]
+
+        /// No panic on any finite input: every walk ends in steps or a named
+        /// failure, and invalid values are errors.
+        #[test]
+        fn any_finite_input_is_steps_or_a_named_failure(
+            m in -10.0f64..200.0, mu in -0.5f64..1.5, k_n in -5.0f64..80.0, c in -1.5f64..1.5,
+            psi0 in -2.0f64..2.0, hip in 0usize..5, leg in 0usize..2, alpha0 in -1.0f64..4.0,
+            y_h in -0.5f64..1.5, vx in -2.0f64..3.0, vy in -2.0f64..2.0, phi in -1.0f64..4.0, dphi in -10.0f64..10.0,
+        ) {
+            let params = Params {
+                m, mu, k_n, c, psi0, alpha0,
+                hip: HipKind::ALL[hip],
+                leg: [LegKind::Vbla, LegKind::FixedAngle][leg],
+                ..Default::default()
+            };
+            let z = SectionState { y_h, vx, vy, phi, dphi };
+            match walk(&params, &SimOptions::default(), &z, 3, &mut NoObserver) {
+                Ok(w) => prop_assert!(w.steps.len() == 3 || w.failure.is_some()),
+                Err(e) => prop_assert!(params.validate().is_err() && !e.field.is_empty()),
+            }
+        }
+
+        /// Energy conservation with the hip torque off, from perturbed
+        /// section states (conservation law; MODEL.md).
+        #[test]
+        fn energy_conserved_over_a_step_without_hip_torque(
+            dy in -0.01f64..0.005, dvx in -0.2f64..0.2, vy in -0.05f64..0.05, dphi in -0.2f64..0.2,
+        ) {
+            let params = Params { hip: HipKind::None, ..Default::default() };
+            let model = Model::new(&params);
+            let z = SectionState { y_h: 0.99 + dy, vx: 1.0 + dvx, vy, dphi, ..Default::default() };
+            let mut st = Stats::default();
+            if let Ok(s) = step(&model, &tight(), &z, None, &mut st, &mut NoObserver) {
+                let e0 = model.energy(&z.to_q(params.r_h, 0.0), &[0.0]);
+                let e1 = model.energy(&s.events.q_end, &[s.events.foot_b]);
+                prop_assert!(((e1 - e0) / e0).abs() < 1e-10);
+            }
+        }
+    }
+}
