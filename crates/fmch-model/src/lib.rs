@@ -55,7 +55,7 @@ pub use params::{HipController, HipKind, LegKind, LegPlacement, PARAM_NAMES, Par
 pub use scalar::{Dual, Scalar};
 pub use trajectory::{LegSample, TrajectoryPoint, TrajectoryRecorder};
 pub use walk::{
-    FailureReason, Limits, MetricsObserver, NoObserver, Phase, SectionState, SimOptions, Step,
-    StepContext, StepEvents, StepFailure, StepMetrics, StepObserver, StepOutcome, StepRecord, Walk,
-    WalkObserver, step, walk,
+    FailureReason, Limits, MetricsObserver, NoObserver, Phase, PhaseProblem, SectionState,
+    SimOptions, Step, StepContext, StepEvents, StepFailure, StepMetrics, StepObserver, StepOutcome,
+    StepRecord, Walk, WalkObserver, step, walk,
 };

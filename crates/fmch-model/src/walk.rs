@@ -328,16 +328,49 @@ pub trait StepObserver {
 pub struct NoObserver;
 impl StepObserver for NoObserver {}
 
-struct PhaseProblem<'a> {
-    model: &'a Model,
-    limits: &'a Limits,
-    phase: Phase,
-    foot_a: f64,
-    foot_b: f64,
+/// The vector field and event functions of one phase of a step, as an
+/// integrator [`Problem`]. Public so that the Poincaré crate can integrate the
+/// same phases with its variational equations.
+#[derive(Debug, Clone, Copy)]
+pub struct PhaseProblem<'a> {
+    /// The model.
+    pub model: &'a Model,
+    /// Failure limits (enter the event functions).
+    pub limits: &'a Limits,
+    /// Which phase.
+    pub phase: Phase,
+    /// Foot of leg A, m.
+    pub foot_a: f64,
+    /// Foot of leg B, m (unused in [`Phase::SingleSupportA`]).
+    pub foot_b: f64,
 }
 
 impl PhaseProblem<'_> {
-    fn feet(&self) -> [Option<f64>; 2] {
+    /// The vector field of this phase on any scalar, with the foot of leg B
+    /// given as a scalar too (it depends on the touchdown state).
+    #[inline]
+    pub fn rhs_generic<S: crate::Scalar>(&self, q: &[S; 6], foot_b: S) -> [S; 6] {
+        let a = S::cst(self.foot_a);
+        match self.phase {
+            Phase::SingleSupportA => self.model.rhs(q, &[a]),
+            Phase::DoubleSupport => self.model.rhs(q, &[a, foot_b]),
+            Phase::SingleSupportB => self.model.rhs(q, &[foot_b]),
+        }
+    }
+
+    /// The guard whose zero ends this phase normally (touchdown, takeoff,
+    /// mid-stance), on any scalar.
+    #[inline]
+    pub fn primary_guard<S: crate::Scalar>(&self, q: &[S; 6], foot_b: S) -> S {
+        match self.phase {
+            Phase::SingleSupportA => self.model.swing_foot_height(q),
+            Phase::DoubleSupport => self.model.unloading(q, S::cst(self.foot_a)),
+            Phase::SingleSupportB => self.model.hip(q).0 - foot_b,
+        }
+    }
+
+    /// The feet in contact, `[A, B]`.
+    pub fn feet(&self) -> [Option<f64>; 2] {
         match self.phase {
             Phase::SingleSupportA => [Some(self.foot_a), None],
             Phase::DoubleSupport => [Some(self.foot_a), Some(self.foot_b)],
@@ -346,8 +379,9 @@ impl PhaseProblem<'_> {
     }
 }
 
-/// Event indices of every phase.
-const EV_PRIMARY: usize = 0;
+/// Event index of the guard that ends a phase normally; the others are
+/// failures (unloading, fall, trunk range, stall).
+pub const EV_PRIMARY: usize = 0;
 const EV_UNLOAD: usize = 1;
 const EV_FELL: usize = 2;
 const EV_TRUNK: usize = 3;
@@ -365,11 +399,11 @@ impl Problem<6, 5> for PhaseProblem<'_> {
     #[inline]
     fn events(&self, _t: f64, q: &[f64; 6]) -> [f64; 5] {
         let m = self.model;
-        let (xh, yh) = m.hip(q);
-        let (primary, unload) = match self.phase {
-            Phase::SingleSupportA => (m.swing_foot_height(q), m.unloading(q, self.foot_a)),
-            Phase::DoubleSupport => (m.unloading(q, self.foot_a), m.unloading(q, self.foot_b)),
-            Phase::SingleSupportB => (xh - self.foot_b, m.unloading(q, self.foot_b)),
+        let (_, yh) = m.hip(q);
+        let primary = self.primary_guard(q, self.foot_b);
+        let unload = match self.phase {
+            Phase::SingleSupportA => m.unloading(q, self.foot_a),
+            _ => m.unloading(q, self.foot_b),
         };
         [
             primary,
@@ -404,8 +438,8 @@ fn fail(reason: FailureReason, phase: Phase, t: f64, q: [f64; 6]) -> StepFailure
     }
 }
 
-/// The failure named by a non-primary event of `phase`.
-fn event_failure(phase: Phase, k: usize) -> FailureReason {
+/// The failure named by a non-primary event `k` of `phase`.
+pub fn event_failure(phase: Phase, k: usize) -> FailureReason {
     match k {
         EV_UNLOAD if phase == Phase::DoubleSupport => FailureReason::LeadingLegLiftoff,
         EV_UNLOAD => FailureReason::Flight,
@@ -419,7 +453,7 @@ fn event_failure(phase: Phase, k: usize) -> FailureReason {
 /// Guards that must hold when a phase starts; the events can only see a
 /// crossing from the allowed side, so a guard already violated at the
 /// start is reported here.
-fn check_entry(p: &PhaseProblem<'_>, t: f64, q: &[f64; 6]) -> Result<(), StepFailure> {
+pub fn check_entry(p: &PhaseProblem<'_>, t: f64, q: &[f64; 6]) -> Result<(), StepFailure> {
     let g = p.events(t, q);
     let f = |r| Err(fail(r, p.phase, t, *q));
     if g[EV_FELL] <= 0.0 {

@@ -1,1 +1,48 @@
-//! stub
+//! # fmch-poincare: periodic gaits of the FMCH walking model
+//!
+//! A researcher's first question about a parameter set is "is there a
+//! periodic gait, and is it stable?". This crate answers it on top of
+//! [`fmch_model`].
+//!
+//! ## Find a gait
+//!
+//! ```
+//! use fmch_model::Params;
+//! use fmch_poincare::{FixedPointOptions, NewtonStatus, Seed, find_fixed_point};
+//! let fp = find_fixed_point(&Params::default(), 1.0, &Seed::Paper, &FixedPointOptions::default()).unwrap();
+//! assert_eq!(fp.status, NewtonStatus::Converged);
+//! assert!(fp.stable && fp.residual < 1e-9);
+//! ```
+//!
+//! ## Modules
+//!
+//! * [`map`]: the step map [`StepMap`] on the mid-stance section and its
+//!   finite-difference Jacobian.
+//! * [`variational`]: the exact Jacobian from the variational equations with
+//!   saltation matrices.
+//! * [`fixed_point`]: damped Newton in the family (speed prescribed) and
+//!   isolated formulations, multipliers, probes of failed solves.
+//! * [`continuation`]: following the gait family in speed, with detection of
+//!   multipliers leaving the unit circle.
+//! * [`linalg`]: the faer calls (LU, QR least squares, eigenvalues).
+//! * [`types`]: options and results.
+//!
+//! ## Reference
+//! M. A. Sharbafi and A. Seyfarth, "FMCH: a new model for human-like postural
+//! control in walking"; `shared/MODEL.md` for what is known about the map.
+
+#![warn(missing_docs)]
+
+pub mod continuation;
+pub mod fixed_point;
+pub mod linalg;
+pub mod map;
+pub mod types;
+pub mod variational;
+
+pub use continuation::{
+    Continuation, ContinuationOptions, ContinuationPoint, Crossing, CrossingKind, continue_in_speed,
+};
+pub use fixed_point::{Seed, find_fixed_point, has_gait_family, newton};
+pub use map::StepMap;
+pub use types::*;

@@ -1,0 +1,188 @@
+//! Options and results of the fixed-point finder.
+
+use fmch_model::{FailureReason, SectionState, SimOptions, StepMetrics};
+use serde::{Deserialize, Serialize};
+
+/// A complex Floquet multiplier.
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+pub struct Multiplier {
+    /// Real part.
+    pub re: f64,
+    /// Imaginary part.
+    pub im: f64,
+}
+
+impl Multiplier {
+    /// Modulus `|lambda|`.
+    pub fn abs(&self) -> f64 {
+        self.re.hypot(self.im)
+    }
+}
+
+/// How the Jacobian `DP` of the step map is computed.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum JacobianMethod {
+    /// Variational equations with saltation matrices (one augmented
+    /// integration per Jacobian).
+    #[default]
+    Variational,
+    /// Central finite differences (10 map evaluations per Jacobian).
+    FiniteDifference,
+}
+
+/// Which formulation of the fixed-point problem is solved.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum FixedPointMode {
+    /// `Family` when the hip rest angle is zero (`psi0 = 0`, or `gamma = 0`
+    /// for VPP), `Isolated` otherwise.
+    #[default]
+    Auto,
+    /// Speed at the section prescribed; four unknowns `(y_h, y', phi, phi')`;
+    /// all five equations solved in the least-squares sense.
+    Family,
+    /// All five unknowns, five equations.
+    Isolated,
+}
+
+/// Which formulation was used for a result.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Formulation {
+    /// Speed fixed, 4 unknowns.
+    Family,
+    /// 5 unknowns.
+    Isolated,
+}
+
+impl Formulation {
+    /// Name in output tables.
+    pub fn name(self) -> &'static str {
+        match self {
+            Formulation::Family => "family",
+            Formulation::Isolated => "isolated",
+        }
+    }
+}
+
+/// How a Newton solve ended.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case", tag = "status", content = "reason")]
+pub enum NewtonStatus {
+    /// The residual is below the tolerance.
+    Converged,
+    /// The iteration limit was reached.
+    MaxIterations,
+    /// The Newton matrix is singular (or the line search found no descent).
+    Singular,
+    /// The step map failed at the current iterate (and no damped step
+    /// recovered).
+    StepFailed(FailureReason),
+}
+
+impl NewtonStatus {
+    /// Name in output tables: `converged`, `max_iterations`, `singular`,
+    /// `step_failed`.
+    pub fn name(&self) -> &'static str {
+        match self {
+            NewtonStatus::Converged => "converged",
+            NewtonStatus::MaxIterations => "max_iterations",
+            NewtonStatus::Singular => "singular",
+            NewtonStatus::StepFailed(_) => "step_failed",
+        }
+    }
+}
+
+/// Options of [`crate::find_fixed_point`].
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct FixedPointOptions {
+    /// Integration tolerances and failure limits. Default: rtol = atol = 1e-10.
+    pub sim: SimOptions,
+    /// Convergence when the largest component of `P(z) - z` is below this;
+    /// default 1e-9.
+    pub tol: f64,
+    /// Newton iteration limit; default 30.
+    pub max_iter: usize,
+    /// Jacobian method; default variational.
+    pub jacobian: JacobianMethod,
+    /// Relative step of the finite-difference Jacobian; default 1e-5.
+    pub fd_step: f64,
+    /// Formulation; default auto.
+    pub mode: FixedPointMode,
+    /// Steps simulated from the seed before Newton starts, to get near the
+    /// gait; default 0 (the sweep and CLI raise it for cold starts).
+    pub seed_steps: usize,
+    /// A multiplier counts as stable when its modulus is below `1 - this`;
+    /// default 1e-6.
+    pub stability_margin: f64,
+    /// Length of the probe walk from the seed that documents a failed
+    /// solve (steps survived, speed drift); default 20.
+    pub probe_steps: usize,
+}
+
+impl Default for FixedPointOptions {
+    fn default() -> Self {
+        let mut sim = SimOptions::default();
+        sim.integrator.rtol = 1e-10;
+        sim.integrator.atol = 1e-10;
+        Self {
+            sim,
+            tol: 1e-9,
+            max_iter: 30,
+            jacobian: JacobianMethod::Variational,
+            fd_step: 1e-5,
+            mode: FixedPointMode::Auto,
+            seed_steps: 0,
+            stability_margin: 1e-6,
+            probe_steps: 20,
+        }
+    }
+}
+
+/// Why no fixed point was found, with the evidence.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct NoFixedPointEvidence {
+    /// Steps survived from the seed (up to the probe length).
+    pub steps_survived: usize,
+    /// The failure that ended the probe walk, if it ended.
+    pub failure: Option<FailureReason>,
+    /// Mean change of the section speed per step over the probe walk, m/s.
+    pub speed_drift_per_step: f64,
+}
+
+/// A fixed point of the step map (or the attempt to find one).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct FixedPoint {
+    /// How the solve ended.
+    pub status: NewtonStatus,
+    /// Formulation used.
+    pub formulation: Formulation,
+    /// The last iterate (the gait when converged).
+    pub z: SectionState,
+    /// `P(z) - z`, all five components.
+    pub residuals: [f64; 5],
+    /// Largest |component| of `residuals`.
+    pub residual: f64,
+    /// Newton iterations.
+    pub iterations: usize,
+    /// Step-map evaluations (plain and augmented) including seeding.
+    pub map_evaluations: usize,
+    /// Right-hand-side evaluations of the integrator (augmented ones count
+    /// once).
+    pub rhs_evaluations: u64,
+    /// All five multipliers (eigenvalues of `DP` at `z`), by decreasing
+    /// modulus. Zero when not converged.
+    pub multipliers: [Multiplier; 5],
+    /// The multiplier along the family (family formulation only).
+    pub trivial_multiplier: Option<Multiplier>,
+    /// Largest modulus among the other multipliers.
+    pub max_nontrivial: f64,
+    /// `max_nontrivial < 1 - stability_margin` and converged.
+    pub stable: bool,
+    /// Gait descriptors of one step from `z` (when converged).
+    pub metrics: Option<StepMetrics>,
+    /// When not converged: what a probe walk from the seed shows.
+    pub evidence: Option<NoFixedPointEvidence>,
+}

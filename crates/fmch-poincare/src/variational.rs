@@ -1,0 +1,250 @@
+//! The Jacobian `DP` of the step map from the variational equations with
+//! saltation matrices, in one augmented integration.
+//!
+//! The extended state is `Q = (q, x_B)`: the six CoM/trunk states and the
+//! foot of leg B, which is constant in time but set at touchdown from the
+//! state there. Along each phase the sensitivity `Phi = dQ/dz` (7 x 5)
+//! obeys `Phi' = DF(Q) Phi`, evaluated exactly with forward-mode dual
+//! numbers (one dual evaluation of the vector field gives `DF Phi`). At an
+//! event with guard `g(Q) = 0`, reset `Q+ = R(Q-)` and fields `F-`, `F+`,
+//! the sensitivity jumps by the saltation matrix
+//!
+//! ```text
+//! Phi+ = DR Phi- + (F+ - DR F-) (Dg Phi-) / (Dg F-)
+//! ```
+//!
+//! (Aizerman & Gantmacher 1958; e.g. Leine & Nijmeijer, *Dynamics and
+//! Bifurcations of Non-Smooth Mechanical Systems*, 2004, Sec. 7.4). At
+//! touchdown `R` sets `x_B = x_h + sqrt(l0^2 - y_h^2)`; at takeoff `R` is the
+//! identity; at the final section only the time correction
+//! `Phi - F (Dh Phi) / (Dh F)` applies. Finally `z' = (y - r_h sin phi, x',
+//! y', phi, phi')` is differentiated.
+
+use fmch_model::{
+    Dual, FailureReason, Phase, PhaseProblem, Problem, Scalar, SectionState, StepFailure,
+    integrate, integrator::Direction,
+};
+
+use crate::map::StepMap;
+
+const NQ: usize = 7;
+const NZ: usize = 5;
+const NA: usize = NQ + NQ * NZ;
+
+struct VarProblem<'a> {
+    phase: PhaseProblem<'a>,
+}
+
+#[inline]
+fn phi_row(y: &[f64; NA], i: usize) -> [f64; NZ] {
+    let mut r = [0.0; NZ];
+    r.copy_from_slice(&y[NQ + NZ * i..NQ + NZ * (i + 1)]);
+    r
+}
+
+impl Problem<NA, 5> for VarProblem<'_> {
+    fn rhs(&self, _t: f64, y: &[f64; NA]) -> [f64; NA] {
+        let mut q = [Dual::<NZ>::cst(0.0); 6];
+        for (i, qi) in q.iter_mut().enumerate() {
+            *qi = Dual::new(y[i], phi_row(y, i));
+        }
+        let foot_b = Dual::new(y[6], phi_row(y, 6));
+        let f = self.phase.rhs_generic(&q, foot_b);
+        let mut dy = [0.0; NA];
+        for i in 0..6 {
+            dy[i] = f[i].v;
+            dy[NQ + NZ * i..NQ + NZ * (i + 1)].copy_from_slice(&f[i].d);
+        }
+        dy
+    }
+    fn events(&self, t: f64, y: &[f64; NA]) -> [f64; 5] {
+        let q: [f64; 6] = y[..6].try_into().expect("6 states");
+        self.phase.events(t, &q)
+    }
+    fn directions(&self) -> [Direction; 5] {
+        self.phase.directions()
+    }
+    fn error_dims(&self) -> usize {
+        6
+    }
+}
+
+/// Gradient of a scalar function of `(q, x_B)` by dual numbers.
+fn gradient<F: Fn(&[Dual<NQ>; 6], Dual<NQ>) -> Dual<NQ>>(
+    q: &[f64; 6],
+    foot_b: f64,
+    f: F,
+) -> [f64; NQ] {
+    let mut qd = [Dual::<NQ>::cst(0.0); 6];
+    for (i, qi) in qd.iter_mut().enumerate() {
+        *qi = Dual::var(q[i], i);
+    }
+    f(&qd, Dual::var(foot_b, 6)).d
+}
+
+fn dot<const K: usize>(a: &[f64; K], b: &[f64; K]) -> f64 {
+    a.iter().zip(b).map(|(x, y)| x * y).sum()
+}
+
+/// `Dg Phi` (1 x 5) for a gradient over the extended state.
+fn grad_phi(g: &[f64; NQ], y: &[f64; NA]) -> [f64; NZ] {
+    let mut out = [0.0; NZ];
+    for i in 0..NQ {
+        let row = phi_row(y, i);
+        for j in 0..NZ {
+            out[j] += g[i] * row[j];
+        }
+    }
+    out
+}
+
+/// Adds `a (x) b / s` to the `q` rows of `Phi` (a rank-one saltation update).
+fn rank_one(y: &mut [f64; NA], a: &[f64; 6], b: &[f64; NZ], s: f64) {
+    for i in 0..6 {
+        for j in 0..NZ {
+            y[NQ + NZ * i + j] += a[i] * b[j] / s;
+        }
+    }
+}
+
+impl StepMap {
+    /// `P(z)` and `DP(z)` from one integration of the variational equations
+    /// with saltation matrices at touchdown, takeoff and the section.
+    pub fn jacobian_variational(
+        &mut self,
+        z: &[f64; 5],
+    ) -> Result<([f64; 5], [[f64; 5]; 5]), StepFailure> {
+        self.variational_evaluations += 1;
+        let model = self.model;
+        let opts = self.opts;
+        let zs = SectionState::from_array(*z);
+        let q0 = zs.to_q(model.r_h, 0.0);
+        let fail = |reason, phase, t, q| StepFailure {
+            reason,
+            phase,
+            t,
+            q,
+            integrator_error: None,
+        };
+        let mut y = [0.0; NA];
+        y[..6].copy_from_slice(&q0);
+        let (s, c) = z[3].sin_cos();
+        // dQ0/dz: x = r_h cos phi, y = y_h + r_h sin phi, the rest identity.
+        let rows: [[f64; NZ]; 6] = [
+            [0.0, 0.0, 0.0, -model.r_h * s, 0.0],
+            [1.0, 0.0, 0.0, model.r_h * c, 0.0],
+            [0.0, 0.0, 0.0, 1.0, 0.0],
+            [0.0, 1.0, 0.0, 0.0, 0.0],
+            [0.0, 0.0, 1.0, 0.0, 0.0],
+            [0.0, 0.0, 0.0, 0.0, 1.0],
+        ];
+        for (i, r) in rows.iter().enumerate() {
+            y[NQ + NZ * i..NQ + NZ * (i + 1)].copy_from_slice(r);
+        }
+        let mut phase = PhaseProblem {
+            model: &model,
+            limits: &opts.limits,
+            phase: Phase::SingleSupportA,
+            foot_a: 0.0,
+            foot_b: f64::NAN,
+        };
+        let mut t = 0.0;
+        let mut h = self.h_hint;
+        for ph in [
+            Phase::SingleSupportA,
+            Phase::DoubleSupport,
+            Phase::SingleSupportB,
+        ] {
+            phase.phase = ph;
+            let q_start: [f64; 6] = y[..6].try_into().expect("6");
+            if !q_start.iter().all(|v| v.is_finite()) {
+                return Err(fail(FailureReason::InvalidState, ph, t, q_start));
+            }
+            fmch_model::walk::check_entry(&phase, t, &q_start)?;
+            let prob = VarProblem { phase };
+            let stop = integrate(
+                &prob,
+                t,
+                y,
+                opts.limits.t_max,
+                h,
+                &opts.integrator,
+                &mut self.stats,
+                |_| {},
+            )
+            .map_err(|e| StepFailure {
+                reason: FailureReason::IntegratorFailure,
+                phase: ph,
+                t,
+                q: y[..6].try_into().expect("6"),
+                integrator_error: Some(e),
+            })?;
+            let qv: [f64; 6] = stop.y[..6].try_into().expect("6");
+            match stop.event {
+                Some(fmch_model::walk::EV_PRIMARY) => {}
+                Some(k) => {
+                    return Err(fail(fmch_model::walk::event_failure(ph, k), ph, stop.t, qv));
+                }
+                None => return Err(fail(FailureReason::NoMidStance, ph, stop.t, qv)),
+            }
+            t = stop.t;
+            h = Some(stop.h_next);
+            y = stop.y;
+            let fb = y[6];
+            let f_minus = phase.rhs_generic(&qv, fb);
+            let g = gradient(&qv, fb, |q, b| phase.primary_guard(q, b));
+            let dg_f = dot(&g[..6].try_into().expect("6"), &f_minus);
+            let dg_phi = grad_phi(&g, &y);
+            match ph {
+                Phase::SingleSupportA => {
+                    let foot = model.touchdown_foot(&qv);
+                    let dfoot = gradient(&qv, 0.0, |q, _| model.touchdown_foot(q));
+                    let dfoot6: [f64; 6] = dfoot[..6].try_into().expect("6");
+                    // x_B row: Dfoot Phi_q - (Dfoot F-) (Dg Phi) / (Dg F-).
+                    let dfoot_phi = grad_phi(&dfoot, &y);
+                    let dfoot_f = dot(&dfoot6, &f_minus);
+                    for j in 0..NZ {
+                        y[NQ + NZ * 6 + j] = dfoot_phi[j] - dfoot_f * dg_phi[j] / dg_f;
+                    }
+                    y[6] = foot;
+                    phase.foot_b = foot;
+                    let f_plus = PhaseProblem {
+                        phase: Phase::DoubleSupport,
+                        ..phase
+                    }
+                    .rhs_generic(&qv, foot);
+                    let diff: [f64; 6] = std::array::from_fn(|i| f_plus[i] - f_minus[i]);
+                    rank_one(&mut y, &diff, &dg_phi, dg_f);
+                }
+                Phase::DoubleSupport => {
+                    let f_plus = PhaseProblem {
+                        phase: Phase::SingleSupportB,
+                        ..phase
+                    }
+                    .rhs_generic(&qv, fb);
+                    let diff: [f64; 6] = std::array::from_fn(|i| f_plus[i] - f_minus[i]);
+                    rank_one(&mut y, &diff, &dg_phi, dg_f);
+                }
+                Phase::SingleSupportB => {
+                    // The step ends on the section: time correction only.
+                    let neg: [f64; 6] = std::array::from_fn(|i| -f_minus[i]);
+                    rank_one(&mut y, &neg, &dg_phi, dg_f);
+                }
+            }
+        }
+        let q_end: [f64; 6] = y[..6].try_into().expect("6");
+        let next = SectionState::from_q(&q_end, model.r_h).to_array();
+        let (_, c_end) = q_end[2].sin_cos();
+        let row = |i| phi_row(&y, i);
+        let (ry, rphi) = (row(1), row(2));
+        let mut dp = [[0.0; 5]; 5];
+        for j in 0..NZ {
+            dp[0][j] = ry[j] - model.r_h * c_end * rphi[j];
+        }
+        dp[1] = row(3);
+        dp[2] = row(4);
+        dp[3] = rphi;
+        dp[4] = row(5);
+        Ok((next, dp))
+    }
+}
