@@ -1,1 +1,61 @@
-//! stub
+//! # fmch-sweep: parallel, resumable parameter sweeps to Parquet
+//!
+//! Explores the parameter space of the FMCH walking model: a TOML spec
+//! names axes over any model parameter (and the section speed), the hip
+//! controllers and the analysis; the driver computes every point with rayon
+//! and streams the rows to Parquet part files that pandas, polars, DuckDB
+//! and MATLAB read.
+//!
+//! ## Run a sweep
+//!
+//! ```no_run
+//! use fmch_sweep::{NoProgress, RunOptions, Spec, run};
+//! let spec = Spec::from_file("sweeps/paper-table2.toml")?;
+//! let summary = run(&spec, &RunOptions { threads: Some(2), ..Default::default() }, &NoProgress)?;
+//! println!("{summary}");
+//! # Ok::<(), fmch_sweep::SweepError>(())
+//! ```
+//!
+//! Killed runs resume where they stopped and give the same table; a changed
+//! spec on an existing folder is refused unless `fresh` is set. `shard`
+//! splits the parts among SLURM array tasks writing into one folder.
+//!
+//! ## Modules
+//!
+//! * [`spec`]: the TOML format ([`Spec`], [`Axis`], [`Sample`],
+//!   [`Analysis`]) and its validation ([`SpecError`] names file and key).
+//! * [`sample`]: seeded Latin hypercube and Halton samples of a box.
+//! * [`plan`]: the canonical order of points, chunks (warm-start runs along
+//!   the fastest axis) and parts (one Parquet file each).
+//! * [`analysis`]: the `fixed-points` and `survival` analyses and their rows.
+//! * [`table`]: the output schemas, every column with its unit.
+//! * [`output`]: atomic part files, manifests, shards.
+//! * [`run`](mod@run): the driver ([`run()`], [`RunOptions`], [`Summary`],
+//!   [`Progress`]).
+//! * [`hash`]: FNV-1a 64 of the spec's canonical form.
+//!
+//! The output schema with units is documented in `docs/sweep.md`.
+//!
+//! ## Reference
+//! M. A. Sharbafi and A. Seyfarth, "FMCH: a new model for human-like postural
+//! control in walking" (parameter ranges of Table II).
+
+#![warn(missing_docs)]
+
+pub mod analysis;
+pub mod error;
+pub mod hash;
+pub mod output;
+pub mod plan;
+pub mod run;
+pub mod sample;
+pub mod spec;
+pub mod table;
+
+pub use analysis::Counts;
+pub use error::{SpecError, SweepError};
+pub use output::{Manifest, Shard, TOOL_VERSION};
+pub use plan::{Plan, Point};
+pub use run::{NoProgress, Progress, RunOptions, Summary, run};
+pub use sample::SampleMethod;
+pub use spec::{Analysis, Axis, Layout, Sample, Spec};

@@ -1,0 +1,342 @@
+//! `fmch continue`: follow the gait family in speed, write one row per
+//! point to Parquet and plot the largest nontrivial multiplier against speed.
+
+use crate::args::ModelArgs;
+use crate::error::user;
+use crate::fixed_point_cmd::NewtonArgs;
+use crate::output::{check_output_path, print_stdout, write_atomically, write_batch_parquet};
+use crate::plot::register_font;
+use anyhow::anyhow;
+use arrow_array::{ArrayRef, BooleanArray, Float64Array, Int64Array, RecordBatch, StringArray};
+use arrow_schema::{DataType, Field, Schema};
+use clap::Args;
+use fmch_poincare::{Continuation, ContinuationOptions, ContinuationPoint, continue_in_speed};
+use parquet::file::metadata::KeyValue;
+use plotters::prelude::*;
+use std::fmt::Write as _;
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+
+/// Arguments of `fmch continue`.
+#[derive(Debug, Clone, Args)]
+pub struct ContinueArgs {
+    /// Model parameters, options and the config file.
+    #[command(flatten)]
+    pub model: ModelArgs,
+    /// Newton options.
+    #[command(flatten)]
+    pub newton: NewtonArgs,
+    /// Start speed, m/s (the gait there is found from the paper's initial
+    /// condition)
+    #[arg(long, default_value_t = 1.0)]
+    pub from: f64,
+    /// Target speed(s), m/s; give it twice to go both ways
+    #[arg(long = "to", num_args = 1, default_values_t = [0.4, 1.4])]
+    pub to: Vec<f64>,
+    /// First speed step, m/s
+    #[arg(long, default_value_t = 0.02)]
+    pub step: f64,
+    /// Smallest speed step before a direction ends, m/s
+    #[arg(long, default_value_t = 1e-3)]
+    pub min_step: f64,
+    /// Largest speed step, m/s
+    #[arg(long, default_value_t = 0.05)]
+    pub max_step: f64,
+    /// Output table
+    #[arg(
+        long,
+        value_name = "FILE.parquet",
+        default_value = "results/continuation.parquet"
+    )]
+    pub out: PathBuf,
+    /// Output plot of the largest nontrivial multiplier against speed
+    #[arg(
+        long,
+        value_name = "FILE.png",
+        default_value = "results/continuation.png"
+    )]
+    pub plot: PathBuf,
+}
+
+/// Runs `fmch continue`.
+pub fn run(args: ContinueArgs) -> anyhow::Result<()> {
+    let (params, sim) = args.model.resolve()?;
+    for p in [&args.out, &args.plot] {
+        if let Some(dir) = p.parent()
+            && !dir.as_os_str().is_empty()
+            && !dir.exists()
+            && dir == Path::new("results")
+        {
+            std::fs::create_dir_all(dir)
+                .map_err(|e| user(format!("cannot create `{}`: {e}", dir.display())))?;
+        }
+    }
+    check_output_path(&args.out, "--out", &["parquet", "pq"])?;
+    check_output_path(&args.plot, "--plot", &["png"])?;
+    let opts = ContinuationOptions {
+        fixed_point: args.newton.options(&args.model, sim),
+        step: args.step,
+        min_step: args.min_step,
+        max_step: args.max_step,
+        ..Default::default()
+    };
+    let t0 = std::time::Instant::now();
+    let c = continue_in_speed(&params, args.from, &args.to, &opts).map_err(|e| {
+        user(format!(
+            "invalid value `{}` = {}: must be {} (set by --{})",
+            e.field,
+            e.value,
+            e.expected.trim_start_matches("must be "),
+            e.field.replace('_', "-")
+        ))
+    })?;
+    let wall = t0.elapsed().as_secs_f64();
+    print_stdout(&summary(&c, wall));
+    let meta = vec![
+        KeyValue::new("fmch.tool".into(), "fmch continue".to_string()),
+        KeyValue::new("fmch.version".into(), env!("CARGO_PKG_VERSION").to_string()),
+        KeyValue::new("fmch.params".into(), serde_json::to_string(&params)?),
+        KeyValue::new("fmch.options".into(), serde_json::to_string(&opts)?),
+        KeyValue::new(
+            "fmch.crossings".into(),
+            serde_json::to_string(&c.crossings)?,
+        ),
+        KeyValue::new("fmch.ends".into(), serde_json::to_string(&c.ends)?),
+    ];
+    write_batch_parquet(&args.out, &table(&c.points)?, meta)?;
+    eprintln!("wrote {} rows to {}", c.points.len(), args.out.display());
+    register_font()?;
+    write_atomically(&args.plot, |tmp| draw(tmp, &c, &params))
+        .map_err(|e| anyhow!("writing plot `{}`: {e:#}", args.plot.display()))?;
+    eprintln!("wrote plot to {}", args.plot.display());
+    Ok(())
+}
+
+fn summary(c: &Continuation, wall: f64) -> String {
+    let mut s = String::new();
+    let _ = writeln!(
+        s,
+        "{:>8} {:>10} {:>10} {:>9} {:>8} {:>6}",
+        "speed", "y_h", "dphi", "max|lam|", "trivial", "stable"
+    );
+    for p in &c.points {
+        let fp = &p.fixed_point;
+        let _ = writeln!(
+            s,
+            "{:>8.4} {:>10.6} {:>10.5} {:>9.5} {:>8.5} {:>6}",
+            p.speed,
+            fp.z.y_h,
+            fp.z.dphi,
+            fp.max_nontrivial,
+            fp.trivial_multiplier.map(|m| m.re).unwrap_or(f64::NAN),
+            if fp.stable { "yes" } else { "no" }
+        );
+    }
+    for x in &c.crossings {
+        let _ = writeln!(
+            s,
+            "crossing at {:.4} m/s (between {:.4} and {:.4}): {} multiplier, {} with increasing speed",
+            x.speed,
+            x.between.0,
+            x.between.1,
+            x.kind.name(),
+            if x.destabilising_with_speed {
+                "losing stability"
+            } else {
+                "gaining stability"
+            }
+        );
+    }
+    for (target, why) in &c.ends {
+        let _ = writeln!(s, "towards {target} m/s: {why}");
+    }
+    let stable: Vec<f64> = c
+        .points
+        .iter()
+        .filter(|p| p.fixed_point.stable)
+        .map(|p| p.speed)
+        .collect();
+    if let (Some(lo), Some(hi)) = (stable.first(), stable.last()) {
+        let _ = writeln!(s, "stable gaits found between {lo:.4} and {hi:.4} m/s");
+    }
+    let _ = writeln!(s, "{} points in {:.2} s", c.points.len(), wall);
+    s
+}
+
+/// One row per point; columns documented in the README.
+fn table(points: &[ContinuationPoint]) -> anyhow::Result<RecordBatch> {
+    let mut fields = vec![];
+    let mut cols: Vec<ArrayRef> = vec![];
+    let mut f64col = |name: &str, v: Vec<f64>| {
+        fields.push(Field::new(name, DataType::Float64, false));
+        cols.push(Arc::new(Float64Array::from(v)));
+    };
+    let fp = |p: &ContinuationPoint| p.fixed_point;
+    f64col("speed", points.iter().map(|p| p.speed).collect());
+    f64col("y_h", points.iter().map(|p| fp(p).z.y_h).collect());
+    f64col("vx", points.iter().map(|p| fp(p).z.vx).collect());
+    f64col("vy", points.iter().map(|p| fp(p).z.vy).collect());
+    f64col("phi", points.iter().map(|p| fp(p).z.phi).collect());
+    f64col("dphi", points.iter().map(|p| fp(p).z.dphi).collect());
+    f64col("residual", points.iter().map(|p| fp(p).residual).collect());
+    for k in 0..5 {
+        f64col(
+            &format!("mult{}_re", k + 1),
+            points.iter().map(|p| fp(p).multipliers[k].re).collect(),
+        );
+        f64col(
+            &format!("mult{}_im", k + 1),
+            points.iter().map(|p| fp(p).multipliers[k].im).collect(),
+        );
+        f64col(
+            &format!("mult{}_abs", k + 1),
+            points.iter().map(|p| fp(p).multipliers[k].abs()).collect(),
+        );
+    }
+    let triv = |p: &ContinuationPoint| fp(p).trivial_multiplier.unwrap_or_default();
+    f64col("trivial_re", points.iter().map(|p| triv(p).re).collect());
+    f64col("trivial_im", points.iter().map(|p| triv(p).im).collect());
+    f64col(
+        "max_nontrivial",
+        points.iter().map(|p| fp(p).max_nontrivial).collect(),
+    );
+    let m = |p: &ContinuationPoint| fp(p).metrics.unwrap_or_default();
+    f64col(
+        "step_length",
+        points.iter().map(|p| m(p).step_length).collect(),
+    );
+    f64col("step_time", points.iter().map(|p| m(p).step_time).collect());
+    f64col(
+        "ds_fraction",
+        points.iter().map(|p| m(p).ds_fraction).collect(),
+    );
+    f64col(
+        "mean_speed",
+        points.iter().map(|p| m(p).mean_speed).collect(),
+    );
+    f64col(
+        "hip_work_positive",
+        points.iter().map(|p| m(p).hip_work_positive).collect(),
+    );
+    f64col(
+        "peak_torque_total",
+        points.iter().map(|p| m(p).peak_torque_total).collect(),
+    );
+    fields.push(Field::new("stable", DataType::Boolean, false));
+    cols.push(Arc::new(BooleanArray::from(
+        points.iter().map(|p| fp(p).stable).collect::<Vec<_>>(),
+    )));
+    fields.push(Field::new("status", DataType::Utf8, false));
+    cols.push(Arc::new(StringArray::from(
+        points
+            .iter()
+            .map(|p| fp(p).status.name())
+            .collect::<Vec<_>>(),
+    )));
+    fields.push(Field::new("iterations", DataType::Int64, false));
+    cols.push(Arc::new(Int64Array::from(
+        points
+            .iter()
+            .map(|p| fp(p).iterations as i64)
+            .collect::<Vec<_>>(),
+    )));
+    fields.push(Field::new("map_evaluations", DataType::Int64, false));
+    cols.push(Arc::new(Int64Array::from(
+        points
+            .iter()
+            .map(|p| fp(p).map_evaluations as i64)
+            .collect::<Vec<_>>(),
+    )));
+    Ok(RecordBatch::try_new(Arc::new(Schema::new(fields)), cols)?)
+}
+
+fn draw(file: &Path, c: &Continuation, params: &fmch_model::Params) -> anyhow::Result<()> {
+    let e = |err: &dyn std::fmt::Display| anyhow!("{err}");
+    let root = BitMapBackend::new(file, (1000, 600)).into_drawing_area();
+    root.fill(&WHITE).map_err(|x| e(&x))?;
+    let pts: Vec<(f64, f64)> = c
+        .points
+        .iter()
+        .map(|p| (p.speed, p.fixed_point.max_nontrivial))
+        .collect();
+    let (vlo, vhi) = pts
+        .iter()
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), (v, _)| {
+            (a.min(*v), b.max(*v))
+        });
+    let (vlo, vhi) = if vlo.is_finite() {
+        (vlo - 0.02, vhi + 0.02)
+    } else {
+        (0.0, 2.0)
+    };
+    let ymax = pts.iter().map(|p| p.1).fold(1.1f64, f64::max).min(3.0);
+    let ymin = (pts.iter().map(|p| p.1).fold(0.9f64, f64::min) - 0.05).max(0.0);
+    let mut chart = ChartBuilder::on(&root)
+        .caption(
+            format!(
+                "Largest nontrivial Floquet multiplier along the gait family ({})",
+                params.hip.name()
+            ),
+            ("sans-serif", 20),
+        )
+        .margin(15)
+        .x_label_area_size(50)
+        .y_label_area_size(70)
+        .build_cartesian_2d(vlo..vhi, ymin..ymax * 1.05)
+        .map_err(|x| e(&x))?;
+    chart
+        .configure_mesh()
+        .x_desc("section speed x' at mid-stance [m/s]")
+        .y_desc("max nontrivial |lambda|")
+        .label_style(("sans-serif", 14))
+        .draw()
+        .map_err(|x| e(&x))?;
+    chart
+        .draw_series(LineSeries::new(
+            [(vlo, 1.0), (vhi, 1.0)],
+            BLACK.mix(0.5).stroke_width(1),
+        ))
+        .map_err(|x| e(&x))?
+        .label("unit circle |lambda| = 1")
+        .legend(|(x, y)| PathElement::new([(x, y), (x + 20, y)], BLACK.mix(0.5)));
+    chart
+        .draw_series(LineSeries::new(pts.iter().copied(), BLUE.stroke_width(2)))
+        .map_err(|x| e(&x))?
+        .label("max nontrivial |lambda|")
+        .legend(|(x, y)| PathElement::new([(x, y), (x + 20, y)], BLUE.stroke_width(2)));
+    chart
+        .draw_series(pts.iter().map(|&(v, m)| {
+            Circle::new(
+                (v, m.min(ymax)),
+                3,
+                if m < 1.0 { BLUE.filled() } else { RED.filled() },
+            )
+        }))
+        .map_err(|x| e(&x))?;
+    for (i, x) in c.crossings.iter().enumerate() {
+        let dy = (0.04 + 0.05 * (i % 2) as f64) * (ymax - ymin);
+        chart
+            .draw_series(std::iter::once(Cross::new(
+                (x.speed, 1.0),
+                8,
+                RED.stroke_width(2),
+            )))
+            .map_err(|x| e(&x))?;
+        chart
+            .draw_series(std::iter::once(Text::new(
+                x.kind.name().to_string(),
+                (x.speed, 1.0 + dy),
+                ("sans-serif", 14).into_font().color(&RED),
+            )))
+            .map_err(|x| e(&x))?;
+    }
+    chart
+        .configure_series_labels()
+        .background_style(WHITE.mix(0.8))
+        .border_style(BLACK)
+        .label_font(("sans-serif", 14))
+        .draw()
+        .map_err(|x| e(&x))?;
+    root.present().map_err(|x| e(&x))?;
+    Ok(())
+}

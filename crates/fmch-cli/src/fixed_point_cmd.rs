@@ -1,0 +1,265 @@
+//! `fmch fixed-point`: find the periodic gait of one parameter set at a
+//! section speed, with its Floquet multipliers, and print it (text or JSON).
+
+use crate::args::{InitialArgs, ModelArgs};
+use crate::error::user;
+use crate::output::print_stdout;
+use clap::{Args, ValueEnum};
+use fmch_model::SectionState;
+use fmch_poincare::{
+    FixedPoint, FixedPointMode, FixedPointOptions, JacobianMethod, NewtonStatus, Seed,
+    find_fixed_point,
+};
+use std::fmt::Write as _;
+
+/// The Jacobian method, as a flag value.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum JacobianArg {
+    /// Variational equations with saltation matrices.
+    Variational,
+    /// Central finite differences.
+    Fd,
+}
+
+/// The formulation, as a flag value.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum ModeArg {
+    /// Family when the hip rest angle is zero, isolated otherwise.
+    Auto,
+    /// Speed prescribed, four unknowns.
+    Family,
+    /// Five unknowns.
+    Isolated,
+}
+
+/// Newton options shared by `fixed-point` and `continue`.
+#[derive(Debug, Clone, Args)]
+pub struct NewtonArgs {
+    /// Convergence tolerance on the largest component of P(z) - z, in (0, 1)
+    #[arg(long, default_value_t = 1e-9)]
+    pub tol: f64,
+    /// Newton iteration limit, 1 to 1000
+    #[arg(long, default_value_t = 30)]
+    pub max_iter: usize,
+    /// How DP is computed
+    #[arg(long, value_enum, default_value_t = JacobianArg::Variational)]
+    pub jacobian: JacobianArg,
+    /// Fixed-point formulation
+    #[arg(long, value_enum, default_value_t = ModeArg::Auto)]
+    pub mode: ModeArg,
+}
+
+impl NewtonArgs {
+    /// Newton options with the integrator options of the model flags (the
+    /// solver's default tolerance 1e-10 unless --rtol/--atol are given).
+    pub fn options(&self, model: &ModelArgs, sim: fmch_model::SimOptions) -> FixedPointOptions {
+        let mut o = FixedPointOptions {
+            tol: self.tol,
+            max_iter: self.max_iter,
+            ..Default::default()
+        };
+        let mut sim = sim;
+        if model.rtol.is_none() {
+            sim.integrator.rtol = o.sim.integrator.rtol;
+        }
+        if model.atol.is_none() {
+            sim.integrator.atol = o.sim.integrator.atol;
+        }
+        o.sim = sim;
+        o.jacobian = match self.jacobian {
+            JacobianArg::Variational => JacobianMethod::Variational,
+            JacobianArg::Fd => JacobianMethod::FiniteDifference,
+        };
+        o.mode = match self.mode {
+            ModeArg::Auto => FixedPointMode::Auto,
+            ModeArg::Family => FixedPointMode::Family,
+            ModeArg::Isolated => FixedPointMode::Isolated,
+        };
+        o
+    }
+}
+
+/// Arguments of `fmch fixed-point`.
+#[derive(Debug, Clone, Args)]
+pub struct FixedPointArgs {
+    /// Model parameters, options and the config file.
+    #[command(flatten)]
+    pub model: ModelArgs,
+    /// The seed state; its `--vx` (alias `--speed`, default 1 m/s) is the
+    /// section speed of the gait sought.
+    #[command(flatten)]
+    pub initial: InitialArgs,
+    /// Newton options.
+    #[command(flatten)]
+    pub newton: NewtonArgs,
+    /// Steps walked from the seed before Newton starts, 0 to 10000
+    #[arg(long, default_value_t = 30)]
+    pub seed_steps: usize,
+    /// Print one JSON object instead of text
+    #[arg(long)]
+    pub json: bool,
+}
+
+/// Runs `fmch fixed-point`.
+pub fn run(args: FixedPointArgs) -> anyhow::Result<()> {
+    let (params, sim, z0) = args.model.resolve_with_initial(&args.initial)?;
+    let mut opts = args.newton.options(&args.model, sim);
+    opts.seed_steps = args.seed_steps;
+    let speed = z0.vx;
+    let seed = if z0
+        == (SectionState {
+            vx: speed,
+            ..SectionState::default()
+        }) {
+        Seed::Paper
+    } else {
+        Seed::State(z0)
+    };
+    let t0 = std::time::Instant::now();
+    let fp = find_fixed_point(&params, speed, &seed, &opts).map_err(|e| {
+        let flag = format!("--{}", e.field.replace('_', "-"));
+        user(format!(
+            "invalid value `{}` = {}: must be {} (set by {flag})",
+            e.field,
+            e.value,
+            e.expected.trim_start_matches("must be ")
+        ))
+    })?;
+    let wall = t0.elapsed().as_secs_f64();
+    if args.json {
+        print_stdout(&format!(
+            "{}\n",
+            serde_json::to_string_pretty(&json(&fp, speed, wall))?
+        ));
+    } else {
+        print_stdout(&text(&fp, speed, wall));
+    }
+    Ok(())
+}
+
+/// The JSON object of a result.
+pub fn json(fp: &FixedPoint, speed: f64, wall: f64) -> serde_json::Value {
+    let pair = |m: &fmch_poincare::Multiplier| serde_json::json!([m.re, m.im]);
+    let num = |x: f64| {
+        if x.is_finite() {
+            serde_json::json!(x)
+        } else {
+            serde_json::Value::Null
+        }
+    };
+    let failure = match fp.status {
+        NewtonStatus::StepFailed(r) => Some(r.name()),
+        _ => None,
+    };
+    let converged = fp.status == NewtonStatus::Converged;
+    serde_json::json!({
+        "status": fp.status.name(),
+        "failure_reason": failure,
+        "formulation": fp.formulation.name(),
+        "speed": speed,
+        "z": {
+            "y_h": fp.z.y_h, "vx": fp.z.vx, "vy": fp.z.vy, "phi": fp.z.phi, "dphi": fp.z.dphi,
+        },
+        "residual": num(fp.residual),
+        "residuals": fp.residuals.iter().map(|&r| num(r)).collect::<Vec<_>>(),
+        "iterations": fp.iterations,
+        "multipliers": if converged { fp.multipliers.iter().map(pair).collect::<Vec<_>>() } else { vec![] },
+        "multiplier_moduli": if converged { fp.multipliers.iter().map(|m| m.abs()).collect::<Vec<_>>() } else { vec![] },
+        "trivial_multiplier": fp.trivial_multiplier.as_ref().map(pair),
+        "max_nontrivial_multiplier": num(fp.max_nontrivial),
+        "stable": fp.stable,
+        "step_length": fp.metrics.map(|m| m.step_length),
+        "step_time": fp.metrics.map(|m| m.step_time),
+        "metrics": fp.metrics,
+        "evidence": fp.evidence.map(|e| serde_json::json!({
+            "steps_survived": e.steps_survived,
+            "failure": e.failure.map(|r| r.name()),
+            "speed_drift_per_step": num(e.speed_drift_per_step),
+        })),
+        "map_evaluations": fp.map_evaluations,
+        "rhs_evaluations": fp.rhs_evaluations,
+        "wall_time_s": wall,
+    })
+}
+
+fn text(fp: &FixedPoint, speed: f64, wall: f64) -> String {
+    let mut s = String::new();
+    let _ = writeln!(
+        s,
+        "fixed point at section speed {speed} m/s ({} formulation)",
+        fp.formulation.name()
+    );
+    let status = match fp.status {
+        NewtonStatus::StepFailed(r) => format!("step_failed ({r})"),
+        other => other.name().to_string(),
+    };
+    let _ = writeln!(
+        s,
+        "  status      {status} after {} Newton iterations",
+        fp.iterations
+    );
+    let z = fp.z;
+    let _ = writeln!(
+        s,
+        "  z           y_h = {:.9} m, vx = {:.9} m/s, vy = {:.3e} m/s, phi = {:.9} rad, dphi = {:.9} rad/s",
+        z.y_h, z.vx, z.vy, z.phi, z.dphi
+    );
+    let _ = writeln!(
+        s,
+        "  residual    {:.3e} (max |P(z) - z| over all five components)",
+        fp.residual
+    );
+    if fp.status == NewtonStatus::Converged {
+        let _ = writeln!(s, "  multipliers");
+        for m in &fp.multipliers {
+            let tag = if Some(*m) == fp.trivial_multiplier {
+                "  (trivial: along the gait family)"
+            } else {
+                ""
+            };
+            let _ = writeln!(
+                s,
+                "    {:+.8} {:+.8}i   |lambda| = {:.8}{tag}",
+                m.re,
+                m.im,
+                m.abs()
+            );
+        }
+        let _ = writeln!(
+            s,
+            "  stability   largest nontrivial |lambda| = {:.6}: {}",
+            fp.max_nontrivial,
+            if fp.stable { "stable" } else { "unstable" }
+        );
+        if let Some(m) = fp.metrics {
+            let _ = writeln!(
+                s,
+                "  gait        step length {:.4} m, step time {:.4} s, double support {:.1} %, mean speed {:.4} m/s, trunk {:.4}..{:.4} rad",
+                m.step_length,
+                m.step_time,
+                100.0 * m.ds_fraction,
+                m.mean_speed,
+                m.phi_min,
+                m.phi_max
+            );
+        }
+    } else if let Some(e) = fp.evidence {
+        let _ = writeln!(
+            s,
+            "  no gait     a walk from the seed survived {} steps{}; speed drift {:+.5} m/s per step",
+            e.steps_survived,
+            e.failure
+                .map(|r| format!(" and ended: {r}"))
+                .unwrap_or_default(),
+            e.speed_drift_per_step
+        );
+    }
+    let _ = writeln!(
+        s,
+        "  work        {} map evaluations, {} right-hand-side evaluations, {:.2} ms",
+        fp.map_evaluations,
+        fp.rhs_evaluations,
+        wall * 1e3
+    );
+    s
+}

@@ -1,0 +1,195 @@
+//! `fmch sweep` as a child process: kill and resume, bad specs, options.
+//! The survival analysis on small specs keeps this to seconds.
+
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output, Stdio};
+use std::time::{Duration, Instant};
+
+const FMCH: &str = env!("CARGO_BIN_EXE_fmch");
+
+/// 2 hips x 4 mu x 12 speeds = 96 points, 24 parts of 4 points, 100 steps
+/// each: about a second in debug, long enough to be killed half-way.
+const SLOW: &str = r#"
+name = "killme"
+analysis = "survival"
+hips = ["fmch", "linear"]
+[[axis]]
+name = "mu"
+values = [0.3, 0.32, 0.34, 0.36]
+[[axis]]
+name = "speed"
+linspace = { start = 0.8, stop = 1.35, num = 12 }
+[survival]
+steps = 100
+[layout]
+chunk_size = 4
+chunks_per_part = 1
+"#;
+
+fn scratch(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("fmch-cli-sweep-{}-{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+fn write_spec(dir: &Path, text: &str) -> PathBuf {
+    let p = dir.join("spec.toml");
+    std::fs::write(&p, text).unwrap();
+    p
+}
+
+fn sweep(args: &[&str]) -> Output {
+    Command::new(FMCH)
+        .arg("sweep")
+        .args(args)
+        .stdin(Stdio::null())
+        .output()
+        .unwrap()
+}
+
+fn part_files(dir: &Path) -> BTreeMap<String, Vec<u8>> {
+    match std::fs::read_dir(dir) {
+        Err(_) => BTreeMap::new(),
+        Ok(rd) => rd
+            .map(|e| e.unwrap().file_name().into_string().unwrap())
+            .filter(|n| n.starts_with("part-") && n.ends_with(".parquet"))
+            .map(|n| (n.clone(), std::fs::read(dir.join(&n)).unwrap()))
+            .collect(),
+    }
+}
+
+fn s(p: &Path) -> &str {
+    p.to_str().unwrap()
+}
+
+#[test]
+fn killed_run_resumes_to_the_same_table() {
+    let base = scratch("kill");
+    let spec = write_spec(&base, SLOW);
+    let (full, killed) = (base.join("full"), base.join("killed"));
+
+    // The reference: an uninterrupted run.
+    let o = sweep(&[s(&spec), "--out", s(&full), "--threads", "1"]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let summary = String::from_utf8_lossy(&o.stdout);
+    assert!(
+        summary.contains("killme: 96 points (96 computed, 0 resumed)"),
+        "{summary}"
+    );
+    let reference = part_files(&full.join("killme"));
+    assert_eq!(reference.len(), 24);
+
+    // Start again elsewhere, kill (SIGKILL) once a few parts exist.
+    let mut child = Command::new(FMCH)
+        .args(["sweep", s(&spec), "--out", s(&killed), "--threads", "1"])
+        .stdout(Stdio::null())
+        .stderr(Stdio::null())
+        .spawn()
+        .unwrap();
+    let dir = killed.join("killme");
+    let t0 = Instant::now();
+    while part_files(&dir).len() < 3 && t0.elapsed() < Duration::from_secs(60) {
+        std::thread::sleep(Duration::from_millis(5));
+    }
+    child.kill().unwrap();
+    child.wait().unwrap();
+    let before = part_files(&dir).len();
+    assert!(before >= 3, "no part files after 60 s");
+    // Whatever was written before the kill is complete and final.
+    for (name, bytes) in part_files(&dir) {
+        assert_eq!(
+            &bytes, &reference[&name],
+            "{name} differs from the uninterrupted run"
+        );
+    }
+
+    let o = sweep(&[s(&spec), "--out", s(&killed), "--threads", "2"]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let summary = String::from_utf8_lossy(&o.stdout);
+    if before < 24 {
+        assert!(!summary.contains(" 0 resumed"), "{summary}");
+    } else {
+        eprintln!("note: the first run finished before it was killed; resume not exercised");
+    }
+    assert!(
+        part_files(&dir) == reference,
+        "resumed table differs from the uninterrupted run"
+    );
+    let leftovers: Vec<String> = std::fs::read_dir(&dir)
+        .unwrap()
+        .map(|e| e.unwrap().file_name().into_string().unwrap())
+        .filter(|n| n.ends_with(".tmp"))
+        .collect();
+    assert!(leftovers.is_empty(), "{leftovers:?}");
+}
+
+const SMALL: &str = r#"
+name = "small"
+analysis = "survival"
+hips = ["fmch"]
+[[axis]]
+name = "mu"
+values = [0.3, 0.34]
+[survival]
+steps = 1
+"#;
+
+fn refused(text: &str, key: &str) {
+    let base = scratch(&format!("bad-{}", key.replace(['[', ']', '.'], "_")));
+    let spec = write_spec(&base, text);
+    let o = sweep(&[s(&spec), "--out", s(&base.join("out"))]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(2), "{err}");
+    assert!(err.contains(key), "error does not name `{key}`: {err}");
+    assert!(
+        err.contains("spec.toml"),
+        "error does not name the file: {err}"
+    );
+    assert!(
+        !base.join("out").exists(),
+        "work started for a refused spec"
+    );
+}
+
+#[test]
+fn bad_specs_are_refused_naming_the_key() {
+    refused(&SMALL.replace("values =", "valuez ="), "valuez");
+    refused(&SMALL.replace("[0.3, 0.34]", "[]"), "axis[mu].values");
+    refused(&SMALL.replace("[0.3, 0.34]", "[0.3, 1.34]"), "axis[mu]");
+    refused(&SMALL.replace("steps = 1", "steps = 0"), "survival.steps");
+    refused(&SMALL.replace("\"fmch\"]", "\"fmhc\"]"), "hips[0]");
+}
+
+#[test]
+fn options_and_dry_run() {
+    let base = scratch("opts");
+    let spec = write_spec(&base, SMALL);
+    let out = base.join("out");
+    let o = sweep(&[s(&spec), "--out", s(&out), "--shard", "2/2"]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("--shard"));
+    let o = sweep(&[s(&spec), "--out", s(&out), "--threads", "0"]);
+    assert_eq!(o.status.code(), Some(2));
+    let o = sweep(&[s(&spec), "--dry-run"]);
+    assert!(o.status.success());
+    assert!(String::from_utf8_lossy(&o.stdout).contains("2 points in 1 chunks and 1 parts"));
+    // An output folder that cannot be created: exit 2, a message naming it.
+    std::fs::write(base.join("file"), b"x").unwrap();
+    let o = sweep(&[s(&spec), "--out", s(&base.join("file"))]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("cannot create the output folder"));
+    // Sharded runs into one folder, then a changed spec is refused.
+    for sh in ["0/2", "1/2"] {
+        let o = sweep(&[s(&spec), "--out", s(&out), "--shard", sh]);
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    }
+    write_spec(&base, &SMALL.replace("steps = 1", "steps = 2"));
+    let o = sweep(&[s(&spec), "--out", s(&out)]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("--fresh"));
+    let o = sweep(&[s(&spec), "--out", s(&out), "--fresh"]);
+    assert!(o.status.success());
+    assert!(String::from_utf8_lossy(&o.stdout).contains("2 points (2 computed, 0 resumed)"));
+}

@@ -1,0 +1,315 @@
+//! The result folder: atomic part files, manifests, the spec copy.
+//!
+//! ```text
+//! results/<sweep name>/
+//!   _spec.toml                         the spec, as given to the first run
+//!   _manifest.json                     finished parts (unsharded runs)
+//!   _manifest-shard-<I>-of-<N>.json    finished parts of shard I of N
+//!   part-<first chunk>-<last chunk>.parquet
+//! ```
+//!
+//! Every file is written to a hidden temporary file in the same folder
+//! (`.<name>.tmp`), fsynced, renamed over the final name and the folder
+//! fsynced: a reader (or a resumed run) sees a complete file or none.
+//! Temporary files never end in `.parquet`, so `*.parquet` globs skip them;
+//! names starting with `_` or `.` are skipped by pyarrow, pandas and polars
+//! when they read the folder as a dataset.
+
+use crate::analysis::Counts;
+use crate::error::SweepError;
+use arrow_array::RecordBatch;
+use parquet::arrow::ArrowWriter;
+use parquet::basic::Compression;
+use parquet::file::metadata::KeyValue;
+use parquet::file::properties::WriterProperties;
+use serde::{Deserialize, Serialize};
+use std::fs::{self, File};
+use std::io::Write;
+use std::path::{Path, PathBuf};
+
+/// The version written to files and checked on resume.
+pub const TOOL_VERSION: &str = env!("CARGO_PKG_VERSION");
+/// The manifest format.
+pub const MANIFEST_FORMAT: u32 = 1;
+/// The name of the spec copy.
+pub const SPEC_COPY: &str = "_spec.toml";
+
+fn io<'a>(action: &'static str, path: &'a Path) -> impl FnOnce(std::io::Error) -> SweepError + 'a {
+    move |source| SweepError::Io {
+        action,
+        path: path.to_path_buf(),
+        source,
+    }
+}
+
+/// The temporary name of a file of `dir`.
+pub fn temp_path(dir: &Path, name: &str) -> PathBuf {
+    dir.join(format!(".{name}.tmp"))
+}
+
+fn sync_dir(dir: &Path) -> Result<(), SweepError> {
+    // Makes the rename durable; opening a folder read-only works on Unix.
+    #[cfg(unix)]
+    File::open(dir)
+        .and_then(|d| d.sync_all())
+        .map_err(io("sync the folder", dir))?;
+    #[cfg(not(unix))]
+    let _ = dir;
+    Ok(())
+}
+
+/// Writes a file atomically: `fill` writes the content into the temporary
+/// file and returns it; on any failure the temporary file is removed.
+fn atomic<F>(dir: &Path, name: &str, fill: F) -> Result<(), SweepError>
+where
+    F: FnOnce(File, &Path) -> Result<File, SweepError>,
+{
+    let tmp = temp_path(dir, name);
+    let dest = dir.join(name);
+    let result = (|| {
+        let f = File::create(&tmp).map_err(io("create the temporary file", &tmp))?;
+        let f = fill(f, &tmp)?;
+        f.sync_all().map_err(io("flush to disk", &tmp))?;
+        drop(f);
+        fs::rename(&tmp, &dest).map_err(io("rename the temporary file to", &dest))?;
+        sync_dir(dir)
+    })();
+    if result.is_err() {
+        let _ = fs::remove_file(&tmp);
+    }
+    result
+}
+
+/// Writes bytes atomically to `dir/name`.
+pub fn write_bytes_atomic(dir: &Path, name: &str, bytes: &[u8]) -> Result<(), SweepError> {
+    atomic(dir, name, |mut f, tmp| {
+        f.write_all(bytes).map_err(io("write", tmp))?;
+        Ok(f)
+    })
+}
+
+/// Writes one record batch as a Parquet file `dir/name`, atomically, with
+/// the key-value metadata `kv`.
+pub fn write_part_atomic(
+    dir: &Path,
+    name: &str,
+    batch: &RecordBatch,
+    kv: Vec<KeyValue>,
+) -> Result<(), SweepError> {
+    atomic(dir, name, |f, tmp| {
+        let pq = |e: parquet::errors::ParquetError| SweepError::Parquet {
+            path: tmp.to_path_buf(),
+            message: e.to_string(),
+        };
+        let props = WriterProperties::builder()
+            .set_compression(Compression::SNAPPY)
+            .set_created_by(format!("fmch-sweep {TOOL_VERSION} (parquet-rs)"))
+            .set_key_value_metadata(Some(kv))
+            .build();
+        let mut w = ArrowWriter::try_new(f, batch.schema(), Some(props)).map_err(pq)?;
+        w.write(batch).map_err(pq)?;
+        w.into_inner().map_err(pq)
+    })
+}
+
+/// A shard: part `p` belongs to shard `index` when `p % count == index`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Shard {
+    /// This shard, in `0..count`.
+    pub index: u64,
+    /// Number of shards, >= 1.
+    pub count: u64,
+}
+
+impl Default for Shard {
+    fn default() -> Self {
+        Shard { index: 0, count: 1 }
+    }
+}
+
+impl Shard {
+    /// Whether part `p` is this shard's.
+    pub fn owns(&self, p: u64) -> bool {
+        p % self.count == self.index
+    }
+    /// This shard's manifest file name.
+    pub fn manifest_name(&self) -> String {
+        if self.count == 1 {
+            "_manifest.json".to_string()
+        } else {
+            format!("_manifest-shard-{}-of-{}.json", self.index, self.count)
+        }
+    }
+}
+
+impl std::str::FromStr for Shard {
+    type Err = SweepError;
+    /// Parses `I/N` with `N >= 1` and `I < N`.
+    fn from_str(s: &str) -> Result<Self, SweepError> {
+        let bad = || SweepError::BadOption {
+            option: "--shard",
+            expected: "I/N with integers N >= 1 and 0 <= I < N (e.g. 0/4)",
+            found: s.to_string(),
+        };
+        let (i, n) = s.split_once('/').ok_or_else(bad)?;
+        let index: u64 = i.trim().parse().map_err(|_| bad())?;
+        let count: u64 = n.trim().parse().map_err(|_| bad())?;
+        if count == 0 || index >= count {
+            return Err(bad());
+        }
+        Ok(Shard { index, count })
+    }
+}
+
+impl std::fmt::Display for Shard {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "{}/{}", self.index, self.count)
+    }
+}
+
+/// One finished part.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+pub struct PartRecord {
+    /// Part index.
+    pub part: u64,
+    /// Its file name.
+    pub file: String,
+    /// Its tallies.
+    #[serde(flatten)]
+    pub counts: Counts,
+}
+
+/// The record of the parts a shard has finished.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Manifest {
+    /// [`MANIFEST_FORMAT`].
+    pub format: u32,
+    /// Sweep name.
+    pub sweep: String,
+    /// Spec hash (hex).
+    pub spec_hash: String,
+    /// Tool version.
+    pub tool_version: String,
+    /// Analysis name.
+    pub analysis: String,
+    /// This shard.
+    pub shard_index: u64,
+    /// Number of shards.
+    pub shard_count: u64,
+    /// Parts of the whole sweep.
+    pub n_parts: u64,
+    /// Points of the whole sweep.
+    pub n_points: u64,
+    /// Finished parts, by part index.
+    pub parts: Vec<PartRecord>,
+}
+
+impl Manifest {
+    /// Writes it atomically to `dir`.
+    pub fn write(&self, dir: &Path, name: &str) -> Result<(), SweepError> {
+        let mut text =
+            serde_json::to_string_pretty(self).map_err(|e| SweepError::Internal(e.to_string()))?;
+        text.push('\n');
+        write_bytes_atomic(dir, name, text.as_bytes())
+    }
+    /// Reads a manifest.
+    pub fn read(path: &Path) -> Result<Manifest, SweepError> {
+        let text = fs::read_to_string(path).map_err(io("read", path))?;
+        serde_json::from_str(&text).map_err(|e| SweepError::BadManifest {
+            path: path.to_path_buf(),
+            message: e.to_string(),
+        })
+    }
+}
+
+/// Kinds of files this crate puts in a result folder.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum OwnFile {
+    /// `part-*.parquet`.
+    Part,
+    /// `_manifest*.json`.
+    Manifest,
+    /// `_spec.toml`.
+    SpecCopy,
+    /// `.<one of the above>.tmp`.
+    Temp,
+}
+
+/// Classifies a file name of a result folder; `None` for foreign files.
+pub fn classify(name: &str) -> Option<OwnFile> {
+    if let Some(inner) = name.strip_prefix('.').and_then(|n| n.strip_suffix(".tmp")) {
+        return classify(inner).map(|_| OwnFile::Temp);
+    }
+    if name.starts_with("part-") && name.ends_with(".parquet") {
+        Some(OwnFile::Part)
+    } else if name.starts_with("_manifest") && name.ends_with(".json") {
+        Some(OwnFile::Manifest)
+    } else if name == SPEC_COPY {
+        Some(OwnFile::SpecCopy)
+    } else {
+        None
+    }
+}
+
+/// The names of the regular files of `dir` (not recursive), sorted.
+pub fn list(dir: &Path) -> Result<Vec<String>, SweepError> {
+    let mut v = Vec::new();
+    for e in fs::read_dir(dir).map_err(io("list", dir))? {
+        let e = e.map_err(io("list", dir))?;
+        if !e.file_type().map_err(io("list", dir))?.is_file() {
+            continue;
+        }
+        if let Some(n) = e.file_name().to_str() {
+            v.push(n.to_string());
+        }
+    }
+    v.sort();
+    Ok(v)
+}
+
+/// Removes every file this crate writes from `dir` (for `--fresh`); other
+/// files are left alone.
+pub fn clear(dir: &Path) -> Result<(), SweepError> {
+    for name in list(dir)? {
+        if classify(&name).is_some() {
+            let p = dir.join(&name);
+            fs::remove_file(&p).map_err(io("remove", &p))?;
+        }
+    }
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn shard_parsing() {
+        assert_eq!(
+            "1/4".parse::<Shard>().unwrap(),
+            Shard { index: 1, count: 4 }
+        );
+        for bad in ["4/4", "1/0", "1", "a/b", "-1/2", ""] {
+            let e = bad.parse::<Shard>().unwrap_err();
+            assert!(e.to_string().contains("--shard"), "{e}");
+        }
+    }
+
+    #[test]
+    fn classifies_own_files() {
+        assert_eq!(classify("part-000001-000002.parquet"), Some(OwnFile::Part));
+        assert_eq!(
+            classify(".part-000001-000002.parquet.tmp"),
+            Some(OwnFile::Temp)
+        );
+        assert_eq!(
+            classify("_manifest-shard-0-of-2.json"),
+            Some(OwnFile::Manifest)
+        );
+        assert_eq!(classify("_spec.toml"), Some(OwnFile::SpecCopy));
+        assert_eq!(classify("._spec.toml.tmp"), Some(OwnFile::Temp));
+        assert_eq!(classify("notes.txt"), None);
+        assert_eq!(classify(".notes.tmp"), None);
+    }
+}

@@ -1,0 +1,352 @@
+//! The driver: resume logic, rayon over parts, atomic part files, the
+//! manifest and the summary.
+
+use crate::analysis::{self, Counts};
+use crate::error::SweepError;
+use crate::output::{self, Manifest, OwnFile, PartRecord, SPEC_COPY, Shard, TOOL_VERSION};
+use crate::plan::Plan;
+use crate::spec::Spec;
+use crate::table::TableBuilder;
+use parquet::file::metadata::KeyValue;
+use rayon::prelude::*;
+use std::collections::{BTreeMap, HashSet};
+use std::path::{Path, PathBuf};
+use std::sync::Mutex;
+use std::time::{Duration, Instant};
+
+/// How to run a sweep.
+#[derive(Debug, Clone, PartialEq)]
+pub struct RunOptions {
+    /// Base folder; results go to `<out>/<spec name>`.
+    pub out: PathBuf,
+    /// Worker threads (a local rayon pool); `None` uses rayon's global pool.
+    pub threads: Option<usize>,
+    /// Which shard to run.
+    pub shard: Shard,
+    /// Delete earlier results in the folder first.
+    pub fresh: bool,
+}
+
+impl Default for RunOptions {
+    fn default() -> Self {
+        Self {
+            out: PathBuf::from("results"),
+            threads: None,
+            shard: Shard::default(),
+            fresh: false,
+        }
+    }
+}
+
+/// Receives progress; called from worker threads.
+pub trait Progress: Sync {
+    /// The run starts: `total` points in this shard, `done` of them already
+    /// finished by earlier runs.
+    fn start(&self, _total: u64, _done: u64) {}
+    /// `n` more points are done.
+    fn advance(&self, _n: u64) {}
+    /// The run ends (successfully or not).
+    fn finish(&self) {}
+}
+
+/// A [`Progress`] that ignores everything.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct NoProgress;
+impl Progress for NoProgress {}
+
+/// What a run did.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Summary {
+    /// Sweep name.
+    pub sweep: String,
+    /// Analysis name.
+    pub analysis: &'static str,
+    /// The result folder.
+    pub folder: PathBuf,
+    /// The shard run.
+    pub shard: Shard,
+    /// Points of this shard, with their tallies (resumed parts included).
+    pub counts: Counts,
+    /// Points computed by this run.
+    pub computed: u64,
+    /// Points found finished from earlier runs.
+    pub resumed: u64,
+    /// Part files written by this run.
+    pub parts_written: u64,
+    /// Wall time of this run.
+    pub wall: Duration,
+}
+
+impl std::fmt::Display for Summary {
+    /// One line: points, stable, failed by reason, wall time.
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        let c = &self.counts;
+        write!(f, "{}", self.sweep)?;
+        if self.shard.count > 1 {
+            write!(f, " (shard {})", self.shard)?;
+        }
+        write!(
+            f,
+            ": {} points ({} computed, {} resumed); ",
+            c.points, self.computed, self.resumed
+        )?;
+        match self.analysis {
+            "fixed-points" => write!(f, "{} converged, {} stable", c.ok, c.stable)?,
+            _ => write!(f, "{} survived", c.ok)?,
+        }
+        let failed: u64 = c.failed.values().sum();
+        write!(f, "; {failed} failed")?;
+        if failed > 0 {
+            let mut v: Vec<(&String, &u64)> = c.failed.iter().collect();
+            v.sort_by(|a, b| b.1.cmp(a.1).then(a.0.cmp(b.0)));
+            let parts: Vec<String> = v.iter().map(|(k, n)| format!("{k} {n}")).collect();
+            write!(f, " ({})", parts.join(", "))?;
+        }
+        write!(
+            f,
+            "; wall {:.1} s; {}",
+            self.wall.as_secs_f64(),
+            self.folder.display()
+        )
+    }
+}
+
+fn kv(k: &str, v: impl Into<String>) -> KeyValue {
+    KeyValue::new(k.to_string(), v.into())
+}
+
+/// The key-value metadata of a part file.
+fn part_metadata(plan: &Plan<'_>, p: u64) -> Vec<KeyValue> {
+    let s = plan.spec();
+    let chunks = plan.part_chunks(p);
+    let first = plan.chunk_points(chunks.start).start;
+    vec![
+        kv("fmch.sweep", s.name.clone()),
+        kv("fmch.analysis", s.analysis.name()),
+        kv("fmch.spec", s.text.clone()),
+        kv("fmch.spec_hash", s.hash_hex()),
+        kv("fmch.tool_version", TOOL_VERSION),
+        kv("fmch.part", p.to_string()),
+        kv(
+            "fmch.chunks",
+            format!("{}-{}", chunks.start, chunks.end.saturating_sub(1)),
+        ),
+        kv(
+            "fmch.points",
+            format!("{}-{}", first, first + plan.part_len(p).saturating_sub(1)),
+        ),
+        kv("fmch.n_points", plan.n_points().to_string()),
+    ]
+}
+
+/// Computes part `p` and writes its file; returns its record.
+fn run_part(
+    plan: &Plan<'_>,
+    dir: &Path,
+    p: u64,
+    progress: &dyn Progress,
+) -> Result<PartRecord, SweepError> {
+    let spec = plan.spec();
+    let mut table = TableBuilder::new(analysis::columns(&spec.analysis));
+    let mut counts = Counts::default();
+    for c in plan.part_chunks(p) {
+        analysis::run_chunk(plan, c, &mut table, &mut counts, &|| progress.advance(1));
+    }
+    let batch = table.finish()?;
+    let file = plan.part_file_name(p);
+    output::write_part_atomic(dir, &file, &batch, part_metadata(plan, p))?;
+    Ok(PartRecord {
+        part: p,
+        file,
+        counts,
+    })
+}
+
+/// Checks the folder against the spec and returns the parts already done.
+fn prepare(
+    plan: &Plan<'_>,
+    dir: &Path,
+    opts: &RunOptions,
+) -> Result<BTreeMap<u64, PartRecord>, SweepError> {
+    let spec = plan.spec();
+    if opts.fresh {
+        output::clear(dir)?;
+    }
+    let names = output::list(dir)?;
+    let changed = |what, found: String, expected: String| SweepError::SpecChanged {
+        folder: dir.to_path_buf(),
+        what,
+        found,
+        expected,
+    };
+    // The spec copy decides; manifests must agree with it.
+    let copy = dir.join(SPEC_COPY);
+    let has_copy = names.iter().any(|n| n == SPEC_COPY);
+    if has_copy {
+        let text = std::fs::read_to_string(&copy).map_err(|source| SweepError::Io {
+            action: "read",
+            path: copy.clone(),
+            source,
+        })?;
+        let old = Spec::parse(&copy, &text)
+            .map(|s| s.hash_hex())
+            .unwrap_or_else(|_| "an unreadable _spec.toml".into());
+        if old != spec.hash_hex() {
+            return Err(changed(
+                "spec",
+                format!("spec hash {old}"),
+                format!("spec hash {}", spec.hash_hex()),
+            ));
+        }
+    }
+    let mut done = BTreeMap::new();
+    let mut manifests = 0;
+    for name in names
+        .iter()
+        .filter(|n| output::classify(n) == Some(OwnFile::Manifest))
+    {
+        let m = Manifest::read(&dir.join(name))?;
+        manifests += 1;
+        if m.spec_hash != spec.hash_hex() {
+            return Err(changed(
+                "spec",
+                format!("spec hash {}", m.spec_hash),
+                format!("spec hash {}", spec.hash_hex()),
+            ));
+        }
+        if m.tool_version != TOOL_VERSION {
+            return Err(changed(
+                "tool version",
+                m.tool_version.clone(),
+                TOOL_VERSION.to_string(),
+            ));
+        }
+        for r in m.parts {
+            if r.part < plan.n_parts()
+                && r.file == plan.part_file_name(r.part)
+                && names.contains(&r.file)
+            {
+                done.insert(r.part, r);
+            }
+        }
+    }
+    let has_parts = names
+        .iter()
+        .any(|n| output::classify(n) == Some(OwnFile::Part));
+    if !has_copy && (has_parts || manifests > 0) {
+        return Err(changed(
+            "spec",
+            "results without _spec.toml".into(),
+            format!("spec hash {}", spec.hash_hex()),
+        ));
+    }
+    // Leftover temporary files of this shard's parts (and its manifest).
+    let mut own_temps: HashSet<String> = (0..plan.n_parts())
+        .filter(|p| opts.shard.owns(*p))
+        .map(|p| format!(".{}.tmp", plan.part_file_name(p)))
+        .collect();
+    own_temps.insert(format!(".{}.tmp", opts.shard.manifest_name()));
+    for name in names.iter().filter(|n| own_temps.contains(*n)) {
+        let p = dir.join(name);
+        std::fs::remove_file(&p).map_err(|source| SweepError::Io {
+            action: "remove",
+            path: p.clone(),
+            source,
+        })?;
+    }
+    if !has_copy {
+        output::write_bytes_atomic(dir, SPEC_COPY, spec.text.as_bytes())?;
+    }
+    Ok(done)
+}
+
+/// Runs (or resumes) a sweep.
+pub fn run(spec: &Spec, opts: &RunOptions, progress: &dyn Progress) -> Result<Summary, SweepError> {
+    let started = Instant::now();
+    if opts.threads == Some(0) {
+        return Err(SweepError::BadOption {
+            option: "--threads",
+            expected: "an integer >= 1",
+            found: "0".into(),
+        });
+    }
+    let plan = Plan::new(spec);
+    let dir = opts.out.join(&spec.name);
+    std::fs::create_dir_all(&dir).map_err(|source| SweepError::Io {
+        action: "create the output folder",
+        path: dir.clone(),
+        source,
+    })?;
+    let done = prepare(&plan, &dir, opts)?;
+
+    let shard = opts.shard;
+    let mine: Vec<u64> = (0..plan.n_parts()).filter(|p| shard.owns(*p)).collect();
+    let manifest = Manifest {
+        format: output::MANIFEST_FORMAT,
+        sweep: spec.name.clone(),
+        spec_hash: spec.hash_hex(),
+        tool_version: TOOL_VERSION.to_string(),
+        analysis: spec.analysis.name().to_string(),
+        shard_index: shard.index,
+        shard_count: shard.count,
+        n_parts: plan.n_parts(),
+        n_points: plan.n_points(),
+        parts: mine.iter().filter_map(|p| done.get(p).cloned()).collect(),
+    };
+    let todo: Vec<u64> = mine
+        .iter()
+        .copied()
+        .filter(|p| !done.contains_key(p))
+        .collect();
+    let total: u64 = mine.iter().map(|p| plan.part_len(*p)).sum();
+    let resumed: u64 = manifest.parts.iter().map(|r| r.counts.points).sum();
+    let manifest_name = shard.manifest_name();
+    manifest.write(&dir, &manifest_name)?;
+
+    progress.start(total, resumed);
+    let manifest = Mutex::new(manifest);
+    let work = || {
+        todo.par_iter()
+            .try_for_each(|&p| -> Result<(), SweepError> {
+                let rec = run_part(&plan, &dir, p, progress)?;
+                let mut m = manifest
+                    .lock()
+                    .map_err(|_| SweepError::Internal("manifest lock poisoned".into()))?;
+                let at = m.parts.partition_point(|r| r.part < p);
+                m.parts.insert(at, rec);
+                m.write(&dir, &manifest_name)
+            })
+    };
+    let result = match opts.threads {
+        Some(n) => rayon::ThreadPoolBuilder::new()
+            .num_threads(n)
+            .build()
+            .map_err(|e| SweepError::ThreadPool {
+                threads: n,
+                message: e.to_string(),
+            })?
+            .install(work),
+        None => work(),
+    };
+    progress.finish();
+    result?;
+
+    let manifest = manifest
+        .into_inner()
+        .map_err(|_| SweepError::Internal("manifest lock poisoned".into()))?;
+    let mut counts = Counts::default();
+    for r in &manifest.parts {
+        counts.add(&r.counts);
+    }
+    Ok(Summary {
+        sweep: spec.name.clone(),
+        analysis: spec.analysis.name(),
+        folder: dir,
+        shard,
+        computed: counts.points - resumed,
+        resumed,
+        counts,
+        parts_written: todo.len() as u64,
+        wall: started.elapsed(),
+    })
+}

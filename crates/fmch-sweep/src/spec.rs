@@ -1,0 +1,1067 @@
+//! Sweep specs: the TOML format, parsing and validation.
+//!
+//! A spec is refused before any work starts when it has an unknown key, a
+//! value of the wrong type, an empty axis, an impossible range or a
+//! parameter outside its allowed range; the error names the file, the key
+//! and what was expected ([`SpecError`]). The format is documented in
+//! `docs/sweep.md`; in short:
+//!
+//! ```toml
+//! name = "demo"                 # folder name under --out
+//! analysis = "fixed-points"     # or "survival"
+//! hips = ["fmch", "linear"]     # each controller is a separate set of points
+//!
+//! [params]                      # base values (fmch_model::Params defaults otherwise)
+//! k_n = 20
+//! speed = 1.0                   # section speed, m/s, when it is not swept
+//!
+//! [[axis]]                      # grid axes, slowest first; the last varies fastest
+//! name = "mu"
+//! values = [0.2, 0.3, 0.4]
+//!
+//! [[axis]]
+//! name = "speed"
+//! linspace = { start = 0.5, stop = 1.3, num = 9 }
+//!
+//! [sample]                      # optional quasi-random box, crossed with the grid
+//! method = "lhs"                # or "halton"
+//! n = 100
+//! seed = 1
+//! box = { c = [0.1, 0.5], psi0 = [0.0, 0.1] }
+//!
+//! [options]                     # solver tolerances
+//! rtol = 1e-10
+//! seed_steps = 10
+//! ```
+
+use crate::error::SpecError;
+use crate::hash;
+use crate::sample::{self, SampleMethod};
+use fmch_model::{HipKind, LegKind, PARAM_NAMES, Params, SectionState, SimOptions};
+use fmch_poincare::{FixedPointMode, FixedPointOptions, JacobianMethod};
+use serde::Deserialize;
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+
+/// The name of the section-speed variable (not a [`Params`] field).
+pub const SPEED: &str = "speed";
+
+/// Every sweepable variable in canonical order: [`PARAM_NAMES`], then
+/// `speed`. Output columns and sample dimensions follow this order.
+pub fn variable_names() -> impl Iterator<Item = &'static str> {
+    PARAM_NAMES.iter().copied().chain(std::iter::once(SPEED))
+}
+
+fn canonical_name(name: &str) -> Option<&'static str> {
+    variable_names().find(|n| *n == name)
+}
+
+fn expected_names() -> String {
+    let v: Vec<String> = variable_names().map(|n| format!("`{n}`")).collect();
+    format!("one of {}", v.join(", "))
+}
+
+/// One grid axis: a variable and its values, in the order given.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Axis {
+    /// The variable (a [`PARAM_NAMES`] entry or `speed`).
+    pub name: &'static str,
+    /// Its values.
+    pub values: Vec<f64>,
+    /// The controllers it applies to (`None`: all). The others keep the
+    /// base value of the variable and do not repeat over this axis.
+    pub hips: Option<Vec<HipKind>>,
+}
+
+impl Axis {
+    /// Whether the axis applies to controller `h`.
+    pub fn applies(&self, h: HipKind) -> bool {
+        self.hips.as_ref().is_none_or(|v| v.contains(&h))
+    }
+}
+
+/// A quasi-random sample of a box, crossed with the grid axes.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Sample {
+    /// The method.
+    pub method: SampleMethod,
+    /// Number of points.
+    pub n: usize,
+    /// The seed.
+    pub seed: u64,
+    /// Dimensions in canonical order, with their bounds `[lo, hi]`.
+    pub dims: Vec<(&'static str, f64, f64)>,
+    /// The points, row-major (`n * dims.len()` values, already scaled).
+    pub points: Vec<f64>,
+}
+
+impl Sample {
+    /// The coordinates of sample point `i`.
+    pub fn point(&self, i: usize) -> &[f64] {
+        let d = self.dims.len();
+        &self.points[i * d..(i + 1) * d]
+    }
+}
+
+/// What is computed at every point.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Analysis {
+    /// Periodic gaits with `fmch_poincare::find_fixed_point`.
+    FixedPoints {
+        /// Solver options (`seed_steps` applies to cold starts).
+        options: FixedPointOptions,
+    },
+    /// A walk of up to `steps` steps from `initial` (with `vx` = the
+    /// point's speed).
+    Survival {
+        /// Simulation options.
+        sim: SimOptions,
+        /// Steps to simulate.
+        steps: usize,
+        /// Initial section state; its `vx` is replaced by the speed.
+        initial: SectionState,
+    },
+}
+
+impl Analysis {
+    /// Name in specs and metadata: `fixed-points` or `survival`.
+    pub fn name(&self) -> &'static str {
+        match self {
+            Analysis::FixedPoints { .. } => "fixed-points",
+            Analysis::Survival { .. } => "survival",
+        }
+    }
+}
+
+/// How points are grouped into chunks and part files.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Layout {
+    /// Most points in one chunk (a run along the fastest axis); `None`: a
+    /// whole line of the fastest axis.
+    pub chunk_size: Option<usize>,
+    /// Chunks per part file.
+    pub chunks_per_part: usize,
+}
+
+/// A validated sweep spec.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Spec {
+    /// The file it was read from (for messages).
+    pub file: PathBuf,
+    /// The spec's text, as read.
+    pub text: String,
+    /// FNV-1a 64 of the canonical form of the parsed TOML
+    /// ([`hash::canonical`]): comments and layout do not change it.
+    pub hash: u64,
+    /// Sweep name; the result folder is `<out>/<name>`.
+    pub name: String,
+    /// Free text.
+    pub description: Option<String>,
+    /// The analysis.
+    pub analysis: Analysis,
+    /// The hip controllers, each a separate set of points, in the order given.
+    pub hips: Vec<HipKind>,
+    /// Base parameters (`hip` is overwritten per point).
+    pub base: Params,
+    /// Base section speed, m/s.
+    pub base_speed: f64,
+    /// Grid axes, slowest first.
+    pub axes: Vec<Axis>,
+    /// The quasi-random box, if any.
+    pub sample: Option<Sample>,
+    /// Chunk and part sizes.
+    pub layout: Layout,
+}
+
+// ---------------------------------------------------------------- raw TOML
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawSpec {
+    name: String,
+    #[serde(default)]
+    description: Option<String>,
+    analysis: String,
+    hips: Vec<String>,
+    #[serde(default)]
+    params: toml::Table,
+    #[serde(default)]
+    axis: Vec<RawAxis>,
+    #[serde(default)]
+    sample: Option<RawSample>,
+    #[serde(default)]
+    options: RawOptions,
+    #[serde(default)]
+    survival: Option<RawSurvival>,
+    #[serde(default)]
+    layout: RawLayout,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawAxis {
+    name: String,
+    #[serde(default)]
+    values: Option<Vec<f64>>,
+    #[serde(default)]
+    linspace: Option<RawLinspace>,
+    #[serde(default)]
+    hips: Option<Vec<String>>,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawLinspace {
+    start: f64,
+    stop: f64,
+    num: i64,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawSample {
+    method: String,
+    n: i64,
+    #[serde(default)]
+    seed: i64,
+    #[serde(rename = "box")]
+    bounds: BTreeMap<String, Vec<f64>>,
+}
+
+#[derive(Deserialize, Default)]
+#[serde(deny_unknown_fields)]
+struct RawOptions {
+    // Integrator and limits (both analyses).
+    rtol: Option<f64>,
+    atol: Option<f64>,
+    h_max: Option<f64>,
+    h_min: Option<f64>,
+    max_steps: Option<i64>,
+    event_tol: Option<f64>,
+    y_h_min: Option<f64>,
+    trunk_max: Option<f64>,
+    t_max: Option<f64>,
+    // Fixed points only.
+    tol: Option<f64>,
+    max_iter: Option<i64>,
+    jacobian: Option<JacobianMethod>,
+    fd_step: Option<f64>,
+    mode: Option<FixedPointMode>,
+    seed_steps: Option<i64>,
+    stability_margin: Option<f64>,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawSurvival {
+    steps: i64,
+    #[serde(default)]
+    initial: RawInitial,
+}
+
+#[derive(Deserialize, Default)]
+#[serde(deny_unknown_fields)]
+struct RawInitial {
+    y_h: Option<f64>,
+    vy: Option<f64>,
+    phi: Option<f64>,
+    dphi: Option<f64>,
+}
+
+#[derive(Deserialize, Default)]
+#[serde(deny_unknown_fields)]
+struct RawLayout {
+    chunk_size: Option<i64>,
+    chunks_per_part: Option<i64>,
+}
+
+// ---------------------------------------------------------------- checks
+
+/// Seed steps before Newton on a cold start when the spec does not say.
+pub const DEFAULT_SEED_STEPS: usize = 10;
+/// Points per part file aimed at when `chunks_per_part` is not given.
+pub const DEFAULT_POINTS_PER_PART: usize = 256;
+/// The largest number of points a spec may have.
+pub const MAX_POINTS: u64 = 1 << 40;
+
+struct Ctx<'a> {
+    file: &'a Path,
+}
+
+impl Ctx<'_> {
+    fn bad(
+        &self,
+        key: impl Into<String>,
+        expected: impl Into<String>,
+        found: impl std::fmt::Display,
+    ) -> SpecError {
+        SpecError::Invalid {
+            file: self.file.to_path_buf(),
+            key: key.into(),
+            expected: expected.into(),
+            found: found.to_string(),
+        }
+    }
+    fn finite(&self, key: &str, v: f64) -> Result<f64, SpecError> {
+        if v.is_finite() {
+            Ok(v)
+        } else {
+            Err(self.bad(key, "a finite number", v))
+        }
+    }
+    fn positive(&self, key: &str, v: f64) -> Result<f64, SpecError> {
+        if v.is_finite() && v > 0.0 {
+            Ok(v)
+        } else {
+            Err(self.bad(key, "a finite number > 0", v))
+        }
+    }
+    fn count(&self, key: &str, v: i64, min: i64) -> Result<usize, SpecError> {
+        if v >= min {
+            usize::try_from(v).map_err(|_| self.bad(key, "a smaller integer", v))
+        } else {
+            Err(self.bad(key, format!("an integer >= {min}"), v))
+        }
+    }
+}
+
+fn toml_type(v: &toml::Value) -> &'static str {
+    match v {
+        toml::Value::String(_) => "a string",
+        toml::Value::Integer(_) => "an integer",
+        toml::Value::Float(_) => "a float",
+        toml::Value::Boolean(_) => "a boolean",
+        toml::Value::Datetime(_) => "a datetime",
+        toml::Value::Array(_) => "an array",
+        toml::Value::Table(_) => "a table",
+    }
+}
+
+impl Spec {
+    /// Reads and validates a spec file.
+    pub fn from_file(path: impl AsRef<Path>) -> Result<Spec, SpecError> {
+        let path = path.as_ref();
+        let text = std::fs::read_to_string(path).map_err(|source| SpecError::Read {
+            file: path.to_path_buf(),
+            source,
+        })?;
+        Spec::parse(path, &text)
+    }
+
+    /// Validates a spec's text; `file` names it in errors.
+    pub fn parse(file: impl AsRef<Path>, text: &str) -> Result<Spec, SpecError> {
+        let file = file.as_ref();
+        let cx = Ctx { file };
+        let parse_err = |e: toml::de::Error| SpecError::Parse {
+            file: file.to_path_buf(),
+            message: e.to_string().trim_end().to_string(),
+        };
+        let doc: toml::Value = toml::from_str(text).map_err(parse_err)?;
+        let raw: RawSpec = toml::from_str(text).map_err(parse_err)?;
+        let hash = hash::fnv1a64(hash::canonical(&doc).as_bytes());
+
+        // name: a plain folder name.
+        let name_ok = !raw.name.is_empty()
+            && raw.name.len() <= 100
+            && !raw.name.starts_with('.')
+            && raw
+                .name
+                .chars()
+                .all(|c| c.is_ascii_alphanumeric() || "-_.".contains(c));
+        if !name_ok {
+            return Err(cx.bad(
+                "name",
+                "a folder name of 1 to 100 letters, digits, `-`, `_` or `.` (not starting with `.`)",
+                format!("{:?}", raw.name),
+            ));
+        }
+
+        // hips
+        if raw.hips.is_empty() {
+            return Err(cx.bad(
+                "hips",
+                "a non-empty list of fmch, fmch_general, linear, vpp, none",
+                "[]",
+            ));
+        }
+        let mut hips = Vec::new();
+        for (i, h) in raw.hips.iter().enumerate() {
+            let k = HipKind::parse(h).ok_or_else(|| {
+                cx.bad(
+                    format!("hips[{i}]"),
+                    "one of fmch, fmch_general, linear, vpp, none",
+                    format!("{h:?}"),
+                )
+            })?;
+            if hips.contains(&k) {
+                return Err(cx.bad(
+                    format!("hips[{i}]"),
+                    "each controller once",
+                    format!("{h:?} twice"),
+                ));
+            }
+            hips.push(k);
+        }
+
+        // [params]
+        let mut base = Params::default();
+        let mut base_speed = 1.0;
+        for (key, v) in &raw.params {
+            let k = format!("params.{key}");
+            if key == "leg" {
+                let s = v
+                    .as_str()
+                    .ok_or_else(|| cx.bad(&k, "a string (vbla or fixed_angle)", toml_type(v)))?;
+                base.leg = LegKind::parse(s)
+                    .ok_or_else(|| cx.bad(&k, "vbla or fixed_angle", format!("{s:?}")))?;
+                continue;
+            }
+            if key == "hip" {
+                return Err(cx.bad(
+                    &k,
+                    "no `hip` here: list the controllers in `hips`",
+                    "a `hip` key",
+                ));
+            }
+            let Some(name) = canonical_name(key) else {
+                return Err(cx.bad(
+                    &k,
+                    format!("a parameter name: {} or `leg`", expected_names()),
+                    "an unknown key",
+                ));
+            };
+            let x = match v {
+                toml::Value::Float(f) => *f,
+                toml::Value::Integer(i) => *i as f64,
+                other => return Err(cx.bad(&k, "a number", toml_type(other))),
+            };
+            let x = cx.finite(&k, x)?;
+            if name == SPEED {
+                base_speed = x;
+            } else {
+                base.set(name, x);
+            }
+        }
+
+        // [[axis]]
+        let mut axes: Vec<Axis> = Vec::new();
+        for (i, a) in raw.axis.iter().enumerate() {
+            let label = format!("axis[{i}]");
+            let name = canonical_name(&a.name).ok_or_else(|| {
+                cx.bad(
+                    format!("{label}.name"),
+                    expected_names(),
+                    format!("{:?}", a.name),
+                )
+            })?;
+            let label = format!("axis[{name}]");
+            if axes.iter().any(|b| b.name == name) {
+                return Err(cx.bad(
+                    format!("{label}.name"),
+                    "each variable on one axis only",
+                    format!("{name:?} twice"),
+                ));
+            }
+            let values = match (&a.values, &a.linspace) {
+                (Some(v), None) => {
+                    if v.is_empty() {
+                        return Err(cx.bad(
+                            format!("{label}.values"),
+                            "a non-empty list of numbers",
+                            "[]",
+                        ));
+                    }
+                    for (j, x) in v.iter().enumerate() {
+                        cx.finite(&format!("{label}.values[{j}]"), *x)?;
+                    }
+                    v.clone()
+                }
+                (None, Some(l)) => {
+                    let start = cx.finite(&format!("{label}.linspace.start"), l.start)?;
+                    let stop = cx.finite(&format!("{label}.linspace.stop"), l.stop)?;
+                    let num = cx.count(&format!("{label}.linspace.num"), l.num, 1)?;
+                    if num > 100_000_000 {
+                        return Err(cx.bad(
+                            format!("{label}.linspace.num"),
+                            "at most 100000000",
+                            num,
+                        ));
+                    }
+                    linspace(start, stop, num)
+                }
+                (Some(_), Some(_)) => {
+                    return Err(cx.bad(&label, "exactly one of `values` or `linspace`", "both"));
+                }
+                (None, None) => {
+                    return Err(cx.bad(&label, "exactly one of `values` or `linspace`", "neither"));
+                }
+            };
+            let axis_hips = match &a.hips {
+                None => None,
+                Some(list) => {
+                    if list.is_empty() {
+                        return Err(cx.bad(
+                            format!("{label}.hips"),
+                            "a non-empty list of controllers of `hips`",
+                            "[]",
+                        ));
+                    }
+                    let mut v = Vec::new();
+                    for (j, h) in list.iter().enumerate() {
+                        match HipKind::parse(h).filter(|k| hips.contains(k)) {
+                            Some(k) => v.push(k),
+                            None => {
+                                return Err(cx.bad(
+                                    format!("{label}.hips[{j}]"),
+                                    format!(
+                                        "one of the controllers in `hips` ({})",
+                                        raw.hips.join(", ")
+                                    ),
+                                    format!("{h:?}"),
+                                ));
+                            }
+                        }
+                    }
+                    Some(v)
+                }
+            };
+            axes.push(Axis {
+                name,
+                values,
+                hips: axis_hips,
+            });
+        }
+
+        // [sample]
+        let sample = match &raw.sample {
+            None => None,
+            Some(s) => {
+                let method = match s.method.as_str() {
+                    "lhs" | "latin_hypercube" | "latin-hypercube" => SampleMethod::LatinHypercube,
+                    "halton" => SampleMethod::Halton,
+                    other => {
+                        return Err(cx.bad(
+                            "sample.method",
+                            "\"lhs\" or \"halton\"",
+                            format!("{other:?}"),
+                        ));
+                    }
+                };
+                let n = cx.count("sample.n", s.n, 1)?;
+                if n > 100_000_000 {
+                    return Err(cx.bad("sample.n", "at most 100000000", n));
+                }
+                let seed = u64::try_from(s.seed)
+                    .map_err(|_| cx.bad("sample.seed", "an integer >= 0", s.seed))?;
+                if s.bounds.is_empty() {
+                    return Err(cx.bad(
+                        "sample.box",
+                        "at least one `name = [lo, hi]`",
+                        "an empty table",
+                    ));
+                }
+                let mut dims = Vec::new();
+                for (key, b) in &s.bounds {
+                    let k = format!("sample.box.{key}");
+                    let name = canonical_name(key)
+                        .ok_or_else(|| cx.bad(&k, expected_names(), "an unknown name"))?;
+                    if axes.iter().any(|a| a.name == name) {
+                        return Err(cx.bad(
+                            &k,
+                            "a variable that is not also a grid axis",
+                            format!("axis {name:?}"),
+                        ));
+                    }
+                    let [lo, hi] = b[..] else {
+                        return Err(cx.bad(
+                            &k,
+                            "[lo, hi]",
+                            format!("an array of {} numbers", b.len()),
+                        ));
+                    };
+                    let lo = cx.finite(&format!("{k}[0]"), lo)?;
+                    let hi = cx.finite(&format!("{k}[1]"), hi)?;
+                    if lo > hi {
+                        return Err(cx.bad(&k, "lo <= hi", format!("[{lo}, {hi}]")));
+                    }
+                    dims.push((name, lo, hi));
+                }
+                // Canonical order, whatever the order in the file.
+                dims.sort_by_key(|(name, _, _)| variable_names().position(|n| n == *name));
+                let unit = sample::unit_sample(method, n, dims.len(), seed);
+                let d = dims.len();
+                let points = unit
+                    .iter()
+                    .enumerate()
+                    .map(|(i, u)| {
+                        let (_, lo, hi) = dims[i % d];
+                        lo + u * (hi - lo)
+                    })
+                    .collect();
+                Some(Sample {
+                    method,
+                    n,
+                    seed,
+                    dims,
+                    points,
+                })
+            }
+        };
+
+        // Point count.
+        let n_sample = sample.as_ref().map_or(1, |s| s.n as u64);
+        let mut total = 0u64;
+        for &h in &hips {
+            let grid = axes
+                .iter()
+                .filter(|a| a.applies(h))
+                .fold(1u64, |acc, a| acc.saturating_mul(a.values.len() as u64));
+            total = total.saturating_add(grid.saturating_mul(n_sample));
+        }
+        if total > MAX_POINTS {
+            return Err(cx.bad("axis", format!("at most {MAX_POINTS} points in all"), total));
+        }
+
+        // [layout]
+        let longest_line = hips
+            .iter()
+            .map(|&h| {
+                axes.iter()
+                    .rev()
+                    .find(|a| a.applies(h))
+                    .map_or(1, |a| a.values.len())
+            })
+            .max()
+            .unwrap_or(1);
+        let chunk_size = match raw.layout.chunk_size {
+            Some(v) => Some(cx.count("layout.chunk_size", v, 1)?),
+            None => None,
+        };
+        let chunks_per_part = match raw.layout.chunks_per_part {
+            Some(v) => cx.count("layout.chunks_per_part", v, 1)?,
+            None => DEFAULT_POINTS_PER_PART
+                .div_ceil(chunk_size.unwrap_or(longest_line).min(longest_line))
+                .max(1),
+        };
+        let layout = Layout {
+            chunk_size,
+            chunks_per_part,
+        };
+
+        // Ranges: every corner of the box spanned by the swept parameters.
+        validate_ranges(&cx, &base, base_speed, &axes, sample.as_ref())?;
+
+        // Options and analysis.
+        let o = &raw.options;
+        let analysis = match raw.analysis.as_str() {
+            "fixed-points" | "fixed_points" => {
+                if raw.survival.is_some() {
+                    return Err(cx.bad(
+                        "survival",
+                        "no [survival] table with analysis = \"fixed-points\"",
+                        "one",
+                    ));
+                }
+                let mut options = FixedPointOptions {
+                    seed_steps: DEFAULT_SEED_STEPS,
+                    ..Default::default()
+                };
+                apply_sim(&cx, o, &mut options.sim)?;
+                if let Some(v) = o.tol {
+                    options.tol = cx.positive("options.tol", v)?;
+                }
+                if let Some(v) = o.max_iter {
+                    options.max_iter = cx.count("options.max_iter", v, 1)?;
+                }
+                if let Some(v) = o.jacobian {
+                    options.jacobian = v;
+                }
+                if let Some(v) = o.fd_step {
+                    options.fd_step = cx.positive("options.fd_step", v)?;
+                }
+                if let Some(v) = o.mode {
+                    options.mode = v;
+                }
+                if let Some(v) = o.seed_steps {
+                    options.seed_steps = cx.count("options.seed_steps", v, 0)?;
+                }
+                if let Some(v) = o.stability_margin {
+                    let v = cx.finite("options.stability_margin", v)?;
+                    if !(0.0..1.0).contains(&v) {
+                        return Err(cx.bad("options.stability_margin", "a number in [0, 1)", v));
+                    }
+                    options.stability_margin = v;
+                }
+                check_sim(&cx, &options.sim, &base, &axes, sample.as_ref())?;
+                Analysis::FixedPoints { options }
+            }
+            "survival" => {
+                let fp_only = [
+                    ("tol", o.tol.is_some()),
+                    ("max_iter", o.max_iter.is_some()),
+                    ("jacobian", o.jacobian.is_some()),
+                    ("fd_step", o.fd_step.is_some()),
+                    ("mode", o.mode.is_some()),
+                    ("seed_steps", o.seed_steps.is_some()),
+                    ("stability_margin", o.stability_margin.is_some()),
+                ];
+                if let Some((k, _)) = fp_only.iter().find(|(_, set)| *set) {
+                    return Err(cx.bad(
+                        format!("options.{k}"),
+                        "a key of analysis \"fixed-points\" only (survival takes the integrator and limit keys)",
+                        "it with analysis = \"survival\"",
+                    ));
+                }
+                let Some(s) = &raw.survival else {
+                    return Err(cx.bad(
+                        "survival",
+                        "a [survival] table with `steps` for analysis = \"survival\"",
+                        "none",
+                    ));
+                };
+                let steps = cx.count("survival.steps", s.steps, 1)?;
+                if steps > 10_000_000 {
+                    return Err(cx.bad("survival.steps", "at most 10000000", steps));
+                }
+                let mut initial = SectionState::default();
+                if let Some(v) = s.initial.y_h {
+                    initial.y_h = cx.positive("survival.initial.y_h", v)?;
+                }
+                if let Some(v) = s.initial.vy {
+                    initial.vy = cx.finite("survival.initial.vy", v)?;
+                }
+                if let Some(v) = s.initial.phi {
+                    initial.phi = cx.finite("survival.initial.phi", v)?;
+                }
+                if let Some(v) = s.initial.dphi {
+                    initial.dphi = cx.finite("survival.initial.dphi", v)?;
+                }
+                let mut sim = SimOptions::default();
+                apply_sim(&cx, o, &mut sim)?;
+                check_sim(&cx, &sim, &base, &axes, sample.as_ref())?;
+                Analysis::Survival {
+                    sim,
+                    steps,
+                    initial,
+                }
+            }
+            other => {
+                return Err(cx.bad(
+                    "analysis",
+                    "\"fixed-points\" or \"survival\"",
+                    format!("{other:?}"),
+                ));
+            }
+        };
+
+        Ok(Spec {
+            file: file.to_path_buf(),
+            text: text.to_string(),
+            hash,
+            name: raw.name,
+            description: raw.description,
+            analysis,
+            hips,
+            base,
+            base_speed,
+            axes,
+            sample,
+            layout,
+        })
+    }
+
+    /// The hash as hex.
+    pub fn hash_hex(&self) -> String {
+        hash::hex(self.hash)
+    }
+
+    /// The grid axes that apply to controller `h`, slowest first.
+    pub fn axes_of(&self, h: HipKind) -> impl Iterator<Item = &Axis> {
+        self.axes.iter().filter(move |a| a.applies(h))
+    }
+
+    /// Points of controller `h` (sample size times its grid size).
+    pub fn points_of(&self, h: HipKind) -> u64 {
+        let grid: u64 = self.axes_of(h).map(|a| a.values.len() as u64).product();
+        grid * self.sample.as_ref().map_or(1, |s| s.n as u64)
+    }
+
+    /// Total points.
+    pub fn total_points(&self) -> u64 {
+        self.hips.iter().map(|&h| self.points_of(h)).sum()
+    }
+}
+
+/// `num` evenly spaced values from `start` to `stop`, both included (as
+/// numpy's `linspace`; the last value is `stop` exactly).
+pub fn linspace(start: f64, stop: f64, num: usize) -> Vec<f64> {
+    match num {
+        0 => vec![],
+        1 => vec![start],
+        _ => {
+            let step = (stop - start) / (num - 1) as f64;
+            (0..num)
+                .map(|i| {
+                    if i == num - 1 {
+                        stop
+                    } else {
+                        start + i as f64 * step
+                    }
+                })
+                .collect()
+        }
+    }
+}
+
+/// Where a swept variable's values come from, for error keys.
+fn origin(name: &str, axes: &[Axis], sample: Option<&Sample>) -> String {
+    if axes.iter().any(|a| a.name == name) {
+        format!("axis[{name}]")
+    } else if sample.is_some_and(|s| s.dims.iter().any(|d| d.0 == name)) {
+        format!("sample.box.{name}")
+    } else {
+        format!("params.{name}")
+    }
+}
+
+/// `(name, min, max)` of every swept variable.
+fn extremes(axes: &[Axis], sample: Option<&Sample>) -> Vec<(&'static str, f64, f64)> {
+    let mut out: Vec<(&'static str, f64, f64)> = axes
+        .iter()
+        .map(|a| {
+            let lo = a.values.iter().copied().fold(f64::INFINITY, f64::min);
+            let hi = a.values.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+            (a.name, lo, hi)
+        })
+        .collect();
+    if let Some(s) = sample {
+        out.extend(s.dims.iter().copied());
+    }
+    out
+}
+
+fn validate_ranges(
+    cx: &Ctx<'_>,
+    base: &Params,
+    base_speed: f64,
+    axes: &[Axis],
+    sample: Option<&Sample>,
+) -> Result<(), SpecError> {
+    let param_err = |p: &Params, e: fmch_model::ParamError| {
+        cx.bad(
+            origin(&e.field, axes, sample),
+            p.range_of(&e.field).unwrap_or(e.expected),
+            e.value,
+        )
+    };
+    base.validate().map_err(|e| param_err(base, e))?;
+    let ext = extremes(axes, sample);
+    // Speed.
+    let (s_lo, s_hi) = ext
+        .iter()
+        .find(|e| e.0 == SPEED)
+        .map_or((base_speed, base_speed), |e| (e.1, e.2));
+    for v in [s_lo, s_hi] {
+        if !(v.is_finite() && v > 0.0) {
+            return Err(cx.bad(origin(SPEED, axes, sample), "a section speed > 0 (m/s)", v));
+        }
+    }
+    // Parameters: each extreme alone, then every corner of the box (the
+    // coupled bounds r_h < l0 and |c| < l0 are monotone, so corners suffice).
+    let swept: Vec<_> = ext.into_iter().filter(|e| e.0 != SPEED).collect();
+    for &(name, lo, hi) in &swept {
+        for v in [lo, hi] {
+            let mut p = *base;
+            p.set(name, v);
+            p.validate().map_err(|e| param_err(&p, e))?;
+        }
+    }
+    if swept.len() <= 16 {
+        for mask in 0u32..(1u32 << swept.len()) {
+            let mut p = *base;
+            for (k, &(name, lo, hi)) in swept.iter().enumerate() {
+                p.set(name, if mask & (1 << k) == 0 { lo } else { hi });
+            }
+            p.validate().map_err(|e| param_err(&p, e))?;
+        }
+    }
+    Ok(())
+}
+
+fn apply_sim(cx: &Ctx<'_>, o: &RawOptions, sim: &mut SimOptions) -> Result<(), SpecError> {
+    let i = &mut sim.integrator;
+    if let Some(v) = o.rtol {
+        i.rtol = cx.positive("options.rtol", v)?;
+    }
+    if let Some(v) = o.atol {
+        i.atol = cx.positive("options.atol", v)?;
+    }
+    if let Some(v) = o.h_max {
+        i.h_max = cx.positive("options.h_max", v)?;
+    }
+    if let Some(v) = o.h_min {
+        i.h_min = cx.positive("options.h_min", v)?;
+    }
+    if let Some(v) = o.max_steps {
+        i.max_steps = cx.count("options.max_steps", v, 1)?;
+    }
+    if let Some(v) = o.event_tol {
+        i.event_tol = cx.positive("options.event_tol", v)?;
+    }
+    let l = &mut sim.limits;
+    if let Some(v) = o.y_h_min {
+        l.y_h_min = cx.finite("options.y_h_min", v)?;
+    }
+    if let Some(v) = o.trunk_max {
+        l.trunk_max = cx.finite("options.trunk_max", v)?;
+    }
+    if let Some(v) = o.t_max {
+        l.t_max = cx.positive("options.t_max", v)?;
+    }
+    Ok(())
+}
+
+/// Checks the simulation options against the smallest `l0` of the sweep.
+fn check_sim(
+    cx: &Ctx<'_>,
+    sim: &SimOptions,
+    base: &Params,
+    axes: &[Axis],
+    sample: Option<&Sample>,
+) -> Result<(), SpecError> {
+    let l0_min = extremes(axes, sample)
+        .iter()
+        .find(|e| e.0 == "l0")
+        .map_or(base.l0, |e| e.1);
+    sim.validate(l0_min).map_err(|e| {
+        let key = e.field.rsplit('.').next().unwrap_or(&e.field).to_string();
+        cx.bad(format!("options.{key}"), e.expected, e.value)
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const OK: &str = r#"
+name = "t"
+analysis = "survival"
+hips = ["fmch", "linear"]
+[params]
+k_n = 30
+[[axis]]
+name = "mu"
+values = [0.2, 0.3]
+[[axis]]
+name = "speed"
+linspace = { start = 0.8, stop = 1.2, num = 3 }
+[survival]
+steps = 5
+"#;
+
+    fn err(text: &str) -> SpecError {
+        Spec::parse("x.toml", text).expect_err("spec should be refused")
+    }
+
+    #[test]
+    fn parses_a_good_spec() {
+        let s = Spec::parse("x.toml", OK).unwrap();
+        assert_eq!(s.total_points(), 2 * 2 * 3);
+        assert_eq!(s.axes[1].values, vec![0.8, 1.0, 1.2]);
+        assert_eq!(s.base.k_n, 30.0);
+        assert_eq!(s.layout.chunk_size, None);
+        assert_eq!(s.layout.chunks_per_part, 86);
+        // Comments and key order do not change the hash; values do.
+        let s2 = Spec::parse("x.toml", &format!("# a comment\n{OK}")).unwrap();
+        assert_eq!(s.hash, s2.hash);
+        let s3 = Spec::parse("x.toml", &OK.replace("k_n = 30", "k_n = 31")).unwrap();
+        assert_ne!(s.hash, s3.hash);
+    }
+
+    #[test]
+    fn linspace_matches_numpy() {
+        // numpy.linspace(0.5, 1.3, 5) = [0.5, 0.7, 0.9, 1.1, 1.3] (to rounding).
+        let v = linspace(0.5, 1.3, 5);
+        assert_eq!(v.len(), 5);
+        assert_eq!((v[0], v[4]), (0.5, 1.3));
+        assert!((v[2] - 0.9).abs() < 1e-15);
+        assert_eq!(linspace(2.0, 1.0, 3), vec![2.0, 1.5, 1.0]);
+    }
+
+    #[test]
+    fn refuses_unknown_keys() {
+        let e = err(&OK.replace("values =", "valuez ="));
+        assert!(e.to_string().contains("valuez"), "{e}");
+        assert!(e.to_string().starts_with("x.toml"), "{e}");
+        let e = err(&OK.replace("k_n = 30", "k_nn = 30"));
+        assert_eq!(e.key(), Some("params.k_nn"), "{e}");
+        let e = err(&OK.replace("name = \"mu\"", "name = \"muu\""));
+        assert_eq!(e.key(), Some("axis[0].name"), "{e}");
+    }
+
+    #[test]
+    fn refuses_wrong_types() {
+        let e = err(&OK.replace("k_n = 30", "k_n = \"stiff\""));
+        assert_eq!(e.key(), Some("params.k_n"), "{e}");
+        let e = err(&OK.replace("steps = 5", "steps = 5.5"));
+        assert!(e.to_string().contains("steps"), "{e}");
+    }
+
+    #[test]
+    fn refuses_empty_and_impossible_axes() {
+        let e = err(&OK.replace("[0.2, 0.3]", "[]"));
+        assert_eq!(e.key(), Some("axis[mu].values"), "{e}");
+        let e = err(&OK.replace("num = 3", "num = 0"));
+        assert_eq!(e.key(), Some("axis[speed].linspace.num"), "{e}");
+        assert!(e.to_string().contains(">= 1"), "{e}");
+        let e = err(&OK.replace("stop = 1.2", "stop = nan"));
+        assert_eq!(e.key(), Some("axis[speed].linspace.stop"), "{e}");
+        // Descending is fine.
+        Spec::parse("x.toml", &OK.replace("stop = 1.2", "stop = 0.6")).unwrap();
+    }
+
+    #[test]
+    fn refuses_out_of_range_values() {
+        let e = err(&OK.replace("[0.2, 0.3]", "[0.2, 1.3]"));
+        assert_eq!(e.key(), Some("axis[mu]"), "{e}");
+        assert!(e.to_string().contains("[0, 1]"), "{e}");
+        let e = err(&OK.replace("start = 0.8", "start = -0.1"));
+        assert_eq!(e.key(), Some("axis[speed]"), "{e}");
+        let e = err(&OK.replace("k_n = 30", "k_n = -3"));
+        assert_eq!(e.key(), Some("params.k_n"), "{e}");
+        // A coupled bound: c must stay below the smallest l0 of the sweep.
+        let t = OK.replace(
+            "k_n = 30",
+            "c = 0.45\n[[axis]]\nname = \"l0\"\nvalues = [0.4, 1.0]",
+        );
+        let e = err(&t);
+        assert_eq!(e.key(), Some("params.c"), "{e}");
+        let e = err(&OK.replace("steps = 5", "steps = 5\n[options]\ntol = 1e-9"));
+        assert_eq!(e.key(), Some("options.tol"), "{e}");
+        let e = err(&OK.replace("steps = 5", "steps = 5\n[options]\ny_h_min = 2.0"));
+        assert_eq!(e.key(), Some("options.y_h_min"), "{e}");
+    }
+
+    #[test]
+    fn sample_box_is_validated_and_ordered() {
+        let t = format!(
+            "{OK}\n[sample]\nmethod = \"lhs\"\nn = 10\nseed = 3\nbox = {{ psi0 = [0.0, 0.1], c = [0.1, 0.5] }}\n"
+        );
+        let s = Spec::parse("x.toml", &t).unwrap();
+        let smp = s.sample.as_ref().unwrap();
+        assert_eq!(
+            smp.dims.iter().map(|d| d.0).collect::<Vec<_>>(),
+            vec!["c", "psi0"]
+        );
+        assert!(
+            smp.points
+                .chunks(2)
+                .all(|p| (0.1..=0.5).contains(&p[0]) && (0.0..=0.1).contains(&p[1]))
+        );
+        assert_eq!(s.total_points(), 120);
+        let e = err(&t.replace("c = [0.1, 0.5]", "mu = [0.1, 0.5]"));
+        assert_eq!(e.key(), Some("sample.box.mu"), "{e}");
+        let e = err(&t.replace("psi0 = [0.0, 0.1]", "psi0 = [0.0, 3.0]"));
+        assert_eq!(e.key(), Some("sample.box.psi0"), "{e}");
+    }
+}

@@ -1,0 +1,613 @@
+//! The output tables: one schema per analysis, every column with its unit
+//! and meaning, and a row builder that turns rows into Arrow record batches.
+//!
+//! The schema does not depend on the spec: every sweep of an analysis has
+//! the same columns (every model parameter, swept or not), so folders of
+//! different sweeps can be queried together.
+
+use crate::error::SweepError;
+use arrow_array::{ArrayRef, BooleanArray, Float64Array, Int64Array, RecordBatch, StringArray};
+use arrow_schema::{DataType, Field, Schema, SchemaRef};
+use fmch_model::PARAM_NAMES;
+use std::collections::HashMap;
+use std::sync::Arc;
+
+/// The value type of a column.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Kind {
+    /// 64-bit float.
+    F64,
+    /// 64-bit signed integer.
+    I64,
+    /// UTF-8 text.
+    Str,
+    /// Boolean.
+    Bool,
+}
+
+impl Kind {
+    fn data_type(self) -> DataType {
+        match self {
+            Kind::F64 => DataType::Float64,
+            Kind::I64 => DataType::Int64,
+            Kind::Str => DataType::Utf8,
+            Kind::Bool => DataType::Boolean,
+        }
+    }
+    /// Name in the docs.
+    pub fn name(self) -> &'static str {
+        match self {
+            Kind::F64 => "f64",
+            Kind::I64 => "i64",
+            Kind::Str => "string",
+            Kind::Bool => "bool",
+        }
+    }
+}
+
+/// One column of an output table.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Column {
+    /// Column name.
+    pub name: String,
+    /// Value type.
+    pub kind: Kind,
+    /// Whether it may be null.
+    pub nullable: bool,
+    /// Unit (`-` for none).
+    pub unit: &'static str,
+    /// Meaning.
+    pub doc: &'static str,
+}
+
+fn col(
+    name: impl Into<String>,
+    kind: Kind,
+    nullable: bool,
+    unit: &'static str,
+    doc: &'static str,
+) -> Column {
+    Column {
+        name: name.into(),
+        kind,
+        nullable,
+        unit,
+        doc,
+    }
+}
+
+/// Unit and meaning of a model parameter column.
+pub fn param_unit(name: &str) -> (&'static str, &'static str) {
+    match name {
+        "m" => ("kg", "trunk mass m"),
+        "j" => ("kg m^2", "trunk pitch inertia J about the CoM"),
+        "r_h" => ("m", "hip distance below the CoM r_h"),
+        "l0" => ("m", "leg rest length l0"),
+        "g" => ("m/s^2", "gravitational acceleration g"),
+        "k_n" => ("-", "normalised leg stiffness k_N = K l0 / (m g)"),
+        "c" => ("m", "FMCH gain c (eq. 12)"),
+        "psi0" => ("rad", "hip rest angle psi0"),
+        "k0" => ("N m/rad", "general FMCH stiffness k0 (eq. 8)"),
+        "f_n" => ("N", "general FMCH force normalisation F_n (eq. 8)"),
+        "k_hip" => ("N m/rad", "linear hip spring stiffness k_hip"),
+        "r_vpp" => ("m", "VPP distance above the CoM r_vpp (eq. 10)"),
+        "gamma" => ("rad", "VPP angle from the trunk axis gamma (eq. 10)"),
+        "mu" => ("-", "VBLA weight mu (eq. 6)"),
+        "alpha0" => ("rad", "fixed angle of attack alpha0"),
+        _ => ("-", "model parameter"),
+    }
+}
+
+/// The StepMetrics fields, in order, with units and meanings.
+pub const METRICS: [(&str, &str, &str); 18] = [
+    ("step_length", "m", "distance between the feet x_B - x_A"),
+    ("step_time", "s", "section to section time"),
+    ("t_touchdown", "s", "time from the section to touchdown"),
+    ("ds_time", "s", "double support duration"),
+    ("ds_fraction", "-", "ds_time / step_time"),
+    ("mean_speed", "m/s", "CoM displacement over step time"),
+    (
+        "touchdown_angle",
+        "rad",
+        "leading leg angle from the horizontal at touchdown",
+    ),
+    ("peak_force_a", "N", "peak spring force of the trailing leg"),
+    ("peak_force_b", "N", "peak spring force of the leading leg"),
+    ("peak_grf_y", "N", "peak total vertical GRF"),
+    (
+        "peak_torque_a",
+        "N m",
+        "peak |hip torque| of the trailing leg",
+    ),
+    (
+        "peak_torque_b",
+        "N m",
+        "peak |hip torque| of the leading leg",
+    ),
+    (
+        "peak_torque_total",
+        "N m",
+        "peak |total hip torque| on the trunk",
+    ),
+    ("phi_min", "rad", "smallest trunk angle"),
+    ("phi_max", "rad", "largest trunk angle"),
+    ("hip_work", "J", "net work of both hips over the step"),
+    ("hip_work_positive", "J", "positive hip work"),
+    ("hip_work_negative", "J", "negative hip work (<= 0)"),
+];
+
+fn prefix() -> Vec<Column> {
+    let mut c = vec![
+        col(
+            "point_id",
+            Kind::I64,
+            false,
+            "-",
+            "canonical index of the point (row-major over hip, sample, axes)",
+        ),
+        col(
+            "chunk_id",
+            Kind::I64,
+            false,
+            "-",
+            "chunk of consecutive points along the fastest axis",
+        ),
+        col(
+            "hip",
+            Kind::Str,
+            false,
+            "-",
+            "hip controller: fmch, fmch_general, linear, vpp, none",
+        ),
+        col(
+            "leg",
+            Kind::Str,
+            false,
+            "-",
+            "leg placement: vbla or fixed_angle",
+        ),
+    ];
+    for p in PARAM_NAMES {
+        let (unit, doc) = param_unit(p);
+        c.push(col(p, Kind::F64, false, unit, doc));
+    }
+    c.push(col(
+        "speed",
+        Kind::F64,
+        false,
+        "m/s",
+        "section speed x' asked for (the seed's vx)",
+    ));
+    c
+}
+
+fn state(final_doc: bool) -> Vec<Column> {
+    let d: [&'static str; 5] = if final_doc {
+        [
+            "hip height y_h at the last section reached",
+            "CoM horizontal velocity x' at the last section",
+            "CoM vertical velocity y' at the last section",
+            "trunk angle phi at the last section",
+            "trunk angular velocity phi' at the last section",
+        ]
+    } else {
+        [
+            "gait: hip height y_h at mid-stance (last iterate when not converged)",
+            "gait: CoM horizontal velocity x' at mid-stance",
+            "gait: CoM vertical velocity y' at mid-stance",
+            "gait: trunk angle phi from the horizontal at mid-stance",
+            "gait: trunk angular velocity phi' at mid-stance",
+        ]
+    };
+    vec![
+        col("y_h", Kind::F64, true, "m", d[0]),
+        col("vx", Kind::F64, true, "m/s", d[1]),
+        col("vy", Kind::F64, true, "m/s", d[2]),
+        col("phi", Kind::F64, true, "rad", d[3]),
+        col("dphi", Kind::F64, true, "rad/s", d[4]),
+    ]
+}
+
+/// The columns of the `fixed-points` table, in order.
+pub fn fixed_point_columns() -> Vec<Column> {
+    let mut c = prefix();
+    c.push(col(
+        "status",
+        Kind::Str,
+        false,
+        "-",
+        "converged, max_iterations, singular, step_failed; invalid_params or internal_error (see error)",
+    ));
+    c.push(col(
+        "seed",
+        Kind::Str,
+        false,
+        "-",
+        "Newton start: paper (cold, after seed_steps) or neighbour (warm)",
+    ));
+    c.push(col(
+        "formulation",
+        Kind::Str,
+        true,
+        "-",
+        "family (speed fixed, 4 unknowns) or isolated (5 unknowns)",
+    ));
+    c.extend(state(false));
+    c.push(col(
+        "residual",
+        Kind::F64,
+        true,
+        "-",
+        "max |P(z) - z| (mixed units of z)",
+    ));
+    c.push(col("iterations", Kind::I64, true, "-", "Newton iterations"));
+    const RE: [&str; 5] = [
+        "real part of multiplier 1 (by decreasing modulus; null unless converged)",
+        "real part of multiplier 2",
+        "real part of multiplier 3",
+        "real part of multiplier 4",
+        "real part of multiplier 5",
+    ];
+    for (k, doc) in RE.iter().enumerate() {
+        c.push(col(format!("mult{}_re", k + 1), Kind::F64, true, "-", doc));
+        c.push(col(
+            format!("mult{}_im", k + 1),
+            Kind::F64,
+            true,
+            "-",
+            "imaginary part of the same multiplier",
+        ));
+    }
+    c.push(col(
+        "trivial_re",
+        Kind::F64,
+        true,
+        "-",
+        "real part of the multiplier along the speed family (about 1)",
+    ));
+    c.push(col(
+        "trivial_im",
+        Kind::F64,
+        true,
+        "-",
+        "imaginary part of the trivial multiplier",
+    ));
+    c.push(col(
+        "max_nontrivial",
+        Kind::F64,
+        true,
+        "-",
+        "largest modulus of the other multipliers",
+    ));
+    c.push(col(
+        "stable",
+        Kind::Bool,
+        false,
+        "-",
+        "converged and max_nontrivial < 1 - stability_margin",
+    ));
+    for (name, unit, doc) in METRICS {
+        c.push(col(name, Kind::F64, true, unit, doc));
+    }
+    c.push(col(
+        "failure_reason",
+        Kind::Str,
+        true,
+        "-",
+        "what ended the probe walk (or the failed step of step_failed): fmch_model FailureReason name",
+    ));
+    c.push(col(
+        "steps_survived",
+        Kind::I64,
+        true,
+        "-",
+        "not converged: steps the probe walk survived",
+    ));
+    c.push(col(
+        "speed_drift_per_step",
+        Kind::F64,
+        true,
+        "m/s",
+        "not converged: mean change of vx per step",
+    ));
+    c.push(col(
+        "map_evaluations",
+        Kind::I64,
+        true,
+        "-",
+        "step-map evaluations, seeding included",
+    ));
+    c.push(col(
+        "rhs_evaluations",
+        Kind::I64,
+        true,
+        "-",
+        "right-hand-side evaluations of the integrator",
+    ));
+    c.push(col(
+        "error",
+        Kind::Str,
+        true,
+        "-",
+        "message for invalid_params or internal_error",
+    ));
+    c
+}
+
+/// The columns of the `survival` table, in order.
+pub fn survival_columns() -> Vec<Column> {
+    let mut c = prefix();
+    c.push(col(
+        "status",
+        Kind::Str,
+        false,
+        "-",
+        "survived (all steps), failed; invalid_params or internal_error (see error)",
+    ));
+    c.push(col(
+        "steps_survived",
+        Kind::I64,
+        true,
+        "-",
+        "steps completed",
+    ));
+    c.push(col(
+        "failure_reason",
+        Kind::Str,
+        true,
+        "-",
+        "why the walk stopped: fmch_model FailureReason name",
+    ));
+    c.push(col(
+        "failure_phase",
+        Kind::Str,
+        true,
+        "-",
+        "phase of the failed step: single_support_a, double_support, single_support_b",
+    ));
+    c.extend(state(true));
+    c.push(col(
+        "mean_speed",
+        Kind::F64,
+        true,
+        "m/s",
+        "CoM distance over time of the steps completed",
+    ));
+    c.push(col(
+        "speed_drift_per_step",
+        Kind::F64,
+        true,
+        "m/s",
+        "(final vx - initial vx) / steps_survived",
+    ));
+    c.push(col(
+        "rhs_evaluations",
+        Kind::I64,
+        true,
+        "-",
+        "right-hand-side evaluations of the integrator",
+    ));
+    c.push(col(
+        "integrator_steps",
+        Kind::I64,
+        true,
+        "-",
+        "accepted plus rejected integrator steps",
+    ));
+    c.push(col(
+        "error",
+        Kind::Str,
+        true,
+        "-",
+        "message for invalid_params or internal_error",
+    ));
+    c
+}
+
+/// The Arrow schema of a column list (units in the field metadata `unit`).
+pub fn schema(columns: &[Column]) -> SchemaRef {
+    let fields: Vec<Field> = columns
+        .iter()
+        .map(|c| {
+            Field::new(&c.name, c.kind.data_type(), c.nullable)
+                .with_metadata(HashMap::from([("unit".to_string(), c.unit.to_string())]))
+        })
+        .collect();
+    Arc::new(Schema::new(fields))
+}
+
+/// The columns as a Markdown table (name, type, unit, meaning), as in
+/// `docs/sweep.md`.
+pub fn markdown_table(columns: &[Column]) -> String {
+    let mut s = String::from("| column | type | unit | meaning |\n|---|---|---|---|\n");
+    for c in columns {
+        let null = if c.nullable { ", nullable" } else { "" };
+        s.push_str(&format!(
+            "| `{}` | {}{} | {} | {} |\n",
+            c.name,
+            c.kind.name(),
+            null,
+            c.unit,
+            c.doc
+        ));
+    }
+    s
+}
+
+enum Buf {
+    F64(Vec<Option<f64>>),
+    I64(Vec<Option<i64>>),
+    Str(Vec<Option<String>>),
+    Bool(Vec<Option<bool>>),
+}
+
+/// Builds a table row by row, cell by cell in column order.
+pub struct TableBuilder {
+    columns: Vec<Column>,
+    bufs: Vec<Buf>,
+    cursor: usize,
+    rows: usize,
+    error: Option<String>,
+}
+
+impl TableBuilder {
+    /// An empty table with these columns.
+    pub fn new(columns: Vec<Column>) -> Self {
+        let bufs = columns
+            .iter()
+            .map(|c| match c.kind {
+                Kind::F64 => Buf::F64(Vec::new()),
+                Kind::I64 => Buf::I64(Vec::new()),
+                Kind::Str => Buf::Str(Vec::new()),
+                Kind::Bool => Buf::Bool(Vec::new()),
+            })
+            .collect();
+        Self {
+            columns,
+            bufs,
+            cursor: 0,
+            rows: 0,
+            error: None,
+        }
+    }
+
+    fn mismatch(&mut self, what: &str) {
+        if self.error.is_none() {
+            let name = self
+                .columns
+                .get(self.cursor)
+                .map_or("<past the end>", |c| c.name.as_str());
+            self.error = Some(format!("row {}: column `{name}` given a {what}", self.rows));
+        }
+    }
+
+    /// Next cell: a float (or null).
+    pub fn f64(&mut self, v: impl Into<Option<f64>>) {
+        match self.bufs.get_mut(self.cursor) {
+            Some(Buf::F64(b)) => b.push(v.into()),
+            _ => self.mismatch("float"),
+        }
+        self.cursor += 1;
+    }
+    /// Next cell: an integer (or null).
+    pub fn i64(&mut self, v: impl Into<Option<i64>>) {
+        match self.bufs.get_mut(self.cursor) {
+            Some(Buf::I64(b)) => b.push(v.into()),
+            _ => self.mismatch("integer"),
+        }
+        self.cursor += 1;
+    }
+    /// Next cell: a count (or null), stored as i64.
+    pub fn count(&mut self, v: Option<u64>) {
+        self.i64(v.map(|x| i64::try_from(x).unwrap_or(i64::MAX)));
+    }
+    /// Next cell: a string (or null).
+    pub fn str(&mut self, v: Option<&str>) {
+        match self.bufs.get_mut(self.cursor) {
+            Some(Buf::Str(b)) => b.push(v.map(str::to_string)),
+            _ => self.mismatch("string"),
+        }
+        self.cursor += 1;
+    }
+    /// Next cell: a boolean (or null).
+    pub fn bool(&mut self, v: impl Into<Option<bool>>) {
+        match self.bufs.get_mut(self.cursor) {
+            Some(Buf::Bool(b)) => b.push(v.into()),
+            _ => self.mismatch("boolean"),
+        }
+        self.cursor += 1;
+    }
+    /// Ends the current row.
+    pub fn end_row(&mut self) {
+        if self.cursor != self.columns.len() && self.error.is_none() {
+            self.error = Some(format!(
+                "row {} has {} cells, the schema {}",
+                self.rows,
+                self.cursor,
+                self.columns.len()
+            ));
+        }
+        self.cursor = 0;
+        self.rows += 1;
+    }
+    /// Rows so far.
+    pub fn rows(&self) -> usize {
+        self.rows
+    }
+
+    /// The record batch.
+    pub fn finish(self) -> Result<RecordBatch, SweepError> {
+        if let Some(e) = self.error {
+            return Err(SweepError::Internal(e));
+        }
+        let schema = schema(&self.columns);
+        let arrays: Vec<ArrayRef> = self
+            .bufs
+            .into_iter()
+            .map(|b| -> ArrayRef {
+                match b {
+                    Buf::F64(v) => Arc::new(Float64Array::from(v)),
+                    Buf::I64(v) => Arc::new(Int64Array::from(v)),
+                    Buf::Str(v) => Arc::new(StringArray::from(v)),
+                    Buf::Bool(v) => Arc::new(BooleanArray::from(v)),
+                }
+            })
+            .collect();
+        RecordBatch::try_new(schema, arrays).map_err(|e| SweepError::Internal(e.to_string()))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn column_names_are_unique() {
+        for cols in [fixed_point_columns(), survival_columns()] {
+            let mut names: Vec<&str> = cols.iter().map(|c| c.name.as_str()).collect();
+            let n = names.len();
+            names.sort();
+            names.dedup();
+            assert_eq!(names.len(), n);
+        }
+    }
+
+    #[test]
+    fn every_column_is_documented_in_docs_sweep_md() {
+        let doc = include_str!("../../../docs/sweep.md");
+        for c in fixed_point_columns()
+            .iter()
+            .chain(survival_columns().iter())
+        {
+            assert!(
+                doc.contains(&format!("`{}`", c.name)),
+                "docs/sweep.md lacks column `{}`",
+                c.name
+            );
+        }
+    }
+
+    #[test]
+    #[ignore = "prints the column tables for docs/sweep.md"]
+    fn print_markdown_tables() {
+        println!("{}", markdown_table(&fixed_point_columns()));
+        println!("{}", markdown_table(&survival_columns()));
+    }
+
+    #[test]
+    fn builder_refuses_a_wrong_cell_type() {
+        let mut t = TableBuilder::new(vec![col("a", Kind::F64, false, "-", "")]);
+        t.str(Some("x"));
+        t.end_row();
+        assert!(matches!(t.finish(), Err(SweepError::Internal(_))));
+        let mut t = TableBuilder::new(vec![
+            col("a", Kind::F64, false, "-", ""),
+            col("b", Kind::Bool, true, "-", ""),
+        ]);
+        t.f64(1.0);
+        t.bool(None);
+        t.end_row();
+        let b = t.finish().unwrap();
+        assert_eq!((b.num_rows(), b.num_columns()), (1, 2));
+    }
+}

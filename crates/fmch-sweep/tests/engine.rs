@@ -1,0 +1,422 @@
+//! End-to-end tests of the sweep engine with the `survival` analysis (it
+//! needs only `fmch_model::walk`), on tiny specs so that the suite takes
+//! seconds in debug mode.
+
+use arrow_array::{Array, BooleanArray, Float64Array, Int64Array, RecordBatch, StringArray};
+use arrow_schema::DataType;
+use fmch_model::{NoObserver, Params, SectionState, SimOptions, walk};
+use fmch_sweep::{NoProgress, RunOptions, Shard, Spec, SweepError, run};
+use parquet::arrow::arrow_reader::ParquetRecordBatchReaderBuilder;
+use std::collections::BTreeMap;
+use std::fs::File;
+use std::path::{Path, PathBuf};
+
+const TINY: &str = r#"
+name = "tiny"
+analysis = "survival"
+hips = ["fmch", "none"]
+
+[[axis]]
+name = "mu"
+values = [0.3, 0.34]
+
+[[axis]]
+name = "speed"
+linspace = { start = 0.9, stop = 1.1, num = 3 }
+
+[survival]
+steps = 3
+
+[layout]
+chunk_size = 2
+chunks_per_part = 2
+"#;
+
+/// A fresh, empty folder for one test.
+fn scratch(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("fmch-sweep-engine-{}-{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+fn opts(out: &Path, threads: usize) -> RunOptions {
+    RunOptions {
+        out: out.to_path_buf(),
+        threads: Some(threads),
+        ..Default::default()
+    }
+}
+
+/// File name -> bytes of every file in a result folder except manifests.
+fn parts(dir: &Path) -> BTreeMap<String, Vec<u8>> {
+    std::fs::read_dir(dir)
+        .unwrap()
+        .map(|e| e.unwrap().file_name().into_string().unwrap())
+        .filter(|n| n.ends_with(".parquet") && dir.join(n).is_file())
+        .map(|n| (n.clone(), std::fs::read(dir.join(&n)).unwrap()))
+        .collect()
+}
+
+fn read(path: &Path) -> (Vec<RecordBatch>, BTreeMap<String, String>) {
+    let b = ParquetRecordBatchReaderBuilder::try_new(File::open(path).unwrap()).unwrap();
+    let kv = b
+        .metadata()
+        .file_metadata()
+        .key_value_metadata()
+        .map(|v| {
+            v.iter()
+                .map(|k| (k.key.clone(), k.value.clone().unwrap_or_default()))
+                .collect()
+        })
+        .unwrap_or_default();
+    (b.build().unwrap().map(|r| r.unwrap()).collect(), kv)
+}
+
+fn f64s(b: &RecordBatch, name: &str) -> Vec<f64> {
+    let a = b
+        .column_by_name(name)
+        .unwrap()
+        .as_any()
+        .downcast_ref::<Float64Array>()
+        .unwrap();
+    a.iter().map(|v| v.unwrap_or(f64::NAN)).collect()
+}
+fn i64s(b: &RecordBatch, name: &str) -> Vec<i64> {
+    let a = b
+        .column_by_name(name)
+        .unwrap()
+        .as_any()
+        .downcast_ref::<Int64Array>()
+        .unwrap();
+    a.iter().map(|v| v.unwrap_or(-1)).collect()
+}
+fn strs(b: &RecordBatch, name: &str) -> Vec<Option<String>> {
+    let a = b
+        .column_by_name(name)
+        .unwrap()
+        .as_any()
+        .downcast_ref::<StringArray>()
+        .unwrap();
+    a.iter().map(|v| v.map(str::to_string)).collect()
+}
+
+#[test]
+fn shipped_specs_are_valid() {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("../..");
+    let p = Spec::from_file(root.join("sweeps/paper-table2.toml")).unwrap();
+    assert_eq!(p.total_points(), 2700);
+    let s = Spec::from_file(root.join("sweeps/stable-region.toml")).unwrap();
+    // The counts stated in the spec's header comment.
+    assert_eq!(s.total_points(), 1_123_564);
+    let plan = fmch_sweep::Plan::new(&s);
+    assert_eq!((plan.n_chunks(), plan.n_parts()), (66_092, 2_066));
+}
+
+#[test]
+fn part_file_reads_back_with_schema_and_values() {
+    let out = scratch("readback");
+    let spec = Spec::parse("tiny.toml", TINY).unwrap();
+    let summary = run(&spec, &opts(&out, 2), &NoProgress).unwrap();
+    assert_eq!(summary.counts.points, 12);
+    assert_eq!(summary.computed, 12);
+    let dir = out.join("tiny");
+    let files = parts(&dir);
+    // 2 hips x 2 mu lines = 4 lines of 3 speeds, each cut into chunks of
+    // 2 + 1 points: 8 chunks, 2 per part.
+    assert_eq!(files.len(), 4);
+    assert!(files.contains_key("part-000000-000001.parquet"));
+
+    let (batches, kv) = read(&dir.join("part-000000-000001.parquet"));
+    assert_eq!(kv["fmch.spec"], TINY);
+    assert_eq!(kv["fmch.spec_hash"], spec.hash_hex());
+    assert_eq!(kv["fmch.tool_version"], fmch_sweep::TOOL_VERSION);
+    assert_eq!(kv["fmch.analysis"], "survival");
+    let b = &batches[0];
+    // Schema: parameters first, then the analysis columns, as documented.
+    let schema = b.schema();
+    let names: Vec<&str> = schema.fields().iter().map(|f| f.name().as_str()).collect();
+    assert_eq!(&names[..5], &["point_id", "chunk_id", "hip", "leg", "m"]);
+    assert_eq!(names[19], "speed");
+    assert_eq!(names[20], "status");
+    assert!(names.contains(&"speed_drift_per_step") && names.contains(&"failure_reason"));
+    assert_eq!(
+        b.schema()
+            .field_with_name("steps_survived")
+            .unwrap()
+            .data_type(),
+        &DataType::Int64
+    );
+    assert_eq!(
+        b.schema().field_with_name("speed").unwrap().metadata()["unit"],
+        "m/s"
+    );
+    // Chunks 0 and 1: the first line (fmch, mu = 0.3), speeds 0.9, 1.0, 1.1.
+    assert_eq!(i64s(b, "point_id"), vec![0, 1, 2]);
+    assert_eq!(i64s(b, "chunk_id"), vec![0, 0, 1]);
+    assert_eq!(f64s(b, "speed"), vec![0.9, 1.0, 1.1]);
+    assert_eq!(f64s(b, "mu"), vec![0.3; 3]);
+    assert_eq!(f64s(b, "k_n"), vec![40.0; 3]);
+    assert_eq!(strs(b, "hip"), vec![Some("fmch".to_string()); 3]);
+
+    // Values against an independent call of fmch_model::walk at point 1.
+    let p = Params {
+        mu: 0.3,
+        ..Default::default()
+    };
+    let z0 = SectionState {
+        vx: 1.0,
+        ..Default::default()
+    };
+    let w = walk(&p, &SimOptions::default(), &z0, 3, &mut NoObserver).unwrap();
+    assert_eq!(i64s(b, "steps_survived")[1], w.steps.len() as i64);
+    assert_eq!(f64s(b, "vx")[1], w.last_state(&z0).vx);
+    assert_eq!(i64s(b, "rhs_evaluations")[1], w.stats.rhs_evals as i64);
+    let status = strs(b, "status")[1].clone().unwrap();
+    assert_eq!(
+        status,
+        if w.failure.is_none() {
+            "survived"
+        } else {
+            "failed"
+        }
+    );
+
+    // The last part: hip "none", mu = 0.34, the last speed.
+    let (batches, _) = read(&dir.join("part-000006-000007.parquet"));
+    let b = &batches[0];
+    assert_eq!(i64s(b, "point_id"), vec![9, 10, 11]);
+    assert_eq!(strs(b, "hip")[2].as_deref(), Some("none"));
+    assert_eq!((f64s(b, "mu")[2], f64s(b, "speed")[2]), (0.34, 1.1));
+    // A spec copy and a manifest listing every part.
+    assert_eq!(
+        std::fs::read_to_string(dir.join("_spec.toml")).unwrap(),
+        TINY
+    );
+    let m: fmch_sweep::Manifest =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("_manifest.json")).unwrap())
+            .unwrap();
+    assert_eq!(m.parts.len(), 4);
+    assert_eq!(m.parts.iter().map(|r| r.counts.points).sum::<u64>(), 12);
+}
+
+#[test]
+fn table_does_not_depend_on_thread_count() {
+    let (a, b) = (scratch("threads1"), scratch("threads2"));
+    let spec = Spec::parse("tiny.toml", TINY).unwrap();
+    run(&spec, &opts(&a, 1), &NoProgress).unwrap();
+    run(&spec, &opts(&b, 2), &NoProgress).unwrap();
+    let (pa, pb) = (parts(&a.join("tiny")), parts(&b.join("tiny")));
+    assert_eq!(pa.keys().collect::<Vec<_>>(), pb.keys().collect::<Vec<_>>());
+    assert!(pa == pb, "part files differ between 1 and 2 threads");
+    let ma = std::fs::read(a.join("tiny/_manifest.json")).unwrap();
+    assert_eq!(ma, std::fs::read(b.join("tiny/_manifest.json")).unwrap());
+}
+
+#[test]
+fn union_of_shards_equals_a_single_run() {
+    let (single, sharded) = (scratch("single"), scratch("sharded"));
+    let spec = Spec::parse("tiny.toml", TINY).unwrap();
+    run(&spec, &opts(&single, 2), &NoProgress).unwrap();
+    let mut points = 0;
+    for index in 0..2 {
+        let o = RunOptions {
+            shard: Shard { index, count: 2 },
+            ..opts(&sharded, 1)
+        };
+        let s = run(&spec, &o, &NoProgress).unwrap();
+        points += s.counts.points;
+    }
+    assert_eq!(points, 12);
+    assert!(parts(&single.join("tiny")) == parts(&sharded.join("tiny")));
+    assert!(sharded.join("tiny/_manifest-shard-0-of-2.json").exists());
+    assert!(sharded.join("tiny/_manifest-shard-1-of-2.json").exists());
+    // A later unsharded run finds everything done.
+    let s = run(&spec, &opts(&sharded, 1), &NoProgress).unwrap();
+    assert_eq!((s.computed, s.resumed), (0, 12));
+}
+
+#[test]
+fn resume_after_lost_parts_and_leftover_temp_files() {
+    let (full, broken) = (scratch("full"), scratch("broken"));
+    let spec = Spec::parse("tiny.toml", TINY).unwrap();
+    run(&spec, &opts(&full, 2), &NoProgress).unwrap();
+    run(&spec, &opts(&broken, 2), &NoProgress).unwrap();
+    let dir = broken.join("tiny");
+    // As after a kill: a part lost before its rename, a truncated temporary file.
+    std::fs::remove_file(dir.join("part-000002-000003.parquet")).unwrap();
+    std::fs::write(
+        dir.join(".part-000002-000003.parquet.tmp"),
+        b"PAR1 truncated",
+    )
+    .unwrap();
+    let s = run(&spec, &opts(&broken, 1), &NoProgress).unwrap();
+    assert_eq!((s.computed, s.resumed, s.parts_written), (3, 9, 1));
+    assert!(!dir.join(".part-000002-000003.parquet.tmp").exists());
+    assert!(parts(&full.join("tiny")) == parts(&dir));
+}
+
+#[test]
+fn changed_spec_is_refused_unless_fresh() {
+    let out = scratch("changed");
+    let spec = Spec::parse("tiny.toml", TINY).unwrap();
+    run(&spec, &opts(&out, 2), &NoProgress).unwrap();
+    let changed = Spec::parse("tiny.toml", &TINY.replace("steps = 3", "steps = 2")).unwrap();
+    let e = run(&changed, &opts(&out, 2), &NoProgress).unwrap_err();
+    assert!(matches!(e, SweepError::SpecChanged { .. }), "{e}");
+    assert!(e.to_string().contains("--fresh"), "{e}");
+    // A comment is not a change.
+    let commented = Spec::parse("tiny.toml", &format!("# note\n{TINY}")).unwrap();
+    assert_eq!(
+        run(&commented, &opts(&out, 2), &NoProgress)
+            .unwrap()
+            .resumed,
+        12
+    );
+    // --fresh clears the old results (and only this tool's files).
+    std::fs::write(out.join("tiny/notes.txt"), b"mine").unwrap();
+    let s = run(
+        &changed,
+        &RunOptions {
+            fresh: true,
+            ..opts(&out, 2)
+        },
+        &NoProgress,
+    )
+    .unwrap();
+    assert_eq!((s.computed, s.resumed), (12, 0));
+    assert!(out.join("tiny/notes.txt").exists());
+    let (batches, kv) = read(&out.join("tiny/part-000000-000001.parquet"));
+    assert_eq!(kv["fmch.spec_hash"], changed.hash_hex());
+    assert!(i64s(&batches[0], "steps_survived").iter().all(|&n| n <= 2));
+}
+
+#[test]
+fn unwritable_output_folder_is_a_clear_error() {
+    let out = scratch("unwritable");
+    // A regular file where the folder should be: fails even as root.
+    let blocker = out.join("not-a-folder");
+    std::fs::write(&blocker, b"x").unwrap();
+    let spec = Spec::parse("tiny.toml", TINY).unwrap();
+    let e = run(&spec, &opts(&blocker, 1), &NoProgress).unwrap_err();
+    assert!(
+        matches!(
+            e,
+            SweepError::Io {
+                action: "create the output folder",
+                ..
+            }
+        ),
+        "{e}"
+    );
+    assert!(e.to_string().contains("not-a-folder"), "{e}");
+}
+
+#[test]
+fn failed_part_write_leaves_no_partial_file() {
+    let out = scratch("failedwrite");
+    let spec = Spec::parse("tiny.toml", TINY).unwrap();
+    let dir = out.join("tiny");
+    std::fs::create_dir_all(&dir).unwrap();
+    // A non-empty folder in place of the second part file: its rename fails.
+    std::fs::create_dir_all(dir.join("part-000002-000003.parquet/x")).unwrap();
+    let e = run(&spec, &opts(&out, 1), &NoProgress).unwrap_err();
+    assert!(matches!(e, SweepError::Io { .. }), "{e}");
+    assert!(e.to_string().contains("part-000002-000003.parquet"), "{e}");
+    let names: Vec<String> = std::fs::read_dir(&dir)
+        .unwrap()
+        .map(|e| e.unwrap().file_name().into_string().unwrap())
+        .collect();
+    assert!(!names.iter().any(|n| n.ends_with(".tmp")), "{names:?}");
+    // Every part file that exists is complete and readable.
+    let written = parts(&dir);
+    assert!(written.contains_key("part-000000-000001.parquet"));
+    for name in written.keys() {
+        read(&dir.join(name));
+    }
+}
+
+#[test]
+fn shard_and_threads_options_are_checked() {
+    assert!("2/2".parse::<Shard>().is_err());
+    let spec = Spec::parse("tiny.toml", TINY).unwrap();
+    let out = scratch("threads0");
+    let e = run(
+        &spec,
+        &RunOptions {
+            threads: Some(0),
+            ..opts(&out, 1)
+        },
+        &NoProgress,
+    )
+    .unwrap_err();
+    assert!(e.to_string().contains("--threads"), "{e}");
+}
+
+#[test]
+fn fixed_points_table_has_its_schema() {
+    // One line of 2 points near the paper's gait (Table II parameters,
+    // psi0 = 0): one row per point with the documented columns; the second
+    // point is warm-started from the first when that converged.
+    let t = r#"
+name = "fp"
+analysis = "fixed-points"
+hips = ["fmch"]
+[[axis]]
+name = "speed"
+values = [1.0, 1.05]
+[options]
+seed_steps = 2
+max_iter = 5
+"#;
+    let out = scratch("fixedpoints");
+    let spec = Spec::parse("fp.toml", t).unwrap();
+    let s = run(&spec, &opts(&out, 1), &NoProgress).unwrap();
+    assert_eq!(s.counts.points, 2);
+    let (batches, _) = read(&out.join("fp/part-000000-000000.parquet"));
+    let b = &batches[0];
+    assert_eq!(b.num_rows(), 2);
+    let cols = fmch_sweep::table::fixed_point_columns();
+    let schema = b.schema();
+    let names: Vec<&str> = schema.fields().iter().map(|f| f.name().as_str()).collect();
+    assert_eq!(
+        names,
+        cols.iter().map(|c| c.name.as_str()).collect::<Vec<_>>()
+    );
+    for n in [
+        "mult1_re",
+        "mult5_im",
+        "trivial_re",
+        "max_nontrivial",
+        "step_length",
+        "hip_work_negative",
+    ] {
+        assert!(names.contains(&n), "{n}");
+    }
+    let known = [
+        "converged",
+        "max_iterations",
+        "singular",
+        "step_failed",
+        "internal_error",
+        "invalid_params",
+    ];
+    for st in strs(b, "status") {
+        assert!(known.contains(&st.as_deref().unwrap()), "{st:?}");
+    }
+    let stable = b
+        .column_by_name("stable")
+        .unwrap()
+        .as_any()
+        .downcast_ref::<BooleanArray>()
+        .unwrap();
+    assert_eq!(stable.null_count(), 0);
+    let status = strs(b, "status");
+    assert_eq!(strs(b, "seed")[0].as_deref(), Some("paper"));
+    if status[0].as_deref() == Some("converged") {
+        assert_eq!(strs(b, "seed")[1].as_deref(), Some("neighbour"));
+        // The converged gait has the prescribed speed (family formulation).
+        assert_eq!(f64s(b, "vx")[0], 1.0);
+        assert!(f64s(b, "mult1_re").iter().all(|v| v.is_finite()));
+    }
+}

@@ -1,0 +1,125 @@
+#!/usr/bin/env python3
+"""Check a sweep result folder with pyarrow: schema, metadata, row counts.
+
+    python3 scripts/check_results.py results/paper-table2 [more folders]
+
+Checks, for every folder:
+  * every part-*.parquet opens, has the documented columns of its analysis
+    in order (parameters first) and the fmch.* key-value metadata;
+  * all parts have the same spec hash and schema as each other;
+  * the point_id ranges of the parts are disjoint, each part sorted by
+    point_id; when the manifests say every part is done, the union is
+    exactly 0..n_points-1;
+  * the manifests' point counts match the files.
+Exit code 0 when everything holds, 1 otherwise. Needs `pip install pyarrow`.
+"""
+
+import glob
+import json
+import os
+import sys
+
+import pyarrow.parquet as pq
+
+PARAMS = ["m", "j", "r_h", "l0", "g", "k_n", "c", "psi0", "k0", "f_n",
+          "k_hip", "r_vpp", "gamma", "mu", "alpha0"]
+PREFIX = ["point_id", "chunk_id", "hip", "leg"] + PARAMS + ["speed", "status"]
+REQUIRED = {
+    "fixed-points": ["seed", "formulation", "y_h", "vx", "vy", "phi", "dphi", "residual",
+                     "iterations"] + [f"mult{k}_{p}" for k in range(1, 6) for p in ("re", "im")]
+                    + ["trivial_re", "trivial_im", "max_nontrivial", "stable", "step_length",
+                       "hip_work_negative", "failure_reason", "steps_survived",
+                       "speed_drift_per_step", "map_evaluations", "rhs_evaluations", "error"],
+    "survival": ["steps_survived", "failure_reason", "failure_phase", "y_h", "vx", "vy", "phi",
+                 "dphi", "mean_speed", "speed_drift_per_step", "rhs_evaluations", "error"],
+}
+KEYS = ["fmch.sweep", "fmch.analysis", "fmch.spec", "fmch.spec_hash", "fmch.tool_version",
+        "fmch.part", "fmch.chunks", "fmch.points", "fmch.n_points"]
+
+
+def check(folder: str) -> list[str]:
+    errors = []
+    parts = sorted(glob.glob(os.path.join(folder, "part-*.parquet")))
+    if not parts:
+        return [f"{folder}: no part files"]
+    hashes, schemas, ranges = set(), set(), []
+    n_points = None
+    analysis = None
+    rows_total = 0
+    for path in parts:
+        name = os.path.basename(path)
+        try:
+            f = pq.ParquetFile(path)
+        except Exception as e:  # noqa: BLE001
+            errors.append(f"{name}: unreadable: {e}")
+            continue
+        kv = {k.decode(): v.decode() for k, v in (f.metadata.metadata or {}).items()}
+        missing = [k for k in KEYS if k not in kv]
+        if missing:
+            errors.append(f"{name}: missing metadata {missing}")
+            continue
+        hashes.add(kv["fmch.spec_hash"])
+        analysis = kv["fmch.analysis"]
+        n_points = int(kv["fmch.n_points"])
+        cols = f.schema_arrow.names
+        schemas.add(tuple(cols))
+        if cols[: len(PREFIX)] != PREFIX:
+            errors.append(f"{name}: columns do not start with {PREFIX}")
+        lacking = [c for c in REQUIRED.get(analysis, []) if c not in cols]
+        if lacking:
+            errors.append(f"{name}: missing columns {lacking}")
+        ids = f.read(columns=["point_id"]).column(0).to_pylist()
+        lo, hi = (int(x) for x in kv["fmch.points"].split("-"))
+        if ids != list(range(lo, hi + 1)):
+            errors.append(f"{name}: point_id is not {lo}..{hi} in order")
+        if f.metadata.num_rows != len(ids):
+            errors.append(f"{name}: row count mismatch")
+        rows_total += len(ids)
+        ranges.append((lo, hi, name))
+    if len(hashes) > 1:
+        errors.append(f"{folder}: parts of several specs: {sorted(hashes)}")
+    if len(schemas) > 1:
+        errors.append(f"{folder}: parts with different schemas")
+    ranges.sort()
+    for (a_lo, a_hi, a), (b_lo, b_hi, b) in zip(ranges, ranges[1:]):
+        if b_lo <= a_hi:
+            errors.append(f"{a} and {b} overlap")
+    manifests = sorted(glob.glob(os.path.join(folder, "_manifest*.json")))
+    listed = {}
+    for m in manifests:
+        with open(m) as fh:
+            data = json.load(fh)
+        if hashes and data["spec_hash"] not in hashes:
+            errors.append(f"{os.path.basename(m)}: spec hash {data['spec_hash']} differs from the parts")
+        for rec in data["parts"]:
+            listed[rec["file"]] = rec["points"]
+        n_parts = data["n_parts"]
+    for fname, pts in listed.items():
+        p = os.path.join(folder, fname)
+        if not os.path.exists(p):
+            errors.append(f"manifest lists {fname}, which does not exist")
+        elif pq.ParquetFile(p).metadata.num_rows != pts:
+            errors.append(f"{fname}: manifest says {pts} points")
+    complete = manifests and len(listed) == n_parts
+    if complete and rows_total != n_points:
+        errors.append(f"{folder}: {rows_total} rows for {n_points} points")
+    state = "complete" if complete else "incomplete"
+    print(f"{folder}: {analysis}, {len(parts)} parts, {rows_total} of {n_points} points ({state}), "
+          f"{len(errors)} problems")
+    return errors
+
+
+def main() -> int:
+    if len(sys.argv) < 2:
+        print(__doc__)
+        return 2
+    bad = 0
+    for folder in sys.argv[1:]:
+        for e in check(folder):
+            print("  " + e)
+            bad += 1
+    return 1 if bad else 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,34 @@
+#!/bin/bash
+# Run one sweep as a SLURM array job: every array task computes a disjoint
+# shard of the parts and writes into the same result folder.
+#
+#   sbatch --array=0-63 scripts/slurm-sweep.sh sweeps/stable-region.toml
+#   sbatch --array=0-63 scripts/slurm-sweep.sh sweeps/stable-region.toml /scratch/$USER/results
+#
+# Re-submitting the same array after a timeout or preemption resumes: each
+# task skips the parts it (or any earlier run) already finished. To start
+# over after changing the spec, delete the result folder first (do not pass
+# --fresh to array tasks: each would delete the others' results).
+# When all tasks are done, check the folder:
+#   python3 scripts/check_results.py results/stable-region
+#
+#SBATCH --job-name=fmch-sweep
+#SBATCH --cpus-per-task=8
+#SBATCH --mem=4G
+#SBATCH --time=12:00:00
+#SBATCH --output=fmch-sweep-%A_%a.log
+
+set -euo pipefail
+
+SPEC=${1:?usage: sbatch --array=0-N scripts/slurm-sweep.sh SPEC.toml [OUT]}
+OUT=${2:-results}
+FMCH=${FMCH:-fmch}            # path to a release build: target/release/fmch
+
+: "${SLURM_ARRAY_TASK_ID:?run with sbatch --array=0-N}"
+# The number of shards is the array size (array indices must be 0..N-1).
+N=${SLURM_ARRAY_TASK_COUNT:-$((SLURM_ARRAY_TASK_MAX + 1))}
+I=$SLURM_ARRAY_TASK_ID
+THREADS=${SLURM_CPUS_PER_TASK:-1}
+
+echo "fmch sweep $SPEC shard $I/$N with $THREADS threads into $OUT on $(hostname)"
+exec "$FMCH" sweep "$SPEC" --out "$OUT" --shard "$I/$N" --threads "$THREADS"
