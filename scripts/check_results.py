@@ -8,8 +8,8 @@ Checks, for every folder:
     in order (parameters first) and the fmch.* key-value metadata;
   * all parts have the same spec hash and schema as each other;
   * the point_id ranges of the parts are disjoint, each part sorted by
-    point_id; when the manifests say every part is done, the union is
-    exactly 0..n_points-1;
+    (point_id, gait) and covering its range; when the manifests say every
+    part is done, the union is exactly 0..n_points-1;
   * the manifests' point counts match the files.
 Exit code 0 when everything holds, 1 otherwise. Needs `pip install pyarrow`.
 """
@@ -68,13 +68,22 @@ def check(folder: str) -> list[str]:
         lacking = [c for c in REQUIRED.get(analysis, []) if c not in cols]
         if lacking:
             errors.append(f"{name}: missing columns {lacking}")
-        ids = f.read(columns=["point_id"]).column(0).to_pylist()
+        # One row per point and gait (fixed-points with branches = "all" may
+        # report several gaits of a point): rows sorted by (point_id, gait),
+        # every point of the part's range present.
+        key_cols = ["point_id", "gait"] if "gait" in cols else ["point_id"]
+        keys = f.read(columns=key_cols)
+        ids = keys.column(0).to_pylist()
+        gaits = keys.column(1).to_pylist() if len(key_cols) == 2 else [0] * len(ids)
         lo, hi = (int(x) for x in kv["fmch.points"].split("-"))
-        if ids != list(range(lo, hi + 1)):
-            errors.append(f"{name}: point_id is not {lo}..{hi} in order")
+        pairs = list(zip(ids, gaits))
+        if pairs != sorted(pairs) or len(set(pairs)) != len(pairs):
+            errors.append(f"{name}: rows not sorted by (point_id, gait) or repeated")
+        if sorted(set(ids)) != list(range(lo, hi + 1)):
+            errors.append(f"{name}: point_id does not cover {lo}..{hi}")
         if f.metadata.num_rows != len(ids):
             errors.append(f"{name}: row count mismatch")
-        rows_total += len(ids)
+        rows_total += len(set(ids))
         ranges.append((lo, hi, name))
     if len(hashes) > 1:
         errors.append(f"{folder}: parts of several specs: {sorted(hashes)}")
@@ -98,8 +107,10 @@ def check(folder: str) -> list[str]:
         p = os.path.join(folder, fname)
         if not os.path.exists(p):
             errors.append(f"manifest lists {fname}, which does not exist")
-        elif pq.ParquetFile(p).metadata.num_rows != pts:
-            errors.append(f"{fname}: manifest says {pts} points")
+        else:
+            got = len(set(pq.read_table(p, columns=["point_id"]).column(0).to_pylist()))
+            if got != pts:
+                errors.append(f"{fname}: manifest says {pts} points, the file has {got}")
     complete = manifests and len(listed) == n_parts
     if complete and rows_total != n_points:
         errors.append(f"{folder}: {rows_total} rows for {n_points} points")

@@ -116,7 +116,7 @@ impl Columns {
 }
 
 /// The trajectory as an Arrow record batch (columns documented in
-/// `docs/simulate.md`).
+/// the README).
 pub fn trajectory_batch(points: &[TrajectoryPoint]) -> anyhow::Result<RecordBatch> {
     let mut c = Columns {
         fields: Vec::new(),

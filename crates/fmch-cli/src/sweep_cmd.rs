@@ -1,7 +1,7 @@
 //! `fmch sweep`: run (or resume) a parameter sweep from a TOML spec and
 //! write one row per point to Parquet part files under
 //! `<out>/<sweep name>/`. The spec format and the output columns are
-//! documented in `docs/sweep.md`; the engine is the `fmch-sweep` crate.
+//! documented in `docs/sweep.md` and the README; the engine is the `fmch-sweep` crate.
 
 use crate::error::user;
 use clap::Args;

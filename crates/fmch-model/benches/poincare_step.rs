@@ -14,8 +14,15 @@ fn bench(c: &mut Criterion) {
     let mut group = c.benchmark_group("poincare_step_table2");
     for rtol in [1e-6, 1e-8, 1e-10] {
         let opts = SimOptions::with_rtol(rtol);
+        // As in a walk or a Newton iteration, the first trial step size is
+        // the one the previous step ended with.
+        let mut warm = Stats::default();
+        let h0 = step(&model, &opts, &z, None, &mut warm, &mut NoObserver)
+            .expect("Table II step")
+            .events
+            .h_next;
         let mut stats = Stats::default();
-        step(&model, &opts, &z, None, &mut stats, &mut NoObserver).expect("Table II step");
+        step(&model, &opts, &z, Some(h0), &mut stats, &mut NoObserver).expect("Table II step");
         eprintln!(
             "rtol {rtol:e}: {} rhs evaluations, {} accepted + {} rejected steps, {} event evaluations per step",
             stats.rhs_evals, stats.accepted, stats.rejected, stats.event_evals
@@ -30,7 +37,7 @@ fn bench(c: &mut Criterion) {
                         &model,
                         o,
                         black_box(&z),
-                        None,
+                        Some(h0),
                         &mut st,
                         &mut NoObserver,
                     ))
@@ -40,6 +47,17 @@ fn bench(c: &mut Criterion) {
         );
     }
     group.finish();
+
+    // The vector field alone, single and double support.
+    let q = SectionState::default().to_q(params.r_h, 0.0);
+    let mut g = c.benchmark_group("rhs_table2");
+    g.bench_function("single_support", |b| {
+        b.iter(|| model.rhs(black_box(&q), &[0.0]))
+    });
+    g.bench_function("double_support", |b| {
+        b.iter(|| model.rhs(black_box(&q), &[-0.1, 0.15]))
+    });
+    g.finish();
 }
 
 criterion_group!(benches, bench);

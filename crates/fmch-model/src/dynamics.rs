@@ -122,22 +122,48 @@ impl Model {
     /// ```
     #[inline]
     pub fn rhs<S: Scalar>(&self, q: &[S; 6], feet: &[S]) -> [S; 6] {
+        self.rhs_with_legs(q, feet).0
+    }
+
+    /// [`Model::rhs`] and the legs it computed (up to two; unused entries
+    /// are copies of the first), for event functions that need them.
+    #[inline]
+    pub fn rhs_with_legs<S: Scalar>(&self, q: &[S; 6], feet: &[S]) -> ([S; 6], [Leg<S>; 2]) {
         let mut fx = S::cst(0.0);
         let mut fy = S::cst(0.0);
         let mut tau = S::cst(0.0);
         let phi = q[idx::PHI];
         let (s, c) = (phi.sin(), phi.cos());
         let (xh, yh) = (q[idx::X] - c.scale(self.r_h), q[idx::Y] - s.scale(self.r_h));
-        for &foot in feet {
+        let z = S::cst(0.0);
+        let mut legs = [Leg {
+            l: z,
+            f: z,
+            theta: z,
+            psi: z,
+            tau: z,
+            grf_x: z,
+            grf_y: z,
+        }; 2];
+        for (k, &foot) in feet.iter().enumerate() {
             let leg = self.leg_at(xh, yh, phi, foot);
             fx = fx + leg.grf_x;
             fy = fy + leg.grf_y;
             tau = tau + leg.tau;
+            if k < 2 {
+                legs[k] = leg;
+            }
+        }
+        if feet.len() == 1 {
+            legs[1] = legs[0];
         }
         let ddx = fx.scale(1.0 / self.m);
         let ddy = fy.scale(1.0 / self.m) - S::cst(self.g);
         let ddphi = (tau + (fx * s - fy * c).scale(self.r_h)).scale(1.0 / self.j);
-        [q[idx::VX], q[idx::VY], q[idx::DPHI], ddx, ddy, ddphi]
+        (
+            [q[idx::VX], q[idx::VY], q[idx::DPHI], ddx, ddy, ddphi],
+            legs,
+        )
     }
 
     /// Touchdown guard (eq. 6): the height of the swing foot,

@@ -64,6 +64,13 @@ pub trait Problem<const N: usize, const M: usize> {
     fn error_dims(&self) -> usize {
         N
     }
+    /// The vector field and the event functions at one point; problems whose
+    /// events reuse the field's intermediate values override it. The
+    /// integrator calls it for the last (FSAL) stage of every step.
+    #[inline]
+    fn rhs_and_events(&self, t: f64, y: &[f64; N]) -> ([f64; N], [f64; M]) {
+        (self.rhs(t, y), self.events(t, y))
+    }
 }
 
 /// Tolerances and limits of one integration. All times in seconds.
@@ -330,6 +337,9 @@ pub fn initial_step<const N: usize, const M: usize, P: Problem<N, M>>(
 /// `h0` is the first trial step (`None`: estimated with [`initial_step`]).
 /// `observe` is called once per accepted step with its continuous extension,
 /// cut at the event time for the last one. Work is added to `stats`.
+// Each argument is a distinct input of one integration; bundling them would
+// only move the list into a struct literal at every call.
+#[allow(clippy::too_many_arguments)]
 pub fn integrate<const N: usize, const M: usize, P, O>(
     p: &P,
     t0: f64,
@@ -417,7 +427,7 @@ where
             y_new[i] =
                 y[i] + h * (A71 * k1[i] + A73 * k3[i] + A74 * k4[i] + A75 * k5[i] + A76 * k6[i]);
         }
-        let k7 = p.rhs(t_new, &y_new);
+        let (k7, g_new) = p.rhs_and_events(t_new, &y_new);
         stats.rhs_evals += 6;
 
         let finite = all_finite(&y_new) && all_finite(&k7);
@@ -459,7 +469,6 @@ where
                 t_end: t_new,
                 rcont,
             };
-            let g_new = p.events(t_new, &y_new);
             stats.event_evals += 1;
 
             // Earliest event crossed in this step.

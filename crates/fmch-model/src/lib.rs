@@ -39,6 +39,9 @@
 //! control in walking" (eq. 1–19, Tables I–II).
 
 #![warn(missing_docs)]
+// Numerical kernels index several fixed-size arrays in lockstep; index
+// loops say that more plainly than zipped iterators.
+#![allow(clippy::needless_range_loop)]
 
 pub mod dynamics;
 pub mod integrator;

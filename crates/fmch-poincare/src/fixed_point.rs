@@ -312,34 +312,62 @@ pub fn floquet_multipliers(
     }
 }
 
-/// Walks from `z` for `n` steps with the map's options: the steps survived,
-/// the failure, and the mean change of the section speed per step.
-pub fn probe(map: &mut StepMap, z: &SectionState, n: usize) -> NoFixedPointEvidence {
-    let mut cur = *z;
-    let mut failure = None;
-    let mut steps = 0;
-    for _ in 0..n {
-        match map.step(&cur) {
-            Ok(s) => {
-                cur = s.next;
-                steps += 1;
+/// A walk from a seed, extended step by step: the evidence of a failed
+/// solve.
+#[derive(Debug, Clone, Copy)]
+struct Probe {
+    start: SectionState,
+    end: SectionState,
+    steps: usize,
+    failure: Option<FailureReason>,
+}
+
+impl Probe {
+    fn new(z: SectionState) -> Self {
+        Self {
+            start: z,
+            end: z,
+            steps: 0,
+            failure: None,
+        }
+    }
+    /// Walks up to `n` more steps unless the walk already failed.
+    fn extend(&mut self, map: &mut StepMap, n: usize) {
+        for _ in 0..n {
+            if self.failure.is_some() {
+                return;
             }
-            Err(f) => {
-                failure = Some(f.reason);
-                break;
+            match map.step(&self.end) {
+                Ok(s) => {
+                    self.end = s.next;
+                    self.steps += 1;
+                }
+                Err(f) => self.failure = Some(f.reason),
             }
         }
     }
-    let drift = if steps > 0 {
-        (cur.vx - z.vx) / steps as f64
-    } else {
-        f64::NAN
-    };
-    NoFixedPointEvidence {
-        steps_survived: steps,
-        failure,
-        speed_drift_per_step: drift,
+    /// Steps survived, the failure, and the mean change of the section speed
+    /// per step (`NaN` when not one step was survived).
+    fn evidence(&self) -> NoFixedPointEvidence {
+        let drift = if self.steps > 0 {
+            (self.end.vx - self.start.vx) / self.steps as f64
+        } else {
+            f64::NAN
+        };
+        NoFixedPointEvidence {
+            steps_survived: self.steps,
+            failure: self.failure,
+            speed_drift_per_step: drift,
+        }
     }
+}
+
+/// Walks from `z` for `n` steps with the map's options: the steps survived,
+/// the failure, and the mean change of the section speed per step.
+pub fn probe(map: &mut StepMap, z: &SectionState, n: usize) -> NoFixedPointEvidence {
+    let mut p = Probe::new(*z);
+    p.extend(map, n);
+    p.evidence()
 }
 
 /// Finds a periodic gait at section speed `speed` (m/s; in the isolated
@@ -388,16 +416,15 @@ pub fn find_fixed_point(
     }
     let seed_state = z;
     // Walk towards the gait; a walk that fails (an unstable gait, or a
-    // small basin) falls back to the seed itself.
-    for _ in 0..walk_steps {
-        match map.step(&z) {
-            Ok(s) => z = s.next,
-            Err(_) => {
-                z = seed_state;
-                break;
-            }
-        }
-    }
+    // small basin) falls back to the seed itself. The walk is also the
+    // start of the probe that documents a failed solve.
+    let mut walked = Probe::new(seed_state);
+    walked.extend(&mut map, walk_steps);
+    let mut z = if walked.failure.is_some() {
+        seed_state
+    } else {
+        walked.end
+    };
     if formulation == Formulation::Family {
         z.vx = speed;
     }
@@ -436,7 +463,8 @@ pub fn find_fixed_point(
         }
     }
     if out.status != NewtonStatus::Converged {
-        out.evidence = Some(probe(&mut map, &seed_state, opts.probe_steps));
+        walked.extend(&mut map, opts.probe_steps.saturating_sub(walked.steps));
+        out.evidence = Some(walked.evidence());
     }
     out.map_evaluations = map.evaluations + map.variational_evaluations;
     out.rhs_evaluations = map.stats.rhs_evals;

@@ -32,6 +32,9 @@
 //! control in walking"; `shared/MODEL.md` for what is known about the map.
 
 #![warn(missing_docs)]
+// Numerical kernels index several fixed-size arrays in lockstep; index
+// loops say that more plainly than zipped iterators.
+#![allow(clippy::needless_range_loop)]
 
 pub mod continuation;
 pub mod fixed_point;

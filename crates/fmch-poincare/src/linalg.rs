@@ -76,9 +76,11 @@ pub fn eigenvalues<const N: usize>(a: &[[f64; N]; N]) -> Option<[Multiplier; N]>
     Some(out)
 }
 
-/// Eigenvalues with unit eigenvectors (columns, complex as `(re, im)`),
-/// unordered.
-pub fn eigen<const N: usize>(a: &[[f64; N]; N]) -> Option<Vec<(Multiplier, [(f64, f64); N])>> {
+/// A complex vector, components as `(re, im)`.
+pub type ComplexVector<const N: usize> = [(f64, f64); N];
+
+/// Eigenvalues with unit eigenvectors, unordered.
+pub fn eigen<const N: usize>(a: &[[f64; N]; N]) -> Option<Vec<(Multiplier, ComplexVector<N>)>> {
     let e = to_mat(a).eigen().ok()?;
     let (s, u) = (e.S(), e.U());
     let vals = s.column_vector();

@@ -81,7 +81,7 @@ pub enum SweepError {
     SpecChanged {
         /// The result folder.
         folder: PathBuf,
-        /// `spec` or `tool version`.
+        /// `spec`, `tool version` or `table format`.
         what: &'static str,
         /// The value on disk.
         found: String,

@@ -34,7 +34,7 @@
 //!   [`Progress`]).
 //! * [`hash`]: FNV-1a 64 of the spec's canonical form.
 //!
-//! The output schema with units is documented in `docs/sweep.md`.
+//! The output schema with units is documented in the repository's README.
 //!
 //! ## Reference
 //! M. A. Sharbafi and A. Seyfarth, "FMCH: a new model for human-like postural
@@ -58,4 +58,4 @@ pub use output::{Manifest, Shard, TOOL_VERSION};
 pub use plan::{Plan, Point};
 pub use run::{NoProgress, Progress, RunOptions, Summary, run};
 pub use sample::SampleMethod;
-pub use spec::{Analysis, Axis, Layout, Sample, Spec};
+pub use spec::{Analysis, Axis, Branches, Layout, Sample, Spec};

@@ -29,8 +29,11 @@ use std::path::{Path, PathBuf};
 
 /// The version written to files and checked on resume.
 pub const TOOL_VERSION: &str = env!("CARGO_PKG_VERSION");
-/// The manifest format.
-pub const MANIFEST_FORMAT: u32 = 1;
+/// The format of the manifest and of the part tables; checked on resume
+/// so that a folder never mixes tables of two formats. 2: the
+/// `fixed-points` columns `gait` and `n_gaits`, and `several_gaits` in the
+/// manifest.
+pub const MANIFEST_FORMAT: u32 = 2;
 /// The name of the spec copy.
 pub const SPEC_COPY: &str = "_spec.toml";
 

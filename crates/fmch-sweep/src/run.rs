@@ -91,7 +91,12 @@ impl std::fmt::Display for Summary {
             c.points, self.computed, self.resumed
         )?;
         match self.analysis {
-            "fixed-points" => write!(f, "{} converged, {} stable", c.ok, c.stable)?,
+            "fixed-points" => {
+                write!(f, "{} converged, {} stable", c.ok, c.stable)?;
+                if c.several_gaits > 0 {
+                    write!(f, ", {} with several gaits", c.several_gaits)?;
+                }
+            }
             _ => write!(f, "{} survived", c.ok)?,
         }
         let failed: u64 = c.failed.values().sum();
@@ -212,6 +217,13 @@ fn prepare(
                 "spec",
                 format!("spec hash {}", m.spec_hash),
                 format!("spec hash {}", spec.hash_hex()),
+            ));
+        }
+        if m.format != output::MANIFEST_FORMAT {
+            return Err(changed(
+                "table format",
+                format!("format {}", m.format),
+                format!("format {}", output::MANIFEST_FORMAT),
             ));
         }
         if m.tool_version != TOOL_VERSION {

@@ -32,6 +32,7 @@
 //! [options]                     # solver tolerances
 //! rtol = 1e-10
 //! seed_steps = 10
+//! branches = "all"              # fixed-points: report every gait found ("follow": one)
 //! ```
 
 use crate::error::SpecError;
@@ -103,6 +104,34 @@ impl Sample {
     }
 }
 
+/// Which gaits the `fixed-points` analysis reports where several branches
+/// of gaits coexist (option `branches`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Branches {
+    /// One solve per point: warm-started from the last converged gait of
+    /// the chunk (the branch being followed along the fastest axis), cold
+    /// from the paper's initial condition when there is none. One row per
+    /// point.
+    Follow,
+    /// As `Follow`, and a point that was warm-started is also solved cold;
+    /// every distinct converged gait gets its own row.
+    All,
+}
+
+impl Branches {
+    /// Name in specs: `follow` or `all`.
+    pub fn name(self) -> &'static str {
+        match self {
+            Branches::Follow => "follow",
+            Branches::All => "all",
+        }
+    }
+}
+
+/// The `branches` mode of a spec that does not say.
+pub const DEFAULT_BRANCHES: Branches = Branches::All;
+
 /// What is computed at every point.
 #[derive(Debug, Clone, PartialEq)]
 pub enum Analysis {
@@ -110,6 +139,8 @@ pub enum Analysis {
     FixedPoints {
         /// Solver options (`seed_steps` applies to cold starts).
         options: FixedPointOptions,
+        /// Which gaits are reported where several coexist.
+        branches: Branches,
     },
     /// A walk of up to `steps` steps from `initial` (with `vx` = the
     /// point's speed).
@@ -249,6 +280,7 @@ struct RawOptions {
     mode: Option<FixedPointMode>,
     seed_steps: Option<i64>,
     stability_margin: Option<f64>,
+    branches: Option<Branches>,
 }
 
 #[derive(Deserialize)]
@@ -693,7 +725,10 @@ impl Spec {
                     options.stability_margin = v;
                 }
                 check_sim(&cx, &options.sim, &base, &axes, sample.as_ref())?;
-                Analysis::FixedPoints { options }
+                Analysis::FixedPoints {
+                    options,
+                    branches: o.branches.unwrap_or(DEFAULT_BRANCHES),
+                }
             }
             "survival" => {
                 let fp_only = [
@@ -704,6 +739,7 @@ impl Spec {
                     ("mode", o.mode.is_some()),
                     ("seed_steps", o.seed_steps.is_some()),
                     ("stability_margin", o.stability_margin.is_some()),
+                    ("branches", o.branches.is_some()),
                 ];
                 if let Some((k, _)) = fp_only.iter().find(|(_, set)| *set) {
                     return Err(cx.bad(
@@ -1040,6 +1076,29 @@ steps = 5
         assert_eq!(e.key(), Some("options.tol"), "{e}");
         let e = err(&OK.replace("steps = 5", "steps = 5\n[options]\ny_h_min = 2.0"));
         assert_eq!(e.key(), Some("options.y_h_min"), "{e}");
+    }
+
+    #[test]
+    fn branches_option_is_parsed_and_checked() {
+        let fp = OK
+            .replace("analysis = \"survival\"", "analysis = \"fixed-points\"")
+            .replace("[survival]\nsteps = 5\n", "");
+        let branches = |text: &str| match Spec::parse("x.toml", text).unwrap().analysis {
+            Analysis::FixedPoints { branches, .. } => branches,
+            other => panic!("{other:?}"),
+        };
+        assert_eq!(branches(&fp), DEFAULT_BRANCHES);
+        let follow = format!("{fp}[options]\nbranches = \"follow\"\n");
+        let all = format!("{fp}[options]\nbranches = \"all\"\n");
+        assert_eq!(branches(&follow), Branches::Follow);
+        assert_eq!(branches(&all), Branches::All);
+        // The option is part of the spec hash.
+        let h = |t: &str| Spec::parse("x.toml", t).unwrap().hash;
+        assert_ne!(h(&follow), h(&all));
+        let e = err(&format!("{fp}[options]\nbranches = \"some\"\n"));
+        assert!(e.to_string().contains("branches"), "{e}");
+        let e = err(&OK.replace("steps = 5", "steps = 5\n[options]\nbranches = \"all\""));
+        assert_eq!(e.key(), Some("options.branches"), "{e}");
     }
 
     #[test]

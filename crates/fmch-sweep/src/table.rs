@@ -223,7 +223,21 @@ pub fn fixed_point_columns() -> Vec<Column> {
         Kind::Str,
         false,
         "-",
-        "Newton start: paper (cold, after seed_steps) or neighbour (warm)",
+        "Newton start of this row's solve: paper (cold, after seed_steps) or neighbour (warm, the branch followed along the chunk)",
+    ));
+    c.push(col(
+        "gait",
+        Kind::I64,
+        false,
+        "-",
+        "index of this gait within the point (0, 1, ...; rows sorted by point_id, gait); 0 on a point with none",
+    ));
+    c.push(col(
+        "n_gaits",
+        Kind::I64,
+        false,
+        "-",
+        "distinct converged gaits found at the point (rows of the point, or 0 and one failure row)",
     ));
     c.push(col(
         "formulation",
@@ -417,7 +431,7 @@ pub fn schema(columns: &[Column]) -> SchemaRef {
 }
 
 /// The columns as a Markdown table (name, type, unit, meaning), as in
-/// `docs/sweep.md`.
+/// the README.
 pub fn markdown_table(columns: &[Column]) -> String {
     let mut s = String::from("| column | type | unit | meaning |\n|---|---|---|---|\n");
     for c in columns {
@@ -573,22 +587,22 @@ mod tests {
     }
 
     #[test]
-    fn every_column_is_documented_in_docs_sweep_md() {
-        let doc = include_str!("../../../docs/sweep.md");
+    fn every_column_is_documented_in_the_readme() {
+        let doc = include_str!("../../../README.md");
         for c in fixed_point_columns()
             .iter()
             .chain(survival_columns().iter())
         {
             assert!(
                 doc.contains(&format!("`{}`", c.name)),
-                "docs/sweep.md lacks column `{}`",
+                "README.md lacks column `{}`",
                 c.name
             );
         }
     }
 
     #[test]
-    #[ignore = "prints the column tables for docs/sweep.md"]
+    #[ignore = "prints the column tables for the README"]
     fn print_markdown_tables() {
         println!("{}", markdown_table(&fixed_point_columns()));
         println!("{}", markdown_table(&survival_columns()));

@@ -420,3 +420,126 @@ max_iter = 5
         assert!(f64s(b, "mult1_re").iter().all(|v| v.is_finite()));
     }
 }
+
+/// A speed line of the paper-table2 sweep (psi0 = 0, k_n = 10, mu = 0.2,
+/// c = 0.4) on which two gaits coexist at 1.2 m/s (point 7): the one
+/// continued from 1.1 m/s and a different one found from the paper's
+/// initial condition (both unstable, with trunk rates phi' of about 0.61
+/// and 0.83 rad/s at mid-stance).
+const TWO_GAITS: &str = r#"
+name = "two-gaits"
+analysis = "fixed-points"
+hips = ["fmch"]
+[params]
+k_n = 10
+mu = 0.2
+c = 0.4
+[[axis]]
+name = "speed"
+linspace = { start = 0.5, stop = 1.3, num = 9 }
+[options]
+seed_steps = 10
+branches = "all"
+"#;
+
+#[test]
+fn all_branches_reports_each_distinct_gait_of_a_point() {
+    let out = scratch("twogaits");
+    let spec = Spec::parse("two.toml", TWO_GAITS).unwrap();
+    let s = run(&spec, &opts(&out, 1), &NoProgress).unwrap();
+    assert_eq!(s.counts.points, 9);
+    assert_eq!(s.counts.several_gaits, 1);
+    assert!(s.to_string().contains("1 with several gaits"), "{s}");
+    let (batches, _) = read(&out.join("two-gaits/part-000000-000000.parquet"));
+    let b = &batches[0];
+    let (ids, gait, n) = (i64s(b, "point_id"), i64s(b, "gait"), i64s(b, "n_gaits"));
+    // Rows sorted by (point_id, gait); every point at least once.
+    let keys: Vec<(i64, i64)> = ids.iter().copied().zip(gait.iter().copied()).collect();
+    let mut sorted = keys.clone();
+    sorted.sort();
+    sorted.dedup();
+    assert_eq!(keys, sorted);
+    assert_eq!(
+        ids.iter()
+            .copied()
+            .collect::<std::collections::BTreeSet<_>>(),
+        (0..9).collect()
+    );
+    // Point 7: two rows, the followed branch first, then the cold one.
+    let rows: Vec<usize> = (0..ids.len()).filter(|&i| ids[i] == 7).collect();
+    assert_eq!(rows.len(), 2);
+    let (r0, r1) = (rows[0], rows[1]);
+    assert_eq!((gait[r0], gait[r1]), (0, 1));
+    assert_eq!((n[r0], n[r1]), (2, 2));
+    let seed = strs(b, "seed");
+    assert_eq!(seed[r0].as_deref(), Some("neighbour"));
+    assert_eq!(seed[r1].as_deref(), Some("paper"));
+    let status = strs(b, "status");
+    assert!(
+        rows.iter()
+            .all(|&r| status[r].as_deref() == Some("converged"))
+    );
+    let (dphi, vx) = (f64s(b, "dphi"), f64s(b, "vx"));
+    assert!(
+        (dphi[r0] - dphi[r1]).abs() > 0.1,
+        "{} {}",
+        dphi[r0],
+        dphi[r1]
+    );
+    assert_eq!((vx[r0], vx[r1]), (vx[r0], vx[r0]));
+    // Every other point has one row whose n_gaits says 0 or 1 (a cold
+    // solve that finds the followed gait again is not a second row).
+    for i in (0..ids.len()).filter(|&i| ids[i] != 7) {
+        assert_eq!(gait[i], 0);
+        assert!(n[i] <= 1, "point {}: {}", ids[i], n[i]);
+        assert_eq!(n[i] == 1, status[i].as_deref() == Some("converged"));
+    }
+    // The same line followed: one row per point, gait 0 identical to the
+    // followed-branch row of "all".
+    let follow_spec = Spec::parse(
+        "two.toml",
+        &TWO_GAITS.replace("branches = \"all\"", "branches = \"follow\""),
+    )
+    .unwrap();
+    let out_f = scratch("twogaits-follow");
+    let sf = run(&follow_spec, &opts(&out_f, 1), &NoProgress).unwrap();
+    assert_eq!(sf.counts.several_gaits, 0);
+    let (bf, _) = read(&out_f.join("two-gaits/part-000000-000000.parquet"));
+    let bf = &bf[0];
+    assert_eq!(i64s(bf, "point_id"), (0..9).collect::<Vec<_>>());
+    assert!(i64s(bf, "gait").iter().all(|&g| g == 0));
+    let dphi_f = f64s(bf, "dphi");
+    assert_eq!(dphi_f[7], dphi[r0]);
+    assert_eq!(i64s(bf, "n_gaits")[7], 1);
+}
+
+#[test]
+fn all_branches_table_does_not_depend_on_thread_count() {
+    // Two lines (chunks of 5 and 4 points) in two parts.
+    let t = TWO_GAITS.replace(
+        "branches = \"all\"",
+        "branches = \"all\"\n[layout]\nchunk_size = 5\nchunks_per_part = 1",
+    );
+    let spec = Spec::parse("two.toml", &t).unwrap();
+    let (a, b) = (scratch("twogaits-t1"), scratch("twogaits-t2"));
+    run(&spec, &opts(&a, 1), &NoProgress).unwrap();
+    run(&spec, &opts(&b, 2), &NoProgress).unwrap();
+    let (pa, pb) = (parts(&a.join("two-gaits")), parts(&b.join("two-gaits")));
+    assert_eq!(pa.len(), 2);
+    assert!(pa == pb, "part files differ between 1 and 2 threads");
+}
+
+#[test]
+fn folder_of_another_table_format_is_refused() {
+    let out = scratch("oldformat");
+    let spec = Spec::parse("tiny.toml", TINY).unwrap();
+    run(&spec, &opts(&out, 1), &NoProgress).unwrap();
+    let m = out.join("tiny/_manifest.json");
+    let text = std::fs::read_to_string(&m).unwrap();
+    let format = format!("\"format\": {}", fmch_sweep::output::MANIFEST_FORMAT);
+    assert!(text.contains(&format), "{text}");
+    std::fs::write(&m, text.replace(&format, "\"format\": 1")).unwrap();
+    let e = run(&spec, &opts(&out, 1), &NoProgress).unwrap_err();
+    assert!(matches!(e, SweepError::SpecChanged { .. }), "{e}");
+    assert!(e.to_string().contains("table format"), "{e}");
+}
