@@ -43,18 +43,10 @@ pub struct ContinueArgs {
     #[arg(long, default_value_t = 0.05)]
     pub max_step: f64,
     /// Output table
-    #[arg(
-        long,
-        value_name = "FILE.parquet",
-        default_value = "results/continuation.parquet"
-    )]
+    #[arg(long, value_name = "FILE.parquet", default_value = "results/continuation.parquet")]
     pub out: PathBuf,
     /// Output plot of the largest nontrivial multiplier against speed
-    #[arg(
-        long,
-        value_name = "FILE.png",
-        default_value = "results/continuation.png"
-    )]
+    #[arg(long, value_name = "FILE.png", default_value = "results/continuation.png")]
     pub plot: PathBuf,
 }
 
@@ -67,8 +59,7 @@ pub fn run(args: ContinueArgs) -> anyhow::Result<()> {
             && !dir.exists()
             && dir == Path::new("results")
         {
-            std::fs::create_dir_all(dir)
-                .map_err(|e| user(format!("cannot create `{}`: {e}", dir.display())))?;
+            std::fs::create_dir_all(dir).map_err(|e| user(format!("cannot create `{}`: {e}", dir.display())))?;
         }
     }
     check_output_path(&args.out, "--out", &["parquet", "pq"])?;
@@ -97,10 +88,7 @@ pub fn run(args: ContinueArgs) -> anyhow::Result<()> {
         KeyValue::new("fmch.version".into(), env!("CARGO_PKG_VERSION").to_string()),
         KeyValue::new("fmch.params".into(), serde_json::to_string(&params)?),
         KeyValue::new("fmch.options".into(), serde_json::to_string(&opts)?),
-        KeyValue::new(
-            "fmch.crossings".into(),
-            serde_json::to_string(&c.crossings)?,
-        ),
+        KeyValue::new("fmch.crossings".into(), serde_json::to_string(&c.crossings)?),
         KeyValue::new("fmch.ends".into(), serde_json::to_string(&c.ends)?),
     ];
     write_batch_parquet(&args.out, &table(&c.points)?, meta)?;
@@ -114,11 +102,8 @@ pub fn run(args: ContinueArgs) -> anyhow::Result<()> {
 
 fn summary(c: &Continuation, wall: f64) -> String {
     let mut s = String::new();
-    let _ = writeln!(
-        s,
-        "{:>8} {:>10} {:>10} {:>9} {:>8} {:>6}",
-        "speed", "y_h", "dphi", "max|lam|", "trivial", "stable"
-    );
+    let _ =
+        writeln!(s, "{:>8} {:>10} {:>10} {:>9} {:>8} {:>6}", "speed", "y_h", "dphi", "max|lam|", "trivial", "stable");
     for p in &c.points {
         let fp = &p.fixed_point;
         let _ = writeln!(
@@ -140,22 +125,13 @@ fn summary(c: &Continuation, wall: f64) -> String {
             x.between.0,
             x.between.1,
             x.kind.name(),
-            if x.destabilising_with_speed {
-                "losing stability"
-            } else {
-                "gaining stability"
-            }
+            if x.destabilising_with_speed { "losing stability" } else { "gaining stability" }
         );
     }
     for (target, why) in &c.ends {
         let _ = writeln!(s, "towards {target} m/s: {why}");
     }
-    let stable: Vec<f64> = c
-        .points
-        .iter()
-        .filter(|p| p.fixed_point.stable)
-        .map(|p| p.speed)
-        .collect();
+    let stable: Vec<f64> = c.points.iter().filter(|p| p.fixed_point.stable).map(|p| p.speed).collect();
     if let (Some(lo), Some(hi)) = (stable.first(), stable.last()) {
         let _ = writeln!(s, "stable gaits found between {lo:.4} and {hi:.4} m/s");
     }
@@ -180,73 +156,29 @@ fn table(points: &[ContinuationPoint]) -> anyhow::Result<RecordBatch> {
     f64col("dphi", points.iter().map(|p| fp(p).z.dphi).collect());
     f64col("residual", points.iter().map(|p| fp(p).residual).collect());
     for k in 0..5 {
-        f64col(
-            &format!("mult{}_re", k + 1),
-            points.iter().map(|p| fp(p).multipliers[k].re).collect(),
-        );
-        f64col(
-            &format!("mult{}_im", k + 1),
-            points.iter().map(|p| fp(p).multipliers[k].im).collect(),
-        );
-        f64col(
-            &format!("mult{}_abs", k + 1),
-            points.iter().map(|p| fp(p).multipliers[k].abs()).collect(),
-        );
+        f64col(&format!("mult{}_re", k + 1), points.iter().map(|p| fp(p).multipliers[k].re).collect());
+        f64col(&format!("mult{}_im", k + 1), points.iter().map(|p| fp(p).multipliers[k].im).collect());
+        f64col(&format!("mult{}_abs", k + 1), points.iter().map(|p| fp(p).multipliers[k].abs()).collect());
     }
     let triv = |p: &ContinuationPoint| fp(p).trivial_multiplier.unwrap_or_default();
     f64col("trivial_re", points.iter().map(|p| triv(p).re).collect());
     f64col("trivial_im", points.iter().map(|p| triv(p).im).collect());
-    f64col(
-        "max_nontrivial",
-        points.iter().map(|p| fp(p).max_nontrivial).collect(),
-    );
+    f64col("max_nontrivial", points.iter().map(|p| fp(p).max_nontrivial).collect());
     let m = |p: &ContinuationPoint| fp(p).metrics.unwrap_or_default();
-    f64col(
-        "step_length",
-        points.iter().map(|p| m(p).step_length).collect(),
-    );
+    f64col("step_length", points.iter().map(|p| m(p).step_length).collect());
     f64col("step_time", points.iter().map(|p| m(p).step_time).collect());
-    f64col(
-        "ds_fraction",
-        points.iter().map(|p| m(p).ds_fraction).collect(),
-    );
-    f64col(
-        "mean_speed",
-        points.iter().map(|p| m(p).mean_speed).collect(),
-    );
-    f64col(
-        "hip_work_positive",
-        points.iter().map(|p| m(p).hip_work_positive).collect(),
-    );
-    f64col(
-        "peak_torque_total",
-        points.iter().map(|p| m(p).peak_torque_total).collect(),
-    );
+    f64col("ds_fraction", points.iter().map(|p| m(p).ds_fraction).collect());
+    f64col("mean_speed", points.iter().map(|p| m(p).mean_speed).collect());
+    f64col("hip_work_positive", points.iter().map(|p| m(p).hip_work_positive).collect());
+    f64col("peak_torque_total", points.iter().map(|p| m(p).peak_torque_total).collect());
     fields.push(Field::new("stable", DataType::Boolean, false));
-    cols.push(Arc::new(BooleanArray::from(
-        points.iter().map(|p| fp(p).stable).collect::<Vec<_>>(),
-    )));
+    cols.push(Arc::new(BooleanArray::from(points.iter().map(|p| fp(p).stable).collect::<Vec<_>>())));
     fields.push(Field::new("status", DataType::Utf8, false));
-    cols.push(Arc::new(StringArray::from(
-        points
-            .iter()
-            .map(|p| fp(p).status.name())
-            .collect::<Vec<_>>(),
-    )));
+    cols.push(Arc::new(StringArray::from(points.iter().map(|p| fp(p).status.name()).collect::<Vec<_>>())));
     fields.push(Field::new("iterations", DataType::Int64, false));
-    cols.push(Arc::new(Int64Array::from(
-        points
-            .iter()
-            .map(|p| fp(p).iterations as i64)
-            .collect::<Vec<_>>(),
-    )));
+    cols.push(Arc::new(Int64Array::from(points.iter().map(|p| fp(p).iterations as i64).collect::<Vec<_>>())));
     fields.push(Field::new("map_evaluations", DataType::Int64, false));
-    cols.push(Arc::new(Int64Array::from(
-        points
-            .iter()
-            .map(|p| fp(p).map_evaluations as i64)
-            .collect::<Vec<_>>(),
-    )));
+    cols.push(Arc::new(Int64Array::from(points.iter().map(|p| fp(p).map_evaluations as i64).collect::<Vec<_>>())));
     Ok(RecordBatch::try_new(Arc::new(Schema::new(fields)), cols)?)
 }
 
@@ -254,29 +186,14 @@ fn draw(file: &Path, c: &Continuation, params: &fmch_model::Params) -> anyhow::R
     let e = |err: &dyn std::fmt::Display| anyhow!("{err}");
     let root = BitMapBackend::new(file, (1000, 600)).into_drawing_area();
     root.fill(&WHITE).map_err(|x| e(&x))?;
-    let pts: Vec<(f64, f64)> = c
-        .points
-        .iter()
-        .map(|p| (p.speed, p.fixed_point.max_nontrivial))
-        .collect();
-    let (vlo, vhi) = pts
-        .iter()
-        .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), (v, _)| {
-            (a.min(*v), b.max(*v))
-        });
-    let (vlo, vhi) = if vlo.is_finite() {
-        (vlo - 0.02, vhi + 0.02)
-    } else {
-        (0.0, 2.0)
-    };
+    let pts: Vec<(f64, f64)> = c.points.iter().map(|p| (p.speed, p.fixed_point.max_nontrivial)).collect();
+    let (vlo, vhi) = pts.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), (v, _)| (a.min(*v), b.max(*v)));
+    let (vlo, vhi) = if vlo.is_finite() { (vlo - 0.02, vhi + 0.02) } else { (0.0, 2.0) };
     let ymax = pts.iter().map(|p| p.1).fold(1.1f64, f64::max).min(3.0);
     let ymin = (pts.iter().map(|p| p.1).fold(0.9f64, f64::min) - 0.05).max(0.0);
     let mut chart = ChartBuilder::on(&root)
         .caption(
-            format!(
-                "Largest nontrivial Floquet multiplier along the gait family ({})",
-                params.hip.name()
-            ),
+            format!("Largest nontrivial Floquet multiplier along the gait family ({})", params.hip.name()),
             ("sans-serif", 20),
         )
         .margin(15)
@@ -292,10 +209,7 @@ fn draw(file: &Path, c: &Continuation, params: &fmch_model::Params) -> anyhow::R
         .draw()
         .map_err(|x| e(&x))?;
     chart
-        .draw_series(LineSeries::new(
-            [(vlo, 1.0), (vhi, 1.0)],
-            BLACK.mix(0.5).stroke_width(1),
-        ))
+        .draw_series(LineSeries::new([(vlo, 1.0), (vhi, 1.0)], BLACK.mix(0.5).stroke_width(1)))
         .map_err(|x| e(&x))?
         .label("unit circle |lambda| = 1")
         .legend(|(x, y)| PathElement::new([(x, y), (x + 20, y)], BLACK.mix(0.5)));
@@ -305,23 +219,14 @@ fn draw(file: &Path, c: &Continuation, params: &fmch_model::Params) -> anyhow::R
         .label("max nontrivial |lambda|")
         .legend(|(x, y)| PathElement::new([(x, y), (x + 20, y)], BLUE.stroke_width(2)));
     chart
-        .draw_series(pts.iter().map(|&(v, m)| {
-            Circle::new(
-                (v, m.min(ymax)),
-                3,
-                if m < 1.0 { BLUE.filled() } else { RED.filled() },
-            )
-        }))
+        .draw_series(
+            pts.iter()
+                .map(|&(v, m)| Circle::new((v, m.min(ymax)), 3, if m < 1.0 { BLUE.filled() } else { RED.filled() })),
+        )
         .map_err(|x| e(&x))?;
     for (i, x) in c.crossings.iter().enumerate() {
         let dy = (0.04 + 0.05 * (i % 2) as f64) * (ymax - ymin);
-        chart
-            .draw_series(std::iter::once(Cross::new(
-                (x.speed, 1.0),
-                8,
-                RED.stroke_width(2),
-            )))
-            .map_err(|x| e(&x))?;
+        chart.draw_series(std::iter::once(Cross::new((x.speed, 1.0), 8, RED.stroke_width(2)))).map_err(|x| e(&x))?;
         chart
             .draw_series(std::iter::once(Text::new(
                 x.kind.name().to_string(),

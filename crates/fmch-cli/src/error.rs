@@ -29,9 +29,5 @@ pub fn user(msg: impl Into<String>) -> anyhow::Error {
 /// The exit code for an error: 2 if any error in its chain is a
 /// [`UserError`], 1 otherwise.
 pub fn exit_code(err: &anyhow::Error) -> u8 {
-    if err.chain().any(|e| e.is::<UserError>()) {
-        2
-    } else {
-        1
-    }
+    if err.chain().any(|e| e.is::<UserError>()) { 2 } else { 1 }
 }

@@ -7,8 +7,7 @@ use crate::output::print_stdout;
 use clap::{Args, ValueEnum};
 use fmch_model::SectionState;
 use fmch_poincare::{
-    FixedPoint, FixedPointMode, FixedPointOptions, JacobianMethod, NewtonStatus, Seed,
-    find_fixed_point,
+    FixedPoint, FixedPointMode, FixedPointOptions, JacobianMethod, NewtonStatus, Seed, find_fixed_point,
 };
 use std::fmt::Write as _;
 
@@ -53,11 +52,7 @@ impl NewtonArgs {
     /// Newton options with the integrator options of the model flags (the
     /// solver's default tolerance 1e-10 unless --rtol/--atol are given).
     pub fn options(&self, model: &ModelArgs, sim: fmch_model::SimOptions) -> FixedPointOptions {
-        let mut o = FixedPointOptions {
-            tol: self.tol,
-            max_iter: self.max_iter,
-            ..Default::default()
-        };
+        let mut o = FixedPointOptions { tol: self.tol, max_iter: self.max_iter, ..Default::default() };
         let mut sim = sim;
         if model.rtol.is_none() {
             sim.integrator.rtol = o.sim.integrator.rtol;
@@ -106,15 +101,8 @@ pub fn run(args: FixedPointArgs) -> anyhow::Result<()> {
     let mut opts = args.newton.options(&args.model, sim);
     opts.seed_steps = args.seed_steps;
     let speed = z0.vx;
-    let seed = if z0
-        == (SectionState {
-            vx: speed,
-            ..SectionState::default()
-        }) {
-        Seed::Paper
-    } else {
-        Seed::State(z0)
-    };
+    let seed =
+        if z0 == (SectionState { vx: speed, ..SectionState::default() }) { Seed::Paper } else { Seed::State(z0) };
     let t0 = std::time::Instant::now();
     let fp = find_fixed_point(&params, speed, &seed, &opts).map_err(|e| {
         let flag = format!("--{}", e.field.replace('_', "-"));
@@ -127,10 +115,7 @@ pub fn run(args: FixedPointArgs) -> anyhow::Result<()> {
     })?;
     let wall = t0.elapsed().as_secs_f64();
     if args.json {
-        print_stdout(&format!(
-            "{}\n",
-            serde_json::to_string_pretty(&json(&fp, speed, wall))?
-        ));
+        print_stdout(&format!("{}\n", serde_json::to_string_pretty(&json(&fp, speed, wall))?));
     } else {
         print_stdout(&text(&fp, speed, wall));
     }
@@ -141,11 +126,7 @@ pub fn run(args: FixedPointArgs) -> anyhow::Result<()> {
 pub fn json(fp: &FixedPoint, speed: f64, wall: f64) -> serde_json::Value {
     let pair = |m: &fmch_poincare::Multiplier| serde_json::json!([m.re, m.im]);
     let num = |x: f64| {
-        if x.is_finite() {
-            serde_json::json!(x)
-        } else {
-            serde_json::Value::Null
-        }
+        if x.is_finite() { serde_json::json!(x) } else { serde_json::Value::Null }
     };
     let failure = match fp.status {
         NewtonStatus::StepFailed(r) => Some(r.name()),
@@ -184,46 +165,24 @@ pub fn json(fp: &FixedPoint, speed: f64, wall: f64) -> serde_json::Value {
 
 fn text(fp: &FixedPoint, speed: f64, wall: f64) -> String {
     let mut s = String::new();
-    let _ = writeln!(
-        s,
-        "fixed point at section speed {speed} m/s ({} formulation)",
-        fp.formulation.name()
-    );
+    let _ = writeln!(s, "fixed point at section speed {speed} m/s ({} formulation)", fp.formulation.name());
     let status = match fp.status {
         NewtonStatus::StepFailed(r) => format!("step_failed ({r})"),
         other => other.name().to_string(),
     };
-    let _ = writeln!(
-        s,
-        "  status      {status} after {} Newton iterations",
-        fp.iterations
-    );
+    let _ = writeln!(s, "  status      {status} after {} Newton iterations", fp.iterations);
     let z = fp.z;
     let _ = writeln!(
         s,
         "  z           y_h = {:.9} m, vx = {:.9} m/s, vy = {:.3e} m/s, phi = {:.9} rad, dphi = {:.9} rad/s",
         z.y_h, z.vx, z.vy, z.phi, z.dphi
     );
-    let _ = writeln!(
-        s,
-        "  residual    {:.3e} (max |P(z) - z| over all five components)",
-        fp.residual
-    );
+    let _ = writeln!(s, "  residual    {:.3e} (max |P(z) - z| over all five components)", fp.residual);
     if fp.status == NewtonStatus::Converged {
         let _ = writeln!(s, "  multipliers");
         for m in &fp.multipliers {
-            let tag = if Some(*m) == fp.trivial_multiplier {
-                "  (trivial: along the gait family)"
-            } else {
-                ""
-            };
-            let _ = writeln!(
-                s,
-                "    {:+.8} {:+.8}i   |lambda| = {:.8}{tag}",
-                m.re,
-                m.im,
-                m.abs()
-            );
+            let tag = if Some(*m) == fp.trivial_multiplier { "  (trivial: along the gait family)" } else { "" };
+            let _ = writeln!(s, "    {:+.8} {:+.8}i   |lambda| = {:.8}{tag}", m.re, m.im, m.abs());
         }
         let _ = writeln!(
             s,
@@ -248,9 +207,7 @@ fn text(fp: &FixedPoint, speed: f64, wall: f64) -> String {
             s,
             "  no gait     a walk from the seed survived {} steps{}; speed drift {:+.5} m/s per step",
             e.steps_survived,
-            e.failure
-                .map(|r| format!(" and ended: {r}"))
-                .unwrap_or_default(),
+            e.failure.map(|r| format!(" and ended: {r}")).unwrap_or_default(),
             e.speed_drift_per_step
         );
     }

@@ -25,10 +25,7 @@ pub fn print_stdout(text: &str) {
 /// Checks before any work that an output path can be written: its
 /// directory exists and its extension is one of `exts` (case-insensitive).
 pub fn check_output_path(path: &Path, flag: &str, exts: &[&str]) -> anyhow::Result<()> {
-    let ext = path
-        .extension()
-        .and_then(|e| e.to_str())
-        .map(str::to_ascii_lowercase);
+    let ext = path.extension().and_then(|e| e.to_str()).map(str::to_ascii_lowercase);
     if !ext.as_deref().is_some_and(|e| exts.contains(&e)) {
         return Err(user(format!(
             "invalid value for {flag}: `{}`: the file name must end in .{}",
@@ -37,23 +34,14 @@ pub fn check_output_path(path: &Path, flag: &str, exts: &[&str]) -> anyhow::Resu
         )));
     }
     if path.file_name().is_none() {
-        return Err(user(format!(
-            "invalid value for {flag}: `{}` is not a file name",
-            path.display()
-        )));
+        return Err(user(format!("invalid value for {flag}: `{}` is not a file name", path.display())));
     }
     let dir = parent_dir(path);
     if !dir.is_dir() {
-        return Err(user(format!(
-            "invalid value for {flag}: directory `{}` does not exist",
-            dir.display()
-        )));
+        return Err(user(format!("invalid value for {flag}: directory `{}` does not exist", dir.display())));
     }
     if path.is_dir() {
-        return Err(user(format!(
-            "invalid value for {flag}: `{}` is a directory",
-            path.display()
-        )));
+        return Err(user(format!("invalid value for {flag}: `{}` is a directory", path.display())));
     }
     Ok(())
 }
@@ -68,10 +56,7 @@ fn parent_dir(path: &Path) -> PathBuf {
 /// A temporary name next to `path` that keeps its extension (image
 /// encoders pick the format from it): `dir/name.tmp-<pid>.ext`.
 fn temp_path(path: &Path) -> PathBuf {
-    let stem = path
-        .file_stem()
-        .map(|s| s.to_string_lossy().into_owned())
-        .unwrap_or_default();
+    let stem = path.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default();
     let ext = path.extension().map(|s| s.to_string_lossy().into_owned());
     let name = match ext {
         Some(ext) => format!(".{stem}.tmp-{}.{ext}", std::process::id()),
@@ -82,10 +67,7 @@ fn temp_path(path: &Path) -> PathBuf {
 
 /// Writes a file by writing a temporary file in the same directory and
 /// renaming it over `path`, so an existing file is never left truncated.
-pub fn write_atomically(
-    path: &Path,
-    write: impl FnOnce(&Path) -> anyhow::Result<()>,
-) -> anyhow::Result<()> {
+pub fn write_atomically(path: &Path, write: impl FnOnce(&Path) -> anyhow::Result<()>) -> anyhow::Result<()> {
     let tmp = temp_path(path);
     let result = write(&tmp).and_then(|()| {
         std::fs::rename(&tmp, path)
@@ -106,8 +88,7 @@ struct Columns {
 impl Columns {
     fn f64(&mut self, name: &str, values: impl Iterator<Item = f64>) {
         self.fields.push(Field::new(name, DataType::Float64, false));
-        self.arrays
-            .push(Arc::new(Float64Array::from_iter_values(values)));
+        self.arrays.push(Arc::new(Float64Array::from_iter_values(values)));
     }
     fn f64_opt(&mut self, name: &str, values: impl Iterator<Item = Option<f64>>) {
         self.fields.push(Field::new(name, DataType::Float64, true));
@@ -118,29 +99,16 @@ impl Columns {
 /// The trajectory as an Arrow record batch (columns documented in
 /// the README).
 pub fn trajectory_batch(points: &[TrajectoryPoint]) -> anyhow::Result<RecordBatch> {
-    let mut c = Columns {
-        fields: Vec::new(),
-        arrays: Vec::new(),
-    };
+    let mut c = Columns { fields: Vec::new(), arrays: Vec::new() };
     c.f64("t", points.iter().map(|p| p.t));
     c.fields.push(Field::new("step", DataType::Int64, false));
-    c.arrays.push(Arc::new(Int64Array::from_iter_values(
-        points
-            .iter()
-            .map(|p| i64::try_from(p.step).unwrap_or(i64::MAX)),
-    )));
+    c.arrays
+        .push(Arc::new(Int64Array::from_iter_values(points.iter().map(|p| i64::try_from(p.step).unwrap_or(i64::MAX)))));
     c.fields.push(Field::new("phase", DataType::Utf8, false));
-    c.arrays.push(Arc::new(StringArray::from_iter_values(
-        points.iter().map(|p| phase_name(p.phase)),
-    )));
-    for (name, k) in [
-        ("x", idx::X),
-        ("y", idx::Y),
-        ("phi", idx::PHI),
-        ("vx", idx::VX),
-        ("vy", idx::VY),
-        ("dphi", idx::DPHI),
-    ] {
+    c.arrays.push(Arc::new(StringArray::from_iter_values(points.iter().map(|p| phase_name(p.phase)))));
+    for (name, k) in
+        [("x", idx::X), ("y", idx::Y), ("phi", idx::PHI), ("vx", idx::VX), ("vy", idx::VY), ("dphi", idx::DPHI)]
+    {
         c.f64(name, points.iter().map(|p| p.q[k]));
     }
     c.f64("x_h", points.iter().map(|p| p.hip.0));
@@ -148,37 +116,19 @@ pub fn trajectory_batch(points: &[TrajectoryPoint]) -> anyhow::Result<RecordBatc
     for leg in 0..2 {
         let pre = format!("leg{}_", leg + 1);
         let legs = || points.iter().map(move |p| &p.legs[leg]);
-        c.fields.push(Field::new(
-            format!("{pre}contact"),
-            DataType::Boolean,
-            false,
-        ));
-        c.arrays.push(Arc::new(
-            legs().map(|l| Some(l.contact)).collect::<BooleanArray>(),
-        ));
+        c.fields.push(Field::new(format!("{pre}contact"), DataType::Boolean, false));
+        c.arrays.push(Arc::new(legs().map(|l| Some(l.contact)).collect::<BooleanArray>()));
         let geometric = |v: f64, contact: bool| if contact { Some(v) } else { None };
-        c.f64_opt(
-            &format!("{pre}foot_x"),
-            legs().map(|l| geometric(l.foot_x, l.contact)),
-        );
-        c.f64_opt(
-            &format!("{pre}length"),
-            legs().map(|l| geometric(l.length, l.contact)),
-        );
+        c.f64_opt(&format!("{pre}foot_x"), legs().map(|l| geometric(l.foot_x, l.contact)));
+        c.f64_opt(&format!("{pre}length"), legs().map(|l| geometric(l.length, l.contact)));
         c.f64(&format!("{pre}force"), legs().map(|l| l.force));
-        c.f64_opt(
-            &format!("{pre}psi"),
-            legs().map(|l| geometric(l.psi, l.contact)),
-        );
+        c.f64_opt(&format!("{pre}psi"), legs().map(|l| geometric(l.psi, l.contact)));
         c.f64(&format!("{pre}torque"), legs().map(|l| l.torque));
         c.f64(&format!("{pre}grf_x"), legs().map(|l| l.grf_x));
         c.f64(&format!("{pre}grf_y"), legs().map(|l| l.grf_y));
         c.f64(&format!("{pre}hip_power"), legs().map(|l| l.hip_power));
     }
-    c.f64(
-        "torque_total",
-        points.iter().map(|p| p.legs[0].torque + p.legs[1].torque),
-    );
+    c.f64("torque_total", points.iter().map(|p| p.legs[0].torque + p.legs[1].torque));
     let schema = Arc::new(Schema::new(c.fields));
     RecordBatch::try_new(schema, c.arrays).context("building the trajectory table")
 }
@@ -216,18 +166,11 @@ pub fn write_trajectory_parquet(
 
 /// Writes one record batch to a Parquet file (snappy, atomically: a
 /// temporary file in the same folder, fsync, rename), with key-value metadata.
-pub fn write_batch_parquet(
-    path: &Path,
-    batch: &RecordBatch,
-    metadata: Vec<KeyValue>,
-) -> anyhow::Result<()> {
-    let props = WriterProperties::builder()
-        .set_compression(Compression::SNAPPY)
-        .set_key_value_metadata(Some(metadata))
-        .build();
+pub fn write_batch_parquet(path: &Path, batch: &RecordBatch, metadata: Vec<KeyValue>) -> anyhow::Result<()> {
+    let props =
+        WriterProperties::builder().set_compression(Compression::SNAPPY).set_key_value_metadata(Some(metadata)).build();
     write_atomically(path, |tmp| {
-        let file = std::fs::File::create(tmp)
-            .with_context(|| format!("cannot create `{}`", tmp.display()))?;
+        let file = std::fs::File::create(tmp).with_context(|| format!("cannot create `{}`", tmp.display()))?;
         let mut writer = ArrowWriter::try_new(&file, batch.schema(), Some(props))?;
         writer.write(batch)?;
         writer.close()?;

@@ -43,9 +43,7 @@ fn touchdowns(points: &[TrajectoryPoint]) -> Vec<(usize, usize)> {
     let mut out = Vec::new();
     for (i, p) in points.iter().enumerate() {
         let starts = p.phase == Phase::DoubleSupport
-            && (i == 0
-                || points[i - 1].phase != Phase::DoubleSupport
-                || points[i - 1].step != p.step);
+            && (i == 0 || points[i - 1].phase != Phase::DoubleSupport || points[i - 1].step != p.step);
         if starts {
             out.push((i, (p.step + 1) % 2));
         }
@@ -62,10 +60,7 @@ pub fn cycle_window(points: &[TrajectoryPoint]) -> Option<CycleWindow> {
     let last = points.last()?;
     let tds = touchdowns(points);
     let pair = |leg: Option<usize>| {
-        tds.windows(3)
-            .rev()
-            .find(|w| w[0].1 == w[2].1 && leg.is_none_or(|l| w[0].1 == l))
-            .map(|w| (w[0], w[2]))
+        tds.windows(3).rev().find(|w| w[0].1 == w[2].1 && leg.is_none_or(|l| w[0].1 == l)).map(|w| (w[0], w[2]))
     };
     if let Some(((i0, leg), (i1, _))) = pair(Some(0)).or_else(|| pair(None)) {
         let (p0, p1) = (&points[i0], &points[i1]);
@@ -87,11 +82,7 @@ pub fn cycle_window(points: &[TrajectoryPoint]) -> Option<CycleWindow> {
             t0: p0.t,
             t1: last.t,
             include_end: true,
-            label: format!(
-                "from touchdown of leg {} (t = {:.3} s) to the end: no complete gait cycle",
-                leg + 1,
-                p0.t
-            ),
+            label: format!("from touchdown of leg {} (t = {:.3} s) to the end: no complete gait cycle", leg + 1, p0.t),
         });
     }
     Some(CycleWindow {
@@ -124,66 +115,35 @@ fn padded_range(values: impl Iterator<Item = f64>, min_width: f64) -> (f64, f64)
 }
 
 /// Draws Fig. 3 to `path` (PNG, written atomically).
-pub fn draw_fig3(
-    path: &Path,
-    setup: &RunSetup,
-    w: &Walk,
-    points: &[TrajectoryPoint],
-) -> anyhow::Result<()> {
+pub fn draw_fig3(path: &Path, setup: &RunSetup, w: &Walk, points: &[TrajectoryPoint]) -> anyhow::Result<()> {
     register_font()?;
     write_atomically(path, |tmp| draw_to(tmp, setup, w, points))
         .map_err(|e| anyhow!("writing plot `{}`: {e:#}", path.display()))
 }
 
-fn draw_to(
-    file: &Path,
-    setup: &RunSetup,
-    w: &Walk,
-    points: &[TrajectoryPoint],
-) -> anyhow::Result<()> {
+fn draw_to(file: &Path, setup: &RunSetup, w: &Walk, points: &[TrajectoryPoint]) -> anyhow::Result<()> {
     let e = |err: &dyn std::fmt::Display| anyhow!("{err}");
     let root = BitMapBackend::new(file, (1100, 900)).into_drawing_area();
     root.fill(&WHITE).map_err(|x| e(&x))?;
     let (header, body) = root.split_vertically(40);
     let subtitle = match &w.failure {
-        Some((i, f)) => format!(
-            "{}; walk stopped in step {i}: {}",
-            describe_controller(&setup.params),
-            f.reason
-        ),
-        None => format!(
-            "{}; {} steps",
-            describe_controller(&setup.params),
-            w.steps.len()
-        ),
+        Some((i, f)) => format!("{}; walk stopped in step {i}: {}", describe_controller(&setup.params), f.reason),
+        None => format!("{}; {} steps", describe_controller(&setup.params), w.steps.len()),
     };
-    header
-        .titled(&subtitle, (FONT_NAME, 17))
-        .map_err(|x| e(&x))?;
+    header.titled(&subtitle, (FONT_NAME, 17)).map_err(|x| e(&x))?;
     let (top, bottom) = body.split_vertically(470);
 
     let Some(win) = cycle_window(points) else {
-        top.titled(
-            "no trajectory: the walk failed before its first phase",
-            (FONT_NAME, 20),
-        )
-        .map_err(|x| e(&x))?;
+        top.titled("no trajectory: the walk failed before its first phase", (FONT_NAME, 20)).map_err(|x| e(&x))?;
         root.present().map_err(|x| e(&x))?;
         return Ok(());
     };
 
     // Panel 1: hip torques over the cycle, time from its start.
-    let cycle: Vec<&TrajectoryPoint> = points
-        .iter()
-        .filter(|p| p.t >= win.t0 && (p.t < win.t1 || (win.include_end && p.t <= win.t1)))
-        .collect();
+    let cycle: Vec<&TrajectoryPoint> =
+        points.iter().filter(|p| p.t >= win.t0 && (p.t < win.t1 || (win.include_end && p.t <= win.t1))).collect();
     let total = |p: &TrajectoryPoint| p.legs[0].torque + p.legs[1].torque;
-    let (ylo, yhi) = padded_range(
-        cycle
-            .iter()
-            .flat_map(|p| [p.legs[0].torque, p.legs[1].torque, total(p)]),
-        1.0,
-    );
+    let (ylo, yhi) = padded_range(cycle.iter().flat_map(|p| [p.legs[0].torque, p.legs[1].torque, total(p)]), 1.0);
     // Headroom for the legend.
     let yhi = yhi + 0.22 * (yhi - ylo);
     let span = (win.t1 - win.t0).max(1e-3);
@@ -223,11 +183,7 @@ fn draw_to(
         }
     }
     let ds_series = chart
-        .draw_series(
-            ds_runs
-                .iter()
-                .map(|&(a, b)| Rectangle::new([(a, ylo), (b, yhi)], ds_color.filled())),
-        )
+        .draw_series(ds_runs.iter().map(|&(a, b)| Rectangle::new([(a, ylo), (b, yhi)], ds_color.filled())))
         .map_err(|x| e(&x))?;
     if !ds_runs.is_empty() {
         ds_series
@@ -235,29 +191,17 @@ fn draw_to(
             .legend(move |(x, y)| Rectangle::new([(x, y - 6), (x + 20, y + 6)], ds_color.filled()));
     }
     let zero = PathElement::new(vec![(0.0, 0.0), (span, 0.0)], BLACK.mix(0.4));
-    chart
-        .draw_series(std::iter::once(zero))
-        .map_err(|x| e(&x))?;
+    chart.draw_series(std::iter::once(zero)).map_err(|x| e(&x))?;
     let leg1 = RGBColor(31, 119, 180);
     let leg2 = RGBColor(214, 39, 40);
     for (name, color, width, f) in [
-        (
-            "leg 1",
-            leg1,
-            2,
-            (|p: &TrajectoryPoint| p.legs[0].torque) as fn(&TrajectoryPoint) -> f64,
-        ),
+        ("leg 1", leg1, 2, (|p: &TrajectoryPoint| p.legs[0].torque) as fn(&TrajectoryPoint) -> f64),
         ("leg 2", leg2, 2, |p: &TrajectoryPoint| p.legs[1].torque),
-        ("total", BLACK, 3, |p: &TrajectoryPoint| {
-            p.legs[0].torque + p.legs[1].torque
-        }),
+        ("total", BLACK, 3, |p: &TrajectoryPoint| p.legs[0].torque + p.legs[1].torque),
     ] {
         let style = color.stroke_width(width);
         chart
-            .draw_series(LineSeries::new(
-                cycle.iter().map(|p| (p.t - win.t0, f(p))),
-                style,
-            ))
+            .draw_series(LineSeries::new(cycle.iter().map(|p| (p.t - win.t0, f(p))), style))
             .map_err(|x| e(&x))?
             .label(name)
             .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], style));
@@ -297,18 +241,12 @@ fn draw_to(
         .map_err(|x| e(&x))?;
     let band = RGBColor(255, 236, 200);
     chart
-        .draw_series(std::iter::once(Rectangle::new(
-            [(win.t0, plo), (win.t1, phi_hi)],
-            band.filled(),
-        )))
+        .draw_series(std::iter::once(Rectangle::new([(win.t0, plo), (win.t1, phi_hi)], band.filled())))
         .map_err(|x| e(&x))?
         .label("cycle shown above")
         .legend(move |(x, y)| Rectangle::new([(x, y - 6), (x + 20, y + 6)], band.filled()));
     chart
-        .draw_series(LineSeries::new(
-            points.iter().map(|p| (p.t, trunk(p))),
-            BLACK.stroke_width(2),
-        ))
+        .draw_series(LineSeries::new(points.iter().map(|p| (p.t, trunk(p))), BLACK.stroke_width(2)))
         .map_err(|x| e(&x))?
         .label("trunk angle")
         .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], BLACK.stroke_width(2)));
@@ -333,14 +271,7 @@ mod tests {
     fn cycle_is_the_last_stride_from_a_touchdown_of_leg_1() {
         let p = Params::default();
         let mut rec = TrajectoryRecorder::new(Model::new(&p), 1e-3);
-        let w = walk(
-            &p,
-            &SimOptions::default(),
-            &SectionState::default(),
-            7,
-            &mut rec,
-        )
-        .unwrap();
+        let w = walk(&p, &SimOptions::default(), &SectionState::default(), 7, &mut rec).unwrap();
         assert_eq!(w.steps.len(), 7);
         let win = cycle_window(&rec.points).unwrap();
         assert!(!win.include_end);
@@ -356,14 +287,7 @@ mod tests {
     fn short_walk_falls_back_to_first_touchdown() {
         let p = Params::default();
         let mut rec = TrajectoryRecorder::new(Model::new(&p), 1e-3);
-        let w = walk(
-            &p,
-            &SimOptions::default(),
-            &SectionState::default(),
-            1,
-            &mut rec,
-        )
-        .unwrap();
+        let w = walk(&p, &SimOptions::default(), &SectionState::default(), 1, &mut rec).unwrap();
         let win = cycle_window(&rec.points).unwrap();
         assert!(win.include_end);
         assert!((win.t0 - w.steps[0].step.events.t_td).abs() < 1e-12);

@@ -7,8 +7,8 @@ use crate::error::user;
 use crate::{output, plot};
 use clap::Args;
 use fmch_model::{
-    FailureReason, HipKind, LegKind, Model, NoObserver, Params, Phase, SectionState, SimOptions,
-    TrajectoryRecorder, Walk, walk,
+    FailureReason, HipKind, LegKind, Model, NoObserver, Params, Phase, SectionState, SimOptions, TrajectoryRecorder,
+    Walk, walk,
 };
 use std::f64::consts::FRAC_PI_2;
 use std::fmt::Write as _;
@@ -31,12 +31,7 @@ pub struct SimulateArgs {
     pub out: Option<PathBuf>,
     /// Sampling interval of the trajectory for --out and --plot, s, in [1e-5, 1]
     /// (phase boundaries are always sampled too)
-    #[arg(
-        long,
-        value_name = "S",
-        default_value_t = 0.001,
-        allow_negative_numbers = true
-    )]
+    #[arg(long, value_name = "S", default_value_t = 0.001, allow_negative_numbers = true)]
     pub dt: f64,
     /// Draw hip torques over the last complete gait cycle and the trunk angle
     /// over the whole walk to this PNG file (the paper's Fig. 3)
@@ -63,10 +58,7 @@ pub struct RunSetup {
 pub fn run(args: SimulateArgs) -> anyhow::Result<()> {
     let (params, opts, z0) = args.model.resolve_with_initial(&args.initial)?;
     if !(args.dt.is_finite() && (1e-5..=1.0).contains(&args.dt)) {
-        return Err(user(format!(
-            "invalid value for --dt: {} s; must be in [1e-5, 1]",
-            args.dt
-        )));
+        return Err(user(format!("invalid value for --dt: {} s; must be in [1e-5, 1]", args.dt)));
     }
     if let Some(path) = &args.out {
         output::check_output_path(path, "--out", &["parquet", "pq"])?;
@@ -76,13 +68,7 @@ pub fn run(args: SimulateArgs) -> anyhow::Result<()> {
     }
     // The range of --steps is enforced by clap.
     let steps = usize::try_from(args.steps).unwrap_or(usize::MAX);
-    let setup = RunSetup {
-        params,
-        opts,
-        z0,
-        steps,
-        dt: args.dt,
-    };
+    let setup = RunSetup { params, opts, z0, steps, dt: args.dt };
 
     let record = args.out.is_some() || args.plot.is_some();
     let mut recorder = TrajectoryRecorder::new(Model::new(&params), args.dt);
@@ -97,11 +83,7 @@ pub fn run(args: SimulateArgs) -> anyhow::Result<()> {
 
     if let Some(path) = &args.out {
         output::write_trajectory_parquet(path, &setup, &w, &recorder.points)?;
-        eprintln!(
-            "wrote {} trajectory rows to {}",
-            recorder.points.len(),
-            path.display()
-        );
+        eprintln!("wrote {} trajectory rows to {}", recorder.points.len(), path.display());
     }
     if let Some(path) = &args.plot {
         plot::draw_fig3(path, &setup, &w, &recorder.points)?;
@@ -114,14 +96,10 @@ pub fn run(args: SimulateArgs) -> anyhow::Result<()> {
 pub fn describe_controller(p: &Params) -> String {
     let hip = match p.hip {
         HipKind::Fmch => format!("fmch (c = {} m, psi0 = {} rad)", p.c, p.psi0),
-        HipKind::FmchGeneral => format!(
-            "fmch-general (k0 = {} N m/rad, F_n = {} N, psi0 = {} rad)",
-            p.k0, p.f_n, p.psi0
-        ),
-        HipKind::Linear => format!(
-            "linear (k_hip = {} N m/rad, psi0 = {} rad)",
-            p.k_hip, p.psi0
-        ),
+        HipKind::FmchGeneral => {
+            format!("fmch-general (k0 = {} N m/rad, F_n = {} N, psi0 = {} rad)", p.k0, p.f_n, p.psi0)
+        }
+        HipKind::Linear => format!("linear (k_hip = {} N m/rad, psi0 = {} rad)", p.k_hip, p.psi0),
         HipKind::Vpp => format!("vpp (r_vpp = {} m, gamma = {} rad)", p.r_vpp, p.gamma),
         HipKind::None => "none".to_string(),
     };
@@ -135,18 +113,14 @@ pub fn describe_controller(p: &Params) -> String {
 /// A sentence on what a failure means.
 pub fn describe_failure(r: FailureReason) -> &'static str {
     match r {
-        FailureReason::SwingFootBelowGround => {
-            "at mid-stance the swing foot is already below the ground"
-        }
+        FailureReason::SwingFootBelowGround => "at mid-stance the swing foot is already below the ground",
         FailureReason::Flight => "the stance leg lost ground contact in single support",
         FailureReason::LeadingLegLiftoff => "the leading leg lifted off in double support",
         FailureReason::Fell => "the hip fell below the height limit",
         FailureReason::TrunkOutOfRange => "the trunk left the allowed range around upright",
         FailureReason::Stalled => "the forward speed reached zero",
         FailureReason::NoMidStance => "no mid-stance within the step time limit",
-        FailureReason::MidStanceInDoubleSupport => {
-            "the hip passed the leading foot before the trailing leg took off"
-        }
+        FailureReason::MidStanceInDoubleSupport => "the hip passed the leading foot before the trailing leg took off",
         FailureReason::InvalidState => "the section state is not finite",
         FailureReason::IntegratorFailure => "the integrator gave up",
     }
@@ -167,12 +141,7 @@ pub fn report(setup: &RunSetup, w: &Walk) -> String {
     let p = &setup.params;
     let z = &setup.z0;
     let mut s = String::new();
-    let _ = writeln!(
-        s,
-        "fmch simulate {}: {}",
-        env!("CARGO_PKG_VERSION"),
-        describe_controller(p)
-    );
+    let _ = writeln!(s, "fmch simulate {}: {}", env!("CARGO_PKG_VERSION"), describe_controller(p));
     let _ = writeln!(
         s,
         "body: m = {} kg, J = {} kg m^2, r_h = {} m, l0 = {} m, k_N = {} (K = {:.1} N/m), g = {} m/s^2",
@@ -226,10 +195,7 @@ pub fn report(setup: &RunSetup, w: &Walk) -> String {
     let _ = writeln!(s);
     match &w.failure {
         Some((index, f)) => {
-            let t0 = w
-                .steps
-                .last()
-                .map_or(0.0, |r| r.t_start + r.metrics.step_time);
+            let t0 = w.steps.last().map_or(0.0, |r| r.t_start + r.metrics.step_time);
             let _ = write!(
                 s,
                 "stopped: step {index} failed in {} at t = {:.4} s: {} ({})",

@@ -60,9 +60,9 @@ fn bar() -> Bar {
     if !std::io::stderr().is_terminal() {
         pb.set_draw_target(ProgressDrawTarget::hidden());
     }
-    if let Ok(style) = ProgressStyle::with_template(
-        "{bar:40} {pos}/{len} points  {per_sec}  elapsed {elapsed}  ETA {eta}",
-    ) {
+    if let Ok(style) =
+        ProgressStyle::with_template("{bar:40} {pos}/{len} points  {per_sec}  elapsed {elapsed}  ETA {eta}")
+    {
         pb.set_style(style);
     }
     Bar(pb)
@@ -71,13 +71,8 @@ fn bar() -> Bar {
 /// Errors the user can fix exit with 2, the others with 1.
 fn classify(e: SweepError) -> anyhow::Error {
     match e {
-        SweepError::Spec(_) | SweepError::SpecChanged { .. } | SweepError::BadOption { .. } => {
-            user(e.to_string())
-        }
-        SweepError::Io {
-            action: "create the output folder",
-            ..
-        } => user(e.to_string()),
+        SweepError::Spec(_) | SweepError::SpecChanged { .. } | SweepError::BadOption { .. } => user(e.to_string()),
+        SweepError::Io { action: "create the output folder", .. } => user(e.to_string()),
         other => anyhow::Error::new(other),
     }
 }
@@ -91,11 +86,7 @@ pub fn run(args: SweepArgs) -> anyhow::Result<()> {
     let shard = args.shard.unwrap_or_default();
     if args.dry_run {
         let plan = Plan::new(&spec);
-        let axes: Vec<String> = spec
-            .axes
-            .iter()
-            .map(|a| format!("{} ({})", a.name, a.values.len()))
-            .collect();
+        let axes: Vec<String> = spec.axes.iter().map(|a| format!("{} ({})", a.name, a.values.len())).collect();
         let hips: Vec<&str> = spec.hips.iter().map(|h| h.name()).collect();
         let mine = (0..plan.n_parts()).filter(|p| shard.owns(*p)).count();
         println!(
@@ -104,11 +95,7 @@ pub fn run(args: SweepArgs) -> anyhow::Result<()> {
             spec.analysis.name(),
             hips.join(", "),
             axes.join(", "),
-            spec.sample.as_ref().map_or(String::new(), |s| format!(
-                ", {} sample points ({})",
-                s.n,
-                s.method.name()
-            )),
+            spec.sample.as_ref().map_or(String::new(), |s| format!(", {} sample points ({})", s.n, s.method.name())),
             plan.n_points(),
             plan.n_chunks(),
             plan.n_parts(),
@@ -118,12 +105,7 @@ pub fn run(args: SweepArgs) -> anyhow::Result<()> {
         );
         return Ok(());
     }
-    let opts = RunOptions {
-        out: args.out,
-        threads: args.threads,
-        shard,
-        fresh: args.fresh,
-    };
+    let opts = RunOptions { out: args.out, threads: args.threads, shard, fresh: args.fresh };
     let progress = bar();
     let summary = fmch_sweep::run(&spec, &opts, &progress).map_err(classify)?;
     println!("{summary}");

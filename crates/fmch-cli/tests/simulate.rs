@@ -28,11 +28,7 @@ impl Drop for TempDir {
 }
 
 fn fmch(dir: &Path, args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_fmch"))
-        .args(args)
-        .current_dir(dir)
-        .output()
-        .expect("run fmch")
+    Command::new(env!("CARGO_BIN_EXE_fmch")).args(args).current_dir(dir).output().expect("run fmch")
 }
 
 fn stdout(o: &Output) -> String {
@@ -72,44 +68,28 @@ fn default_run_walks_twenty_steps() {
         }
     }
     assert!(out.contains("completed all 20 steps"), "{out}");
-    assert!(
-        out.contains("integrator:") && out.contains("accepted steps"),
-        "{out}"
-    );
+    assert!(out.contains("integrator:") && out.contains("accepted steps"), "{out}");
 }
 
 fn f64_col(batches: &[RecordBatch], name: &str) -> Vec<Option<f64>> {
     let mut v = Vec::new();
     for b in batches {
-        let a = b
-            .column_by_name(name)
-            .unwrap_or_else(|| panic!("column {name}"));
-        let a = a
-            .as_any()
-            .downcast_ref::<Float64Array>()
-            .unwrap_or_else(|| panic!("{name} is f64"));
+        let a = b.column_by_name(name).unwrap_or_else(|| panic!("column {name}"));
+        let a = a.as_any().downcast_ref::<Float64Array>().unwrap_or_else(|| panic!("{name} is f64"));
         v.extend((0..a.len()).map(|i| (!a.is_null(i)).then(|| a.value(i))));
     }
     v
 }
 
 fn f64_vals(batches: &[RecordBatch], name: &str) -> Vec<f64> {
-    f64_col(batches, name)
-        .into_iter()
-        .map(|x| x.unwrap_or_else(|| panic!("null in {name}")))
-        .collect()
+    f64_col(batches, name).into_iter().map(|x| x.unwrap_or_else(|| panic!("null in {name}"))).collect()
 }
 
 fn bool_col(batches: &[RecordBatch], name: &str) -> Vec<bool> {
     let mut v = Vec::new();
     for b in batches {
-        let a = b
-            .column_by_name(name)
-            .unwrap_or_else(|| panic!("column {name}"));
-        let a = a
-            .as_any()
-            .downcast_ref::<BooleanArray>()
-            .expect("bool column");
+        let a = b.column_by_name(name).unwrap_or_else(|| panic!("column {name}"));
+        let a = a.as_any().downcast_ref::<BooleanArray>().expect("bool column");
         v.extend((0..a.len()).map(|i| a.value(i)));
     }
     v
@@ -151,10 +131,7 @@ const COLUMNS: [&str; 30] = [
 #[test]
 fn parquet_trajectory_is_consistent_with_the_model() {
     let dir = TempDir::new("parquet");
-    let o = fmch(
-        &dir.0,
-        &["simulate", "--steps", "6", "--out", "traj.parquet"],
-    );
+    let o = fmch(&dir.0, &["simulate", "--steps", "6", "--out", "traj.parquet"]);
     assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
     let path = dir.path("traj.parquet");
     let file = std::fs::File::open(&path).expect("parquet file written");
@@ -168,16 +145,11 @@ fn parquet_trajectory_is_consistent_with_the_model() {
         .map(|k| (k.key.clone(), k.value.clone().unwrap_or_default()))
         .collect();
     let meta = |k: &str| kv.iter().find(|(key, _)| key == k).map(|(_, v)| v.clone());
-    assert_eq!(
-        meta("fmch.version").as_deref(),
-        Some(env!("CARGO_PKG_VERSION"))
-    );
-    let params: serde_json::Value =
-        serde_json::from_str(&meta("fmch.params").expect("params")).unwrap();
+    assert_eq!(meta("fmch.version").as_deref(), Some(env!("CARGO_PKG_VERSION")));
+    let params: serde_json::Value = serde_json::from_str(&meta("fmch.params").expect("params")).unwrap();
     assert_eq!(params["mu"], 0.34);
     assert_eq!(params["hip"], "fmch");
-    let initial: serde_json::Value =
-        serde_json::from_str(&meta("fmch.initial").expect("initial")).unwrap();
+    let initial: serde_json::Value = serde_json::from_str(&meta("fmch.initial").expect("initial")).unwrap();
     assert_eq!(initial["y_h"], 0.99);
     assert!(meta("fmch.options").expect("options").contains("rtol"));
 
@@ -187,22 +159,13 @@ fn parquet_trajectory_is_consistent_with_the_model() {
     assert_eq!(names, COLUMNS);
 
     let t = f64_vals(&batches, "t");
-    assert!(
-        t.len() > 1000,
-        "6 steps of about 0.24 s at 1 ms: {}",
-        t.len()
-    );
+    assert!(t.len() > 1000, "6 steps of about 0.24 s at 1 ms: {}", t.len());
     assert_eq!(t[0], 0.0);
     assert!(t.windows(2).all(|w| w[1] >= w[0]), "t is non-decreasing");
     let steps: Vec<i64> = batches
         .iter()
         .flat_map(|b| {
-            let a = b
-                .column_by_name("step")
-                .unwrap()
-                .as_any()
-                .downcast_ref::<Int64Array>()
-                .unwrap();
+            let a = b.column_by_name("step").unwrap().as_any().downcast_ref::<Int64Array>().unwrap();
             a.values().to_vec()
         })
         .collect();
@@ -211,15 +174,8 @@ fn parquet_trajectory_is_consistent_with_the_model() {
     let phases: Vec<String> = batches
         .iter()
         .flat_map(|b| {
-            let a = b
-                .column_by_name("phase")
-                .unwrap()
-                .as_any()
-                .downcast_ref::<StringArray>()
-                .unwrap();
-            (0..a.len())
-                .map(|i| a.value(i).to_string())
-                .collect::<Vec<_>>()
+            let a = b.column_by_name("phase").unwrap().as_any().downcast_ref::<StringArray>().unwrap();
+            (0..a.len()).map(|i| a.value(i).to_string()).collect::<Vec<_>>()
         })
         .collect();
     for p in ["single_support_a", "double_support", "single_support_b"] {
@@ -246,10 +202,7 @@ fn parquet_trajectory_is_consistent_with_the_model() {
         // eq. 1: the hip sits r_h below the CoM on the trunk axis.
         assert!((xh[i] - (x[i] - r_h * phi[i].cos())).abs() < 1e-12);
         assert!((yh[i] - (y[i] - r_h * phi[i].sin())).abs() < 1e-12);
-        assert!(
-            c1[i] || c2[i],
-            "some leg is always on the ground in walking"
-        );
+        assert!(c1[i] || c2[i], "some leg is always on the ground in walking");
         both += usize::from(c1[i] && c2[i]);
     }
     assert!(both > 0, "double support rows exist");
@@ -359,24 +312,13 @@ fn config_unknown_key_exits_2_naming_file_and_key() {
     let o = fmch(&dir.0, &["simulate", "--config", "run.toml"]);
     assert_eq!(o.status.code(), Some(2));
     let err = stderr(&o);
-    assert!(
-        err.contains("run.toml") && err.contains("stiffness"),
-        "{err}"
-    );
+    assert!(err.contains("run.toml") && err.contains("stiffness"), "{err}");
     assert!(err.contains("line 3"), "{err}");
 
-    std::fs::write(
-        dir.path("type.toml"),
-        "[options.limits]\nt_max = \"long\"\n",
-    )
-    .unwrap();
+    std::fs::write(dir.path("type.toml"), "[options.limits]\nt_max = \"long\"\n").unwrap();
     let o = fmch(&dir.0, &["simulate", "--config", "type.toml"]);
     assert_eq!(o.status.code(), Some(2));
-    assert!(
-        stderr(&o).contains("options.limits.t_max"),
-        "{}",
-        stderr(&o)
-    );
+    assert!(stderr(&o).contains("options.limits.t_max"), "{}", stderr(&o));
 
     let o = fmch(&dir.0, &["simulate", "--config", "absent.toml"]);
     assert_eq!(o.status.code(), Some(2));
@@ -391,18 +333,10 @@ fn config_values_are_overridden_by_flags() {
         "[params]\nmu = 0.3\nc = 0.2\n\n[initial]\nvx = 1.1\n\n[options.integrator]\nrtol = 1e-7\n",
     )
     .unwrap();
-    let o = fmch(
-        &dir.0,
-        &[
-            "simulate", "--config", "run.toml", "--c", "0.25", "--steps", "3",
-        ],
-    );
+    let o = fmch(&dir.0, &["simulate", "--config", "run.toml", "--c", "0.25", "--steps", "3"]);
     assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
     let out = stdout(&o);
-    assert!(
-        out.contains("c = 0.25 m") && out.contains("mu = 0.3)"),
-        "{out}"
-    );
+    assert!(out.contains("c = 0.25 m") && out.contains("mu = 0.3)"), "{out}");
     assert!(out.contains("vx = 1.1 m/s"), "{out}");
 }
 
@@ -410,14 +344,8 @@ fn config_values_are_overridden_by_flags() {
 fn other_hip_controllers_run() {
     let dir = TempDir::new("hips");
     for (args, head) in [
-        (
-            &["--hip", "linear", "--k-hip", "150"][..],
-            "hip linear (k_hip = 150 N m/rad",
-        ),
-        (
-            &["--hip", "vpp", "--r-vpp", "0.3", "--gamma", "0.05"],
-            "hip vpp (r_vpp = 0.3 m, gamma = 0.05 rad)",
-        ),
+        (&["--hip", "linear", "--k-hip", "150"][..], "hip linear (k_hip = 150 N m/rad"),
+        (&["--hip", "vpp", "--r-vpp", "0.3", "--gamma", "0.05"], "hip vpp (r_vpp = 0.3 m, gamma = 0.05 rad)"),
         (&["--hip", "fmch-general"], "hip fmch-general"),
         (&["--hip", "none"], "hip none"),
     ] {
@@ -436,25 +364,9 @@ fn a_failed_gait_is_reported_and_exits_0() {
     let dir = TempDir::new("fail");
     // A steep VBLA angle with a soft leg puts the touchdown height above the
     // mid-stance hip height (shared/MODEL.md).
-    let o = fmch(
-        &dir.0,
-        &[
-            "simulate",
-            "--mu",
-            "0.9",
-            "--k-n",
-            "10",
-            "--plot",
-            "f.png",
-            "--out",
-            "f.parquet",
-        ],
-    );
+    let o = fmch(&dir.0, &["simulate", "--mu", "0.9", "--k-n", "10", "--plot", "f.png", "--out", "f.parquet"]);
     assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
     let out = stdout(&o);
-    assert!(
-        out.contains("stopped: step 0 failed") && out.contains("swing_foot_below_ground"),
-        "{out}"
-    );
+    assert!(out.contains("stopped: step 0 failed") && out.contains("swing_foot_below_ground"), "{out}");
     assert!(dir.path("f.png").exists() && dir.path("f.parquet").exists());
 }

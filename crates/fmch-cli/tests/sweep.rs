@@ -41,12 +41,7 @@ fn write_spec(dir: &Path, text: &str) -> PathBuf {
 }
 
 fn sweep(args: &[&str]) -> Output {
-    Command::new(FMCH)
-        .arg("sweep")
-        .args(args)
-        .stdin(Stdio::null())
-        .output()
-        .unwrap()
+    Command::new(FMCH).arg("sweep").args(args).stdin(Stdio::null()).output().unwrap()
 }
 
 fn part_files(dir: &Path) -> BTreeMap<String, Vec<u8>> {
@@ -74,10 +69,7 @@ fn killed_run_resumes_to_the_same_table() {
     let o = sweep(&[s(&spec), "--out", s(&full), "--threads", "1"]);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let summary = String::from_utf8_lossy(&o.stdout);
-    assert!(
-        summary.contains("killme: 96 points (96 computed, 0 resumed)"),
-        "{summary}"
-    );
+    assert!(summary.contains("killme: 96 points (96 computed, 0 resumed)"), "{summary}");
     let reference = part_files(&full.join("killme"));
     assert_eq!(reference.len(), 24);
 
@@ -99,10 +91,7 @@ fn killed_run_resumes_to_the_same_table() {
     assert!(before >= 3, "no part files after 60 s");
     // Whatever was written before the kill is complete and final.
     for (name, bytes) in part_files(&dir) {
-        assert_eq!(
-            &bytes, &reference[&name],
-            "{name} differs from the uninterrupted run"
-        );
+        assert_eq!(&bytes, &reference[&name], "{name} differs from the uninterrupted run");
     }
 
     let o = sweep(&[s(&spec), "--out", s(&killed), "--threads", "2"]);
@@ -113,10 +102,7 @@ fn killed_run_resumes_to_the_same_table() {
     } else {
         eprintln!("note: the first run finished before it was killed; resume not exercised");
     }
-    assert!(
-        part_files(&dir) == reference,
-        "resumed table differs from the uninterrupted run"
-    );
+    assert!(part_files(&dir) == reference, "resumed table differs from the uninterrupted run");
     let leftovers: Vec<String> = std::fs::read_dir(&dir)
         .unwrap()
         .map(|e| e.unwrap().file_name().into_string().unwrap())
@@ -143,14 +129,8 @@ fn refused(text: &str, key: &str) {
     let err = String::from_utf8_lossy(&o.stderr);
     assert_eq!(o.status.code(), Some(2), "{err}");
     assert!(err.contains(key), "error does not name `{key}`: {err}");
-    assert!(
-        err.contains("spec.toml"),
-        "error does not name the file: {err}"
-    );
-    assert!(
-        !base.join("out").exists(),
-        "work started for a refused spec"
-    );
+    assert!(err.contains("spec.toml"), "error does not name the file: {err}");
+    assert!(!base.join("out").exists(), "work started for a refused spec");
 }
 
 #[test]

@@ -17,46 +17,27 @@ fn bench(c: &mut Criterion) {
         // As in a walk or a Newton iteration, the first trial step size is
         // the one the previous step ended with.
         let mut warm = Stats::default();
-        let h0 = step(&model, &opts, &z, None, &mut warm, &mut NoObserver)
-            .expect("Table II step")
-            .events
-            .h_next;
+        let h0 = step(&model, &opts, &z, None, &mut warm, &mut NoObserver).expect("Table II step").events.h_next;
         let mut stats = Stats::default();
         step(&model, &opts, &z, Some(h0), &mut stats, &mut NoObserver).expect("Table II step");
         eprintln!(
             "rtol {rtol:e}: {} rhs evaluations, {} accepted + {} rejected steps, {} event evaluations per step",
             stats.rhs_evals, stats.accepted, stats.rejected, stats.event_evals
         );
-        group.bench_with_input(
-            BenchmarkId::from_parameter(format!("{rtol:e}")),
-            &opts,
-            |b, o| {
-                b.iter(|| {
-                    let mut st = Stats::default();
-                    black_box(step(
-                        &model,
-                        o,
-                        black_box(&z),
-                        Some(h0),
-                        &mut st,
-                        &mut NoObserver,
-                    ))
-                    .ok()
-                })
-            },
-        );
+        group.bench_with_input(BenchmarkId::from_parameter(format!("{rtol:e}")), &opts, |b, o| {
+            b.iter(|| {
+                let mut st = Stats::default();
+                black_box(step(&model, o, black_box(&z), Some(h0), &mut st, &mut NoObserver)).ok()
+            })
+        });
     }
     group.finish();
 
     // The vector field alone, single and double support.
     let q = SectionState::default().to_q(params.r_h, 0.0);
     let mut g = c.benchmark_group("rhs_table2");
-    g.bench_function("single_support", |b| {
-        b.iter(|| model.rhs(black_box(&q), &[0.0]))
-    });
-    g.bench_function("double_support", |b| {
-        b.iter(|| model.rhs(black_box(&q), &[-0.1, 0.15]))
-    });
+    g.bench_function("single_support", |b| b.iter(|| model.rhs(black_box(&q), &[0.0])));
+    g.bench_function("double_support", |b| b.iter(|| model.rhs(black_box(&q), &[-0.1, 0.15])));
     g.finish();
 }
 

@@ -66,20 +66,14 @@ impl Model {
     #[inline]
     pub fn hip<S: Scalar>(&self, q: &[S; 6]) -> (S, S) {
         let phi = q[idx::PHI];
-        (
-            q[idx::X] - phi.cos().scale(self.r_h),
-            q[idx::Y] - phi.sin().scale(self.r_h),
-        )
+        (q[idx::X] - phi.cos().scale(self.r_h), q[idx::Y] - phi.sin().scale(self.r_h))
     }
 
     /// Hip velocity.
     #[inline]
     pub fn hip_velocity<S: Scalar>(&self, q: &[S; 6]) -> (S, S) {
         let (phi, w) = (q[idx::PHI], q[idx::DPHI]);
-        (
-            q[idx::VX] + (phi.sin() * w).scale(self.r_h),
-            q[idx::VY] - (phi.cos() * w).scale(self.r_h),
-        )
+        (q[idx::VX] + (phi.sin() * w).scale(self.r_h), q[idx::VY] - (phi.cos() * w).scale(self.r_h))
     }
 
     /// Everything about leg `i` with its foot at `(foot, 0)` (eq. 2, 5, 7–12).
@@ -101,15 +95,7 @@ impl Model {
         let tau = self.hip.torque(f, l, psi);
         let grf_x = f * dx / l + tau * yh / l2;
         let grf_y = f * yh / l - tau * dx / l2;
-        Leg {
-            l,
-            f,
-            theta,
-            psi,
-            tau,
-            grf_x,
-            grf_y,
-        }
+        Leg { l, f, theta, psi, tau, grf_x, grf_y }
     }
 
     /// The vector field `q' = f(q)` with the legs whose feet are given in
@@ -136,15 +122,7 @@ impl Model {
         let (s, c) = (phi.sin(), phi.cos());
         let (xh, yh) = (q[idx::X] - c.scale(self.r_h), q[idx::Y] - s.scale(self.r_h));
         let z = S::cst(0.0);
-        let mut legs = [Leg {
-            l: z,
-            f: z,
-            theta: z,
-            psi: z,
-            tau: z,
-            grf_x: z,
-            grf_y: z,
-        }; 2];
+        let mut legs = [Leg { l: z, f: z, theta: z, psi: z, tau: z, grf_x: z, grf_y: z }; 2];
         for (k, &foot) in feet.iter().enumerate() {
             let leg = self.leg_at(xh, yh, phi, foot);
             fx = fx + leg.grf_x;
@@ -160,10 +138,7 @@ impl Model {
         let ddx = fx.scale(1.0 / self.m);
         let ddy = fy.scale(1.0 / self.m) - S::cst(self.g);
         let ddphi = (tau + (fx * s - fy * c).scale(self.r_h)).scale(1.0 / self.j);
-        (
-            [q[idx::VX], q[idx::VY], q[idx::DPHI], ddx, ddy, ddphi],
-            legs,
-        )
+        ([q[idx::VX], q[idx::VY], q[idx::DPHI], ddx, ddy, ddphi], legs)
     }
 
     /// Touchdown guard (eq. 6): the height of the swing foot,
@@ -204,8 +179,7 @@ impl Model {
     /// Total mechanical energy, J: kinetic, gravitational and the elastic
     /// energy of the legs in contact.
     pub fn energy(&self, q: &[f64; 6], feet: &[f64]) -> f64 {
-        let kin = 0.5 * self.m * (q[idx::VX].powi(2) + q[idx::VY].powi(2))
-            + 0.5 * self.j * q[idx::DPHI].powi(2);
+        let kin = 0.5 * self.m * (q[idx::VX].powi(2) + q[idx::VY].powi(2)) + 0.5 * self.j * q[idx::DPHI].powi(2);
         let pot = self.m * self.g * q[idx::Y];
         let el: f64 = feet
             .iter()
@@ -266,10 +240,7 @@ mod tests {
     use crate::params::HipKind;
 
     fn model(hip: HipKind) -> Model {
-        Model::new(&Params {
-            hip,
-            ..Default::default()
-        })
+        Model::new(&Params { hip, ..Default::default() })
     }
 
     #[test]

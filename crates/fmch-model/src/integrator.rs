@@ -64,6 +64,12 @@ pub trait Problem<const N: usize, const M: usize> {
     fn error_dims(&self) -> usize {
         N
     }
+    /// Event function `k` alone (used while locating a crossing); problems
+    /// with costly event sets override it.
+    #[inline]
+    fn event(&self, k: usize, t: f64, y: &[f64; N]) -> f64 {
+        self.events(t, y)[k]
+    }
     /// The vector field and the event functions at one point; problems whose
     /// events reuse the field's intermediate values override it. The
     /// integrator calls it for the last (FSAL) stage of every step.
@@ -306,11 +312,7 @@ pub fn initial_step<const N: usize, const M: usize, P: Problem<N, M>>(
         dnf += (f0[i] / sc(i)).powi(2);
         dny += (y0[i] / sc(i)).powi(2);
     }
-    let mut h = if dnf <= 1e-10 || dny <= 1e-10 {
-        1e-6
-    } else {
-        0.01 * (dny / dnf).sqrt()
-    };
+    let mut h = if dnf <= 1e-10 || dny <= 1e-10 { 1e-6 } else { 0.01 * (dny / dnf).sqrt() };
     h = h.min(opts.h_max);
     let mut y1 = [0.0; N];
     for i in 0..N {
@@ -324,11 +326,7 @@ pub fn initial_step<const N: usize, const M: usize, P: Problem<N, M>>(
     }
     let der2 = der2.sqrt() / h;
     let der12 = der2.max(dnf.sqrt());
-    let h1 = if der12 <= 1e-15 {
-        (h * 1e-3).max(1e-6)
-    } else {
-        (0.01 / der12).powf(0.2)
-    };
+    let h1 = if der12 <= 1e-15 { (h * 1e-3).max(1e-6) } else { (0.01 / der12).powf(0.2) };
     (100.0 * h).min(h1).min(opts.h_max).max(opts.h_min * 10.0)
 }
 
@@ -374,16 +372,13 @@ where
         (None, Some(h)) if h > 0.0 && h.is_finite() => h.min(opts.h_max),
         _ => initial_step(p, t, &y, &k1, opts, stats),
     };
-    let mut facold: f64 = 1e-4;
+    // ln of the previous accepted error (PI control), kept as a logarithm so
+    // that each step needs one ln and one exp instead of two powf.
+    let mut ln_facold: f64 = (1e-4f64).ln();
     let mut reject = false;
     let mut steps = 0usize;
     if t_end <= t {
-        return Ok(Stop {
-            t,
-            y,
-            event: None,
-            h_next: h,
-        });
+        return Ok(Stop { t, y, event: None, h_next: h });
     }
     loop {
         if steps >= opts.max_steps {
@@ -417,15 +412,13 @@ where
         }
         let k5 = p.rhs(t + C5 * h, &yt);
         for i in 0..N {
-            yt[i] =
-                y[i] + h * (A61 * k1[i] + A62 * k2[i] + A63 * k3[i] + A64 * k4[i] + A65 * k5[i]);
+            yt[i] = y[i] + h * (A61 * k1[i] + A62 * k2[i] + A63 * k3[i] + A64 * k4[i] + A65 * k5[i]);
         }
         let t_new = if last { t_end } else { t + h };
         let k6 = p.rhs(t_new, &yt);
         let mut y_new = [0.0; N];
         for i in 0..N {
-            y_new[i] =
-                y[i] + h * (A71 * k1[i] + A73 * k3[i] + A74 * k4[i] + A75 * k5[i] + A76 * k6[i]);
+            y_new[i] = y[i] + h * (A71 * k1[i] + A73 * k3[i] + A74 * k4[i] + A75 * k5[i] + A76 * k6[i]);
         }
         let (k7, g_new) = p.rhs_and_events(t_new, &y_new);
         stats.rhs_evals += 6;
@@ -438,8 +431,7 @@ where
         } else {
             let mut s = 0.0;
             for i in 0..nd {
-                let e = h
-                    * (E1 * k1[i] + E3 * k3[i] + E4 * k4[i] + E5 * k5[i] + E6 * k6[i] + E7 * k7[i]);
+                let e = h * (E1 * k1[i] + E3 * k3[i] + E4 * k4[i] + E5 * k5[i] + E6 * k6[i] + E7 * k7[i]);
                 let sc = opts.atol + opts.rtol * y[i].abs().max(y_new[i].abs());
                 s += (e / sc) * (e / sc);
             }
@@ -460,15 +452,9 @@ where
                 rcont[1][i] = ydiff;
                 rcont[2][i] = bspl;
                 rcont[3][i] = ydiff - h * k7[i] - bspl;
-                rcont[4][i] = h
-                    * (D1 * k1[i] + D3 * k3[i] + D4 * k4[i] + D5 * k5[i] + D6 * k6[i] + D7 * k7[i]);
+                rcont[4][i] = h * (D1 * k1[i] + D3 * k3[i] + D4 * k4[i] + D5 * k5[i] + D6 * k6[i] + D7 * k7[i]);
             }
-            let mut seg = Segment {
-                t0: t,
-                h,
-                t_end: t_new,
-                rcont,
-            };
+            let mut seg = Segment { t0: t, h, t_end: t_new, rcont };
             stats.event_evals += 1;
 
             // Earliest event crossed in this step.
@@ -485,9 +471,10 @@ where
             let h_next = if opts.fixed_step.is_some() {
                 h
             } else {
-                let fac11 = err.powf(EXPO1);
-                let fac = (fac11 / facold.powf(BETA) / SAFE).clamp(1.0 / FAC_MAX, 1.0 / FAC_MIN);
-                facold = err.max(1e-4);
+                // err^EXPO1 / facold^BETA / SAFE, PI controller of DOPRI5.
+                let ln_err = err.max(1e-300).ln();
+                let fac = ((EXPO1 * ln_err - BETA * ln_facold).exp() / SAFE).clamp(1.0 / FAC_MAX, 1.0 / FAC_MIN);
+                ln_facold = ln_err.max((1e-4f64).ln());
                 let mut hn = h / fac;
                 if reject {
                     hn = hn.min(h);
@@ -499,12 +486,7 @@ where
                 seg.t_end = tk;
                 let yk = if tk >= t_new { y_new } else { seg.eval(tk) };
                 observe(&seg);
-                return Ok(Stop {
-                    t: tk,
-                    y: yk,
-                    event: Some(k),
-                    h_next: h_next.max(opts.h_min * 10.0),
-                });
+                return Ok(Stop { t: tk, y: yk, event: Some(k), h_next: h_next.max(opts.h_min * 10.0) });
             }
             observe(&seg);
             t = t_new;
@@ -512,23 +494,14 @@ where
             k1 = k7;
             g_prev = g_new;
             if last {
-                return Ok(Stop {
-                    t,
-                    y,
-                    event: None,
-                    h_next,
-                });
+                return Ok(Stop { t, y, event: None, h_next });
             }
             h = h_next;
         } else {
             // Rejected: shrink and retry.
             stats.rejected += 1;
             reject = true;
-            let shrink = if err.is_finite() {
-                (err.powf(EXPO1) / SAFE).min(1.0 / FAC_MIN)
-            } else {
-                1.0 / FAC_MIN
-            };
+            let shrink = if err.is_finite() { (err.powf(EXPO1) / SAFE).min(1.0 / FAC_MIN) } else { 1.0 / FAC_MIN };
             h /= shrink;
             if h < opts.h_min {
                 return Err(IntegratorError::StepSizeTooSmall { t, h });
@@ -565,7 +538,7 @@ fn locate<const N: usize, const M: usize, P: Problem<N, M>>(
         if !(c > a && c < b) {
             c = 0.5 * (a + b);
         }
-        let fc = p.events(c, &seg.eval(c))[k];
+        let fc = p.event(k, c, &seg.eval(c));
         stats.event_evals += 1;
         if Direction::is_past(before, fc) {
             b = c;
@@ -628,22 +601,15 @@ mod tests {
                         []
                     }
                 }
-                let opts = IntegratorOptions {
-                    fixed_step: Some(h),
-                    ..Default::default()
-                };
+                let opts = IntegratorOptions { fixed_step: Some(h), ..Default::default() };
                 let mut st = Stats::default();
-                let s =
-                    integrate(&Free, 0.0, [0.0, 1.0], 4.0, None, &opts, &mut st, no_obs).unwrap();
+                let s = integrate(&Free, 0.0, [0.0, 1.0], 4.0, None, &opts, &mut st, no_obs).unwrap();
                 ((s.y[0] - 4f64.sin()).powi(2) + (s.y[1] - 4f64.cos()).powi(2)).sqrt()
             })
             .collect();
         for w in errs.windows(2) {
             let order = (w[0] / w[1]).log2();
-            assert!(
-                (order - 5.0).abs() < 0.3,
-                "observed order {order}, errors {errs:?}"
-            );
+            assert!((order - 5.0).abs() < 0.3, "observed order {order}, errors {errs:?}");
         }
     }
 
@@ -653,10 +619,7 @@ mod tests {
         // step from t = 0 falls by about 2^5 (local error O(h^5)).
         let mut errs = vec![];
         for &h in &[0.4, 0.2, 0.1] {
-            let opts = IntegratorOptions {
-                fixed_step: Some(h),
-                ..Default::default()
-            };
+            let opts = IntegratorOptions { fixed_step: Some(h), ..Default::default() };
             let mut st = Stats::default();
             let mut mid = f64::NAN;
             struct Free;
@@ -671,28 +634,16 @@ mod tests {
                     []
                 }
             }
-            integrate(
-                &Free,
-                0.0,
-                [0.0, 1.0],
-                h,
-                None,
-                &opts,
-                &mut st,
-                |s: &Segment<2>| {
-                    let tm = s.t0 + 0.5 * s.h;
-                    mid = (s.eval(tm)[0] - tm.sin()).abs();
-                },
-            )
+            integrate(&Free, 0.0, [0.0, 1.0], h, None, &opts, &mut st, |s: &Segment<2>| {
+                let tm = s.t0 + 0.5 * s.h;
+                mid = (s.eval(tm)[0] - tm.sin()).abs();
+            })
             .unwrap();
             errs.push(mid);
         }
         for w in errs.windows(2) {
             let order = (w[0] / w[1]).log2();
-            assert!(
-                order > 4.5,
-                "local dense-output order {order}, errors {errs:?}"
-            );
+            assert!(order > 4.5, "local dense-output order {order}, errors {errs:?}");
         }
     }
 
@@ -712,12 +663,7 @@ mod tests {
                     []
                 }
             }
-            let opts = IntegratorOptions {
-                rtol: tol,
-                atol: tol,
-                h_max: 1.0,
-                ..Default::default()
-            };
+            let opts = IntegratorOptions { rtol: tol, atol: tol, h_max: 1.0, ..Default::default() };
             let mut st = Stats::default();
             let tf = 20.0 * std::f64::consts::PI;
             let s = integrate(&Free, 0.0, [0.0, 1.0], tf, None, &opts, &mut st, no_obs).unwrap();
@@ -730,24 +676,9 @@ mod tests {
     #[test]
     fn event_time_matches_analytic_crossing() {
         // sin t = 0.5 rising first at t = pi/6.
-        let opts = IntegratorOptions {
-            rtol: 1e-10,
-            atol: 1e-12,
-            h_max: 1.0,
-            ..Default::default()
-        };
+        let opts = IntegratorOptions { rtol: 1e-10, atol: 1e-12, h_max: 1.0, ..Default::default() };
         let mut st = Stats::default();
-        let s = integrate(
-            &Oscillator,
-            0.0,
-            [0.0, 1.0],
-            10.0,
-            None,
-            &opts,
-            &mut st,
-            no_obs,
-        )
-        .unwrap();
+        let s = integrate(&Oscillator, 0.0, [0.0, 1.0], 10.0, None, &opts, &mut st, no_obs).unwrap();
         assert_eq!(s.event, Some(0));
         let exact = std::f64::consts::PI / 6.0;
         assert!((s.t - exact).abs() < 1e-9, "event at {} vs {exact}", s.t);
@@ -773,10 +704,7 @@ mod tests {
     fn several_events_in_one_step_report_the_earliest_first() {
         // One fixed step of 1 s crosses y = 0.3, 0.7 rising; the third event
         // falls (0.5 - y), so the Rising filter must ignore it.
-        let opts = IntegratorOptions {
-            fixed_step: Some(1.0),
-            ..Default::default()
-        };
+        let opts = IntegratorOptions { fixed_step: Some(1.0), ..Default::default() };
         let mut st = Stats::default();
         let s = integrate(&Ramp, 0.0, [0.0], 5.0, None, &opts, &mut st, no_obs).unwrap();
         assert_eq!(s.event, Some(1));
@@ -815,12 +743,7 @@ mod tests {
         for k in 1..6 {
             exact.push(exact[k - 1] + 2.0 * e.powi(k as i32) * v1 / g);
         }
-        let opts = IntegratorOptions {
-            rtol: 1e-10,
-            atol: 1e-12,
-            h_max: 10.0,
-            ..Default::default()
-        };
+        let opts = IntegratorOptions { rtol: 1e-10, atol: 1e-12, h_max: 10.0, ..Default::default() };
         let mut st = Stats::default();
         let (mut t, mut y) = (0.0, [h0, 0.0]);
         for (k, &te) in exact.iter().enumerate() {
@@ -836,33 +759,17 @@ mod tests {
 
     #[test]
     fn bad_options_name_the_field() {
-        let opts = IntegratorOptions {
-            rtol: -1.0,
-            ..Default::default()
-        };
+        let opts = IntegratorOptions { rtol: -1.0, ..Default::default() };
         let err = opts.validate().unwrap_err();
         assert!(err.to_string().contains("rtol"));
-        let opts = IntegratorOptions {
-            h_min: 1.0,
-            h_max: 0.1,
-            ..Default::default()
-        };
+        let opts = IntegratorOptions { h_min: 1.0, h_max: 0.1, ..Default::default() };
         assert!(opts.validate().unwrap_err().to_string().contains("h_min"));
     }
 
     #[test]
     fn non_finite_initial_state_is_an_error() {
         let mut st = Stats::default();
-        let r = integrate(
-            &Oscillator,
-            0.0,
-            [f64::NAN, 1.0],
-            1.0,
-            None,
-            &IntegratorOptions::default(),
-            &mut st,
-            no_obs,
-        );
+        let r = integrate(&Oscillator, 0.0, [f64::NAN, 1.0], 1.0, None, &IntegratorOptions::default(), &mut st, no_obs);
         assert!(matches!(r, Err(IntegratorError::NonFinite { .. })));
     }
 }

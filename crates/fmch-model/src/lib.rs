@@ -51,14 +51,12 @@ pub mod trajectory;
 pub mod walk;
 
 pub use dynamics::{Leg, Model, idx, wrap_angle};
-pub use integrator::{
-    Direction, IntegratorError, IntegratorOptions, Problem, Segment, Stats, Stop, integrate,
-};
+pub use integrator::{Direction, IntegratorError, IntegratorOptions, Problem, Segment, Stats, Stop, integrate};
 pub use params::{HipController, HipKind, LegKind, LegPlacement, PARAM_NAMES, ParamError, Params};
 pub use scalar::{Dual, Scalar};
 pub use trajectory::{LegSample, TrajectoryPoint, TrajectoryRecorder};
 pub use walk::{
-    FailureReason, Limits, MetricsObserver, NoObserver, Phase, PhaseProblem, SectionState,
-    SimOptions, Step, StepContext, StepEvents, StepFailure, StepMetrics, StepObserver, StepOutcome,
-    StepRecord, Walk, WalkObserver, step, walk,
+    FailureReason, Limits, MetricsObserver, NoObserver, Phase, PhaseProblem, SectionState, SimOptions, Step,
+    StepContext, StepEvents, StepFailure, StepMetrics, StepObserver, StepOutcome, StepRecord, Walk, WalkObserver, step,
+    walk,
 };

@@ -27,13 +27,7 @@ pub enum HipKind {
 
 impl HipKind {
     /// Every controller, in a fixed order.
-    pub const ALL: [HipKind; 5] = [
-        HipKind::Fmch,
-        HipKind::FmchGeneral,
-        HipKind::Linear,
-        HipKind::Vpp,
-        HipKind::None,
-    ];
+    pub const ALL: [HipKind; 5] = [HipKind::Fmch, HipKind::FmchGeneral, HipKind::Linear, HipKind::Vpp, HipKind::None];
     /// The name used on the command line and in output tables.
     pub fn name(self) -> &'static str {
         match self {
@@ -175,10 +169,8 @@ pub struct ParamError {
 
 /// The numeric parameters addressable by name, with their allowed ranges as
 /// text (used by the command line and the sweep specs).
-pub const PARAM_NAMES: [&str; 15] = [
-    "m", "j", "r_h", "l0", "g", "k_n", "c", "psi0", "k0", "f_n", "k_hip", "r_vpp", "gamma", "mu",
-    "alpha0",
-];
+pub const PARAM_NAMES: [&str; 15] =
+    ["m", "j", "r_h", "l0", "g", "k_n", "c", "psi0", "k0", "f_n", "k_hip", "r_vpp", "gamma", "mu", "alpha0"];
 
 impl Params {
     /// Leg spring stiffness `K = k_N m g / l0`, N/m.
@@ -278,23 +270,10 @@ impl Params {
     /// The hip controller with its parameters resolved.
     pub fn hip_controller(&self) -> HipController {
         match self.hip {
-            HipKind::Fmch => HipController::Fmch {
-                c: self.c,
-                psi0: self.psi0,
-            },
-            HipKind::FmchGeneral => HipController::Fmch {
-                c: self.k0 / self.f_n,
-                psi0: self.psi0,
-            },
-            HipKind::Linear => HipController::Linear {
-                k_hip: self.k_hip,
-                psi0: self.psi0,
-            },
-            HipKind::Vpp => HipController::Vpp {
-                r_h: self.r_h,
-                r_vpp: self.r_vpp,
-                gamma: self.gamma,
-            },
+            HipKind::Fmch => HipController::Fmch { c: self.c, psi0: self.psi0 },
+            HipKind::FmchGeneral => HipController::Fmch { c: self.k0 / self.f_n, psi0: self.psi0 },
+            HipKind::Linear => HipController::Linear { k_hip: self.k_hip, psi0: self.psi0 },
+            HipKind::Vpp => HipController::Vpp { r_h: self.r_h, r_vpp: self.r_vpp, gamma: self.gamma },
             HipKind::None => HipController::None,
         }
     }
@@ -302,13 +281,8 @@ impl Params {
     /// The leg placement rule with its parameters resolved.
     pub fn leg_placement(&self) -> LegPlacement {
         match self.leg {
-            LegKind::Vbla => LegPlacement::Vbla {
-                mu: self.mu,
-                g: self.g,
-            },
-            LegKind::FixedAngle => LegPlacement::FixedAngle {
-                alpha0: self.alpha0,
-            },
+            LegKind::Vbla => LegPlacement::Vbla { mu: self.mu, g: self.g },
+            LegKind::FixedAngle => LegPlacement::FixedAngle { alpha0: self.alpha0 },
         }
     }
 
@@ -423,51 +397,23 @@ mod tests {
         let p = Params::default();
         p.validate().unwrap();
         // Table I / II.
-        assert_eq!(
-            (p.m, p.j, p.r_h, p.l0, p.g, p.k_n),
-            (80.0, 4.6, 0.1, 1.0, 9.81, 40.0)
-        );
+        assert_eq!((p.m, p.j, p.r_h, p.l0, p.g, p.k_n), (80.0, 4.6, 0.1, 1.0, 9.81, 40.0));
         assert_eq!((p.c, p.psi0, p.mu), (0.26, 0.0, 0.34));
     }
 
     #[test]
     fn validation_names_the_field_and_range() {
-        let e = Params {
-            m: -1.0,
-            ..Default::default()
-        }
-        .validate()
-        .unwrap_err();
+        let e = Params { m: -1.0, ..Default::default() }.validate().unwrap_err();
         assert_eq!(e.field, "m");
         assert!(e.to_string().contains("> 0"), "{e}");
-        let e = Params {
-            mu: 1.5,
-            ..Default::default()
-        }
-        .validate()
-        .unwrap_err();
+        let e = Params { mu: 1.5, ..Default::default() }.validate().unwrap_err();
         assert_eq!(e.field, "mu");
         assert!(e.to_string().contains("[0, 1]"), "{e}");
-        let e = Params {
-            c: f64::NAN,
-            ..Default::default()
-        }
-        .validate()
-        .unwrap_err();
+        let e = Params { c: f64::NAN, ..Default::default() }.validate().unwrap_err();
         assert_eq!(e.field, "c");
-        let e = Params {
-            r_h: 1.0,
-            ..Default::default()
-        }
-        .validate()
-        .unwrap_err();
+        let e = Params { r_h: 1.0, ..Default::default() }.validate().unwrap_err();
         assert_eq!(e.field, "r_h");
-        let e = Params {
-            k_hip: f64::INFINITY,
-            ..Default::default()
-        }
-        .validate()
-        .unwrap_err();
+        let e = Params { k_hip: f64::INFINITY, ..Default::default() }.validate().unwrap_err();
         assert_eq!(e.field, "k_hip");
     }
 

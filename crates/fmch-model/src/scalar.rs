@@ -191,10 +191,7 @@ impl<const D: usize> Scalar for Dual<D> {
         for k in 0..D {
             d[k] = (x.v * self.d[k] - self.v * x.d[k]) / r2;
         }
-        Self {
-            v: self.v.atan2(x.v),
-            d,
-        }
+        Self { v: self.v.atan2(x.v), d }
     }
     #[inline]
     fn scale(self, k: f64) -> Self {
@@ -222,8 +219,7 @@ mod tests {
         let at = y0.atan2(x0);
         let dfdx = (-y0 / r2) * x0.sqrt() + at * 0.5 / x0.sqrt() + (x0 * y0).cos() * y0 / y0.cos();
         let dfdy = (x0 / r2) * x0.sqrt()
-            + ((x0 * y0).cos() * x0 * y0.cos() + (x0 * y0).sin() * y0.sin())
-                / (y0.cos() * y0.cos());
+            + ((x0 * y0).cos() * x0 * y0.cos() + (x0 * y0).sin() * y0.sin()) / (y0.cos() * y0.cos());
         assert!((f.d[0] - dfdx).abs() < 1e-14, "{} {}", f.d[0], dfdx);
         assert!((f.d[1] - dfdy).abs() < 1e-14, "{} {}", f.d[1], dfdy);
         assert!((f.v - (at * x0.sqrt() + (x0 * y0).sin() / y0.cos())).abs() < 1e-15);

@@ -76,22 +76,10 @@ pub struct TrajectoryRecorder {
 impl TrajectoryRecorder {
     /// Samples every `dt` s (clamped to at least 1e-5 s).
     pub fn new(model: Model, dt: f64) -> Self {
-        Self {
-            model,
-            dt: dt.max(1e-5),
-            next_t: 0.0,
-            points: Vec::new(),
-        }
+        Self { model, dt: dt.max(1e-5), next_t: 0.0, points: Vec::new() }
     }
 
-    fn push(
-        &mut self,
-        ctx: &StepContext,
-        phase: Phase,
-        feet: [Option<f64>; 2],
-        t_local: f64,
-        q_local: &[f64; 6],
-    ) {
+    fn push(&mut self, ctx: &StepContext, phase: Phase, feet: [Option<f64>; 2], t_local: f64, q_local: &[f64; 6]) {
         let mut q = *q_local;
         q[idx::X] += ctx.x_offset;
         let mut legs = [LegSample::AIR; 2];
@@ -112,39 +100,19 @@ impl TrajectoryRecorder {
             }
         }
         let hip = self.model.hip(&q);
-        self.points.push(TrajectoryPoint {
-            t: t_local + ctx.t_offset,
-            step: ctx.index,
-            phase,
-            q,
-            hip,
-            legs,
-        });
+        self.points.push(TrajectoryPoint { t: t_local + ctx.t_offset, step: ctx.index, phase, q, hip, legs });
     }
 }
 
 impl WalkObserver for TrajectoryRecorder {
-    fn phase_start(
-        &mut self,
-        ctx: &StepContext,
-        phase: Phase,
-        feet: [Option<f64>; 2],
-        t: f64,
-        q: &[f64; 6],
-    ) {
+    fn phase_start(&mut self, ctx: &StepContext, phase: Phase, feet: [Option<f64>; 2], t: f64, q: &[f64; 6]) {
         self.push(ctx, phase, feet, t, q);
         let tg = t + ctx.t_offset;
         if self.next_t <= tg {
             self.next_t = ((tg / self.dt).floor() + 1.0) * self.dt;
         }
     }
-    fn segment(
-        &mut self,
-        ctx: &StepContext,
-        phase: Phase,
-        feet: [Option<f64>; 2],
-        seg: &Segment<6>,
-    ) {
+    fn segment(&mut self, ctx: &StepContext, phase: Phase, feet: [Option<f64>; 2], seg: &Segment<6>) {
         let end = seg.t_end + ctx.t_offset;
         while self.next_t < end {
             let tl = self.next_t - ctx.t_offset;

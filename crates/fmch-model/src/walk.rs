@@ -16,9 +16,7 @@
 //! Anything else that ends a step is a [`FailureReason`], returned as data.
 
 use crate::dynamics::{Leg, Model, idx};
-use crate::integrator::{
-    Direction, IntegratorError, IntegratorOptions, Problem, Segment, Stats, Stop, integrate,
-};
+use crate::integrator::{Direction, IntegratorError, IntegratorOptions, Problem, Segment, Stats, Stop, integrate};
 use crate::params::{ParamError, Params};
 use serde::{Deserialize, Serialize};
 use std::f64::consts::FRAC_PI_2;
@@ -43,13 +41,7 @@ pub struct SectionState {
 impl Default for SectionState {
     /// The paper's initial condition (Table II): `(0.99, 1.0, 0, pi/2, 0)`.
     fn default() -> Self {
-        Self {
-            y_h: 0.99,
-            vx: 1.0,
-            vy: 0.0,
-            phi: FRAC_PI_2,
-            dphi: 0.0,
-        }
+        Self { y_h: 0.99, vx: 1.0, vy: 0.0, phi: FRAC_PI_2, dphi: 0.0 }
     }
 }
 
@@ -63,25 +55,12 @@ impl SectionState {
     }
     /// From an array `[y_h, vx, vy, phi, dphi]`.
     pub fn from_array(a: [f64; 5]) -> Self {
-        Self {
-            y_h: a[0],
-            vx: a[1],
-            vy: a[2],
-            phi: a[3],
-            dphi: a[4],
-        }
+        Self { y_h: a[0], vx: a[1], vy: a[2], phi: a[3], dphi: a[4] }
     }
     /// The full state with the stance foot at `foot` and the hip above it:
     /// `x = foot + r_h cos phi`, `y = y_h + r_h sin phi` (eq. 1).
     pub fn to_q(&self, r_h: f64, foot: f64) -> [f64; 6] {
-        [
-            foot + r_h * self.phi.cos(),
-            self.y_h + r_h * self.phi.sin(),
-            self.phi,
-            self.vx,
-            self.vy,
-            self.dphi,
-        ]
+        [foot + r_h * self.phi.cos(), self.y_h + r_h * self.phi.sin(), self.phi, self.vx, self.vy, self.dphi]
     }
     /// The section state of a full state `q` (hip height from eq. 1).
     pub fn from_q(q: &[f64; 6], r_h: f64) -> Self {
@@ -111,11 +90,7 @@ pub struct Limits {
 
 impl Default for Limits {
     fn default() -> Self {
-        Self {
-            y_h_min: 0.5,
-            trunk_max: 1.0,
-            t_max: 5.0,
-        }
+        Self { y_h_min: 0.5, trunk_max: 1.0, t_max: 5.0 }
     }
 }
 
@@ -405,13 +380,17 @@ impl Problem<6, 5> for PhaseProblem<'_> {
             Phase::SingleSupportA => m.unloading(q, self.foot_a),
             _ => m.unloading(q, self.foot_b),
         };
-        [
-            primary,
-            unload,
-            yh - self.limits.y_h_min,
-            self.limits.trunk_max - (q[idx::PHI] - FRAC_PI_2).abs(),
-            q[idx::VX],
-        ]
+        [primary, unload, yh - self.limits.y_h_min, self.limits.trunk_max - (q[idx::PHI] - FRAC_PI_2).abs(), q[idx::VX]]
+    }
+    #[inline]
+    fn event(&self, k: usize, t: f64, q: &[f64; 6]) -> f64 {
+        match k {
+            EV_PRIMARY => self.primary_guard(q, self.foot_b),
+            EV_FELL => self.model.hip(q).1 - self.limits.y_h_min,
+            EV_TRUNK => self.limits.trunk_max - (q[idx::PHI] - FRAC_PI_2).abs(),
+            EV_STALL => q[idx::VX],
+            _ => self.events(t, q)[k],
+        }
     }
     #[inline]
     fn rhs_and_events(&self, _t: f64, q: &[f64; 6]) -> ([f64; 6], [f64; 5]) {
@@ -442,24 +421,12 @@ impl Problem<6, 5> for PhaseProblem<'_> {
             Phase::SingleSupportB => Direction::Rising,
             _ => Direction::Falling,
         };
-        [
-            primary,
-            Direction::Falling,
-            Direction::Falling,
-            Direction::Falling,
-            Direction::Falling,
-        ]
+        [primary, Direction::Falling, Direction::Falling, Direction::Falling, Direction::Falling]
     }
 }
 
 fn fail(reason: FailureReason, phase: Phase, t: f64, q: [f64; 6]) -> StepFailure {
-    StepFailure {
-        reason,
-        phase,
-        t,
-        q,
-        integrator_error: None,
-    }
+    StepFailure { reason, phase, t, q, integrator_error: None }
 }
 
 /// The failure named by a non-primary event `k` of `phase`.
@@ -536,31 +503,22 @@ fn run_phase<O: StepObserver>(
     check_entry(p, t0, &q0)?;
     let feet = p.feet();
     obs.phase_start(p.phase, feet, t0, &q0);
-    let stop = integrate(
-        p,
-        t0,
-        q0,
-        opts.limits.t_max,
-        h0,
-        &opts.integrator,
-        stats,
-        |s| obs.segment(p.phase, feet, s),
-    )
-    .map_err(|e| {
-        let t = match e {
-            IntegratorError::StepSizeTooSmall { t, .. }
-            | IntegratorError::TooManySteps { t, .. }
-            | IntegratorError::NonFinite { t } => t,
-            IntegratorError::BadOption { .. } => t0,
-        };
-        StepFailure {
-            reason: FailureReason::IntegratorFailure,
-            phase: p.phase,
-            t,
-            q: q0,
-            integrator_error: Some(e),
-        }
-    })?;
+    let stop = integrate(p, t0, q0, opts.limits.t_max, h0, &opts.integrator, stats, |s| obs.segment(p.phase, feet, s))
+        .map_err(|e| {
+            let t = match e {
+                IntegratorError::StepSizeTooSmall { t, .. }
+                | IntegratorError::TooManySteps { t, .. }
+                | IntegratorError::NonFinite { t } => t,
+                IntegratorError::BadOption { .. } => t0,
+            };
+            StepFailure {
+                reason: FailureReason::IntegratorFailure,
+                phase: p.phase,
+                t,
+                q: q0,
+                integrator_error: Some(e),
+            }
+        })?;
     match stop.event {
         Some(EV_PRIMARY) => Ok(stop),
         Some(k) => Err(fail(event_failure(p.phase, k), p.phase, stop.t, stop.y)),
@@ -596,20 +554,9 @@ pub fn step_at<O: StepObserver>(
 ) -> StepOutcome {
     let q0 = z.to_q(model.r_h, foot_a);
     if !z.to_array().iter().all(|v| v.is_finite()) {
-        return Err(fail(
-            FailureReason::InvalidState,
-            Phase::SingleSupportA,
-            0.0,
-            q0,
-        ));
+        return Err(fail(FailureReason::InvalidState, Phase::SingleSupportA, 0.0, q0));
     }
-    let mut p = PhaseProblem {
-        model,
-        limits: &opts.limits,
-        phase: Phase::SingleSupportA,
-        foot_a,
-        foot_b: f64::NAN,
-    };
+    let mut p = PhaseProblem { model, limits: &opts.limits, phase: Phase::SingleSupportA, foot_a, foot_b: f64::NAN };
     let td = run_phase(&p, 0.0, q0, h0, opts, stats, obs)?;
     p.foot_b = model.touchdown_foot(&td.y);
     p.phase = Phase::DoubleSupport;
@@ -682,11 +629,8 @@ pub struct StepMetrics {
 }
 
 /// Gauss–Legendre 3-point nodes on [0, 1] and weights.
-const GL3: [(f64, f64); 3] = [
-    (0.112_701_665_379_258_31, 5.0 / 18.0),
-    (0.5, 8.0 / 18.0),
-    (0.887_298_334_620_741_7, 5.0 / 18.0),
-];
+const GL3: [(f64, f64); 3] =
+    [(0.112_701_665_379_258_31, 5.0 / 18.0), (0.5, 8.0 / 18.0), (0.887_298_334_620_741_7, 5.0 / 18.0)];
 
 /// Accumulates [`StepMetrics`] from the integration segments.
 #[derive(Debug, Clone)]
@@ -698,14 +642,7 @@ pub struct MetricsObserver {
 impl MetricsObserver {
     /// A fresh accumulator.
     pub fn new(model: Model) -> Self {
-        Self {
-            model,
-            m: StepMetrics {
-                phi_min: f64::INFINITY,
-                phi_max: f64::NEG_INFINITY,
-                ..Default::default()
-            },
-        }
+        Self { model, m: StepMetrics { phi_min: f64::INFINITY, phi_max: f64::NEG_INFINITY, ..Default::default() } }
     }
     fn sample(&mut self, feet: [Option<f64>; 2], q: &[f64; 6]) -> f64 {
         let m = &mut self.m;
@@ -819,24 +756,9 @@ pub trait WalkObserver {
     /// As [`StepObserver::phase_start`], with the step number, global time
     /// offset and foot offset of the step, and which global leg (0 or 1) is
     /// leg A.
-    fn phase_start(
-        &mut self,
-        _ctx: &StepContext,
-        _phase: Phase,
-        _feet: [Option<f64>; 2],
-        _t: f64,
-        _q: &[f64; 6],
-    ) {
-    }
+    fn phase_start(&mut self, _ctx: &StepContext, _phase: Phase, _feet: [Option<f64>; 2], _t: f64, _q: &[f64; 6]) {}
     /// As [`StepObserver::segment`].
-    fn segment(
-        &mut self,
-        _ctx: &StepContext,
-        _phase: Phase,
-        _feet: [Option<f64>; 2],
-        _seg: &Segment<6>,
-    ) {
-    }
+    fn segment(&mut self, _ctx: &StepContext, _phase: Phase, _feet: [Option<f64>; 2], _seg: &Segment<6>) {}
 }
 
 impl WalkObserver for NoObserver {}
@@ -881,39 +803,17 @@ pub fn walk<W: WalkObserver>(
     params.validate()?;
     opts.validate(params.l0)?;
     let model = Model::new(params);
-    let mut out = Walk {
-        steps: Vec::with_capacity(n_steps.min(100_000)),
-        failure: None,
-        stats: Stats::default(),
-    };
+    let mut out = Walk { steps: Vec::with_capacity(n_steps.min(100_000)), failure: None, stats: Stats::default() };
     let (mut z, mut t_off, mut x_off, mut h) = (*z0, 0.0, 0.0, None);
     for index in 0..n_steps {
-        let ctx = StepContext {
-            index,
-            t_offset: t_off,
-            x_offset: x_off,
-            leg_a: index % 2,
-        };
+        let ctx = StepContext { index, t_offset: t_off, x_offset: x_off, leg_a: index % 2 };
         let mut metrics = MetricsObserver::new(model);
         let mut adapter = Adapter { ctx, inner: obs };
-        let res = step(
-            &model,
-            opts,
-            &z,
-            h,
-            &mut out.stats,
-            &mut Both(&mut metrics, &mut adapter),
-        );
+        let res = step(&model, opts, &z, h, &mut out.stats, &mut Both(&mut metrics, &mut adapter));
         match res {
             Ok(s) => {
                 let m = metrics.finish(&s);
-                out.steps.push(StepRecord {
-                    index,
-                    t_start: t_off,
-                    foot_start: x_off,
-                    step: s,
-                    metrics: m,
-                });
+                out.steps.push(StepRecord { index, t_start: t_off, foot_start: x_off, step: s, metrics: m });
                 t_off += s.events.t_end;
                 x_off += s.events.foot_b;
                 h = Some(s.events.h_next);
@@ -930,11 +830,6 @@ pub fn walk<W: WalkObserver>(
 
 /// Convenience: the leg quantities of leg `i` at state `q`, or `None` when
 /// that leg is in the air.
-pub fn leg_state(
-    model: &Model,
-    feet: [Option<f64>; 2],
-    i: usize,
-    q: &[f64; 6],
-) -> Option<Leg<f64>> {
+pub fn leg_state(model: &Model, feet: [Option<f64>; 2], i: usize, q: &[f64; 6]) -> Option<Leg<f64>> {
     feet[i].map(|x| model.leg(q, x))
 }

@@ -17,23 +17,14 @@ struct EnergyProbe {
     values: Vec<f64>,
 }
 impl WalkObserver for EnergyProbe {
-    fn phase_start(
-        &mut self,
-        _c: &StepContext,
-        _p: Phase,
-        feet: [Option<f64>; 2],
-        _t: f64,
-        q: &[f64; 6],
-    ) {
+    fn phase_start(&mut self, _c: &StepContext, _p: Phase, feet: [Option<f64>; 2], _t: f64, q: &[f64; 6]) {
         let f: Vec<f64> = feet.iter().flatten().copied().collect();
         self.values.push(self.model.energy(q, &f));
     }
     fn segment(&mut self, _c: &StepContext, _p: Phase, feet: [Option<f64>; 2], seg: &Segment<6>) {
         let f: Vec<f64> = feet.iter().flatten().copied().collect();
-        self.values
-            .push(self.model.energy(&seg.eval(seg.t_end), &f));
-        self.values
-            .push(self.model.energy(&seg.eval(0.5 * (seg.t0 + seg.t_end)), &f));
+        self.values.push(self.model.energy(&seg.eval(seg.t_end), &f));
+        self.values.push(self.model.energy(&seg.eval(0.5 * (seg.t0 + seg.t_end)), &f));
     }
 }
 
@@ -43,25 +34,14 @@ fn energy_is_conserved_without_hip_torque() {
     // energy is constant. Without a hip torque the trunk is not stabilised,
     // so the hip sits at the CoM (r_h = 0): the trunk then feels no moment
     // and the BSLIP walks on; 20 steps are required of it here.
-    let params = Params {
-        hip: HipKind::None,
-        r_h: 0.0,
-        ..Default::default()
-    };
+    let params = Params { hip: HipKind::None, r_h: 0.0, ..Default::default() };
     let model = Model::new(&params);
-    let mut probe = EnergyProbe {
-        model,
-        values: vec![],
-    };
+    let mut probe = EnergyProbe { model, values: vec![] };
     let w = walk(&params, &tight(), &SectionState::default(), 20, &mut probe).unwrap();
     assert!(w.failure.is_none(), "{:?}", w.failure);
     assert_eq!(w.steps.len(), 20);
     let e0 = probe.values[0];
-    let worst = probe
-        .values
-        .iter()
-        .map(|e| ((e - e0) / e0).abs())
-        .fold(0.0, f64::max);
+    let worst = probe.values.iter().map(|e| ((e - e0) / e0).abs()).fold(0.0, f64::max);
     assert!(worst < 1e-9, "relative energy drift {worst:e}");
 }
 
@@ -71,32 +51,16 @@ fn energy_balance_with_hip_work() {
     // over a step equals the work of the hip actuators (integrated
     // independently by Gauss-Legendre quadrature on the dense output).
     for hip in [HipKind::Fmch, HipKind::Linear, HipKind::Vpp] {
-        let params = Params {
-            hip,
-            k_hip: 150.0,
-            ..Default::default()
-        };
+        let params = Params { hip, k_hip: 150.0, ..Default::default() };
         let model = Model::new(&params);
-        let w = walk(
-            &params,
-            &tight(),
-            &SectionState::default(),
-            3,
-            &mut NoObserver,
-        )
-        .unwrap();
+        let w = walk(&params, &tight(), &SectionState::default(), 3, &mut NoObserver).unwrap();
         assert!(!w.steps.is_empty(), "{hip:?}: {:?}", w.failure);
         for s in &w.steps {
             let q0 = s.step.start.to_q(params.r_h, 0.0);
             let e0 = model.energy(&q0, &[0.0]);
             let e1 = model.energy(&s.step.events.q_end, &[s.step.events.foot_b]);
             let dw = s.metrics.hip_work;
-            assert!(
-                ((e1 - e0) - dw).abs() < 1e-7 * e0,
-                "{hip:?} step {}: dE = {}, W = {dw}",
-                s.index,
-                e1 - e0
-            );
+            assert!(((e1 - e0) - dw).abs() < 1e-7 * e0, "{hip:?} step {}: dE = {}, W = {dw}", s.index, e1 - e0);
         }
     }
 }
@@ -106,21 +70,11 @@ fn table2_walks_100_steps_upright() {
     // The paper (Sec. III-A, Table II) and MODEL.md: walking from z0
     // continues indefinitely and the trunk stays near upright.
     let params = Params::default();
-    let w = walk(
-        &params,
-        &SimOptions::default(),
-        &SectionState::default(),
-        100,
-        &mut NoObserver,
-    )
-    .unwrap();
+    let w = walk(&params, &SimOptions::default(), &SectionState::default(), 100, &mut NoObserver).unwrap();
     assert!(w.failure.is_none(), "{:?}", w.failure);
     assert_eq!(w.steps.len(), 100);
     for s in &w.steps {
-        assert!(
-            (s.metrics.phi_min - FRAC_PI_2).abs() < 0.05
-                && (s.metrics.phi_max - FRAC_PI_2).abs() < 0.05
-        );
+        assert!((s.metrics.phi_min - FRAC_PI_2).abs() < 0.05 && (s.metrics.phi_max - FRAC_PI_2).abs() < 0.05);
         assert!(s.metrics.step_length > 0.1 && s.metrics.step_time > 0.1);
         assert!((0.0..1.0).contains(&s.metrics.ds_fraction));
     }
@@ -135,8 +89,7 @@ fn step_is_translation_invariant() {
     let opts = tight();
     let mut st = Stats::default();
     let a = step(&model, &opts, &z, None, &mut st, &mut NoObserver).unwrap();
-    let b = fmch_model::walk::step_at(&model, &opts, &z, 123.456, None, &mut st, &mut NoObserver)
-        .unwrap();
+    let b = fmch_model::walk::step_at(&model, &opts, &z, 123.456, None, &mut st, &mut NoObserver).unwrap();
     for (x, y) in a.next.to_array().iter().zip(b.next.to_array()) {
         assert!((x - y).abs() < 1e-9, "{x} vs {y}");
     }
@@ -162,31 +115,14 @@ fn fmch_torque_vanishes_at_touchdown_linear_does_not() {
     // MODEL.md: FMCH's torque is proportional to the leg force, which is
     // zero at touchdown (rest length); the linear spring's is k (psi - psi0)
     // with psi != psi0 there.
-    for (hip, zero) in [
-        (HipKind::Fmch, true),
-        (HipKind::FmchGeneral, true),
-        (HipKind::Vpp, true),
-        (HipKind::Linear, false),
-    ] {
-        let params = Params {
-            hip,
-            k_hip: 150.0,
-            ..Default::default()
-        };
+    for (hip, zero) in
+        [(HipKind::Fmch, true), (HipKind::FmchGeneral, true), (HipKind::Vpp, true), (HipKind::Linear, false)]
+    {
+        let params = Params { hip, k_hip: 150.0, ..Default::default() };
         let model = Model::new(&params);
-        let mut obs = TouchdownTorque {
-            model,
-            torque: None,
-        };
+        let mut obs = TouchdownTorque { model, torque: None };
         let mut st = Stats::default();
-        let _ = step(
-            &model,
-            &SimOptions::default(),
-            &SectionState::default(),
-            None,
-            &mut st,
-            &mut obs,
-        );
+        let _ = step(&model, &SimOptions::default(), &SectionState::default(), None, &mut st, &mut obs);
         let tau = obs.torque.expect("touchdown reached");
         if zero {
             assert!(tau.abs() < 1e-6, "{hip:?}: {tau}");
@@ -198,9 +134,7 @@ fn fmch_torque_vanishes_at_touchdown_linear_does_not() {
 
 fn failure_of(params: Params, opts: SimOptions, z: SectionState) -> FailureReason {
     let w = walk(&params, &opts, &z, 10, &mut NoObserver).unwrap();
-    w.failure
-        .map(|(_, f)| f.reason)
-        .expect("the crafted case must fail")
+    w.failure.map(|(_, f)| f.reason).expect("the crafted case must fail")
 }
 
 #[test]
@@ -210,36 +144,13 @@ fn each_failure_reason_is_produced_by_a_crafted_input() {
     let z = SectionState::default();
     // A steep VBLA (large mu) with a soft leg puts the touchdown height
     // (l0 |O_y|/|O| ~ 0.999 m for mu = 0.9) above the mid-stance hip height.
-    assert_eq!(
-        failure_of(
-            Params {
-                mu: 0.9,
-                k_n: 10.0,
-                ..base
-            },
-            o,
-            z
-        ),
-        FailureReason::SwingFootBelowGround
-    );
+    assert_eq!(failure_of(Params { mu: 0.9, k_n: 10.0, ..base }, o, z), FailureReason::SwingFootBelowGround);
     // Launched upwards at mid-stance the stance leg unloads: flight.
-    assert_eq!(
-        failure_of(base, o, SectionState { vy: 1.5, ..z }),
-        FailureReason::Flight
-    );
+    assert_eq!(failure_of(base, o, SectionState { vy: 1.5, ..z }), FailureReason::Flight);
     // A linear hip spring whose rest angle lies beyond the touchdown hip
     // angle pulls the new foot into the ground at touchdown.
     assert_eq!(
-        failure_of(
-            Params {
-                hip: HipKind::Linear,
-                k_hip: 500.0,
-                psi0: 0.6,
-                ..base
-            },
-            o,
-            z
-        ),
+        failure_of(Params { hip: HipKind::Linear, k_hip: 500.0, psi0: 0.6, ..base }, o, z),
         FailureReason::LeadingLegLiftoff
     );
     // A hip-height floor just below the mid-stance height.
@@ -247,32 +158,17 @@ fn each_failure_reason_is_produced_by_a_crafted_input() {
     high_floor.limits.y_h_min = 0.985;
     assert_eq!(failure_of(base, high_floor, z), FailureReason::Fell);
     // A spinning trunk.
-    assert_eq!(
-        failure_of(base, o, SectionState { dphi: 8.0, ..z }),
-        FailureReason::TrunkOutOfRange
-    );
+    assert_eq!(failure_of(base, o, SectionState { dphi: 8.0, ..z }), FailureReason::TrunkOutOfRange);
     // Too slow to vault over a far-ahead leading leg (a flat VBLA, mu =
     // 0.02, puts the foot ~0.7 m ahead): the forward speed reaches zero.
     assert_eq!(
-        failure_of(
-            Params {
-                mu: 0.02,
-                k_n: 10.0,
-                ..base
-            },
-            o,
-            SectionState { vx: 0.05, ..z }
-        ),
+        failure_of(Params { mu: 0.02, k_n: 10.0, ..base }, o, SectionState { vx: 0.05, ..z }),
         FailureReason::Stalled
     );
     // A steep VBLA from a nearly extended leg puts the new foot just ahead
     // of the hip: the hip passes over it before the trailing leg takes off.
     assert_eq!(
-        failure_of(
-            Params { mu: 0.5, ..base },
-            o,
-            SectionState { y_h: 0.999, ..z }
-        ),
+        failure_of(Params { mu: 0.5, ..base }, o, SectionState { y_h: 0.999, ..z }),
         FailureReason::MidStanceInDoubleSupport
     );
     // A step-time limit shorter than a step.
@@ -280,10 +176,7 @@ fn each_failure_reason_is_produced_by_a_crafted_input() {
     short.limits.t_max = 0.05;
     assert_eq!(failure_of(base, short, z), FailureReason::NoMidStance);
     // A non-finite state.
-    assert_eq!(
-        failure_of(base, o, SectionState { y_h: f64::NAN, ..z }),
-        FailureReason::InvalidState
-    );
+    assert_eq!(failure_of(base, o, SectionState { y_h: f64::NAN, ..z }), FailureReason::InvalidState);
     // An integrator allowed too few steps.
     let mut few = o;
     few.integrator.max_steps = 3;
@@ -293,10 +186,7 @@ fn each_failure_reason_is_produced_by_a_crafted_input() {
 #[test]
 fn invalid_parameters_are_errors_not_failures() {
     let e = walk(
-        &Params {
-            mu: 1.5,
-            ..Default::default()
-        },
+        &Params { mu: 1.5, ..Default::default() },
         &SimOptions::default(),
         &SectionState::default(),
         1,
@@ -306,14 +196,7 @@ fn invalid_parameters_are_errors_not_failures() {
     assert_eq!(e.field, "mu");
     let mut o = SimOptions::default();
     o.limits.trunk_max = 3.0;
-    let e = walk(
-        &Params::default(),
-        &o,
-        &SectionState::default(),
-        1,
-        &mut NoObserver,
-    )
-    .unwrap_err();
+    let e = walk(&Params::default(), &o, &SectionState::default(), 1, &mut NoObserver).unwrap_err();
     assert_eq!(e.field, "limits.trunk_max");
 }
 
@@ -322,14 +205,7 @@ fn trajectory_samples_are_ordered_and_consistent() {
     let params = Params::default();
     let model = Model::new(&params);
     let mut rec = TrajectoryRecorder::new(model, 0.002);
-    let w = walk(
-        &params,
-        &SimOptions::default(),
-        &SectionState::default(),
-        4,
-        &mut rec,
-    )
-    .unwrap();
+    let w = walk(&params, &SimOptions::default(), &SectionState::default(), 4, &mut rec).unwrap();
     assert_eq!(w.steps.len(), 4);
     let pts = &rec.points;
     assert!(pts.len() > 400);
@@ -339,14 +215,7 @@ fn trajectory_samples_are_ordered_and_consistent() {
     let k = params.leg_stiffness();
     for p in pts {
         let n_contact = p.legs.iter().filter(|l| l.contact).count();
-        assert_eq!(
-            n_contact,
-            if p.phase == Phase::DoubleSupport {
-                2
-            } else {
-                1
-            }
-        );
+        assert_eq!(n_contact, if p.phase == Phase::DoubleSupport { 2 } else { 1 });
         for l in p.legs.iter().filter(|l| l.contact) {
             assert!((l.force - k * (params.l0 - l.length)).abs() < 1e-6);
         }

@@ -12,10 +12,7 @@ use std::hint::black_box;
 
 fn bench(c: &mut Criterion) {
     let params = Params::default();
-    let cold = FixedPointOptions {
-        seed_steps: 30,
-        ..Default::default()
-    };
+    let cold = FixedPointOptions { seed_steps: 30, ..Default::default() };
     let warm = FixedPointOptions::default();
     let star = find_fixed_point(&params, 1.0, &Seed::Paper, &cold).unwrap();
     assert_eq!(star.status, NewtonStatus::Converged);
@@ -30,9 +27,7 @@ fn bench(c: &mut Criterion) {
     );
     let mut g = c.benchmark_group("fixed_point_table2");
     g.bench_function("warm_start_neighbour_speed", |b| {
-        b.iter(|| {
-            find_fixed_point(&params, black_box(1.02), &Seed::Neighbour(star.z), &warm).unwrap()
-        })
+        b.iter(|| find_fixed_point(&params, black_box(1.02), &Seed::Neighbour(star.z), &warm).unwrap())
     });
     g.bench_function("cold_start_paper_ic_30_seed_steps", |b| {
         b.iter(|| find_fixed_point(&params, black_box(1.0), &Seed::Paper, &cold).unwrap())
@@ -42,12 +37,8 @@ fn bench(c: &mut Criterion) {
     let mut g = c.benchmark_group("jacobian_table2_rtol1e-10");
     let mut map = StepMap::new(&params, &warm.sim).unwrap();
     let z = star.z.to_array();
-    g.bench_function("variational", |b| {
-        b.iter(|| map.jacobian_variational(black_box(&z)).unwrap())
-    });
-    g.bench_function("central_differences", |b| {
-        b.iter(|| map.jacobian_fd(black_box(&z), 1e-5).unwrap())
-    });
+    g.bench_function("variational", |b| b.iter(|| map.jacobian_variational(black_box(&z)).unwrap()));
+    g.bench_function("central_differences", |b| b.iter(|| map.jacobian_fd(black_box(&z), 1e-5).unwrap()));
     g.bench_function("plain_map", |b| b.iter(|| map.eval(black_box(&z)).unwrap()));
     g.finish();
 }

@@ -125,22 +125,16 @@ pub fn continue_in_speed(
 ) -> Result<Continuation, ParamError> {
     params.validate()?;
     if !has_gait_family(params) {
-        let (field, value) = if params.hip == fmch_model::HipKind::Vpp {
-            ("gamma", params.gamma)
-        } else {
-            ("psi0", params.psi0)
-        };
+        let (field, value) =
+            if params.hip == fmch_model::HipKind::Vpp { ("gamma", params.gamma) } else { ("psi0", params.psi0) };
         return Err(ParamError {
             field: field.into(),
             value,
             expected: "0 (continuation in speed follows the symmetric gait family)".into(),
         });
     }
-    let bad = |field: &str, value: f64, expected: &str| ParamError {
-        field: field.into(),
-        value,
-        expected: expected.into(),
-    };
+    let bad =
+        |field: &str, value: f64, expected: &str| ParamError { field: field.into(), value, expected: expected.into() };
     if !(opts.min_step > 0.0 && opts.min_step <= opts.step && opts.step <= opts.max_step) {
         return Err(bad("step", opts.step, "0 < min_step <= step <= max_step"));
     }
@@ -154,25 +148,12 @@ pub fn continue_in_speed(
     let mut seed_opts = fopts;
     seed_opts.seed_steps = opts.seed_steps;
     let first = find_fixed_point(params, start, &Seed::Paper, &seed_opts)?;
-    let mut out = Continuation {
-        points: vec![],
-        crossings: vec![],
-        ends: vec![],
-    };
+    let mut out = Continuation { points: vec![], crossings: vec![], ends: vec![] };
     if first.status != NewtonStatus::Converged {
-        out.ends.push((
-            start,
-            format!(
-                "no gait at the start speed {start} m/s: {}",
-                first.status.name()
-            ),
-        ));
+        out.ends.push((start, format!("no gait at the start speed {start} m/s: {}", first.status.name())));
         return Ok(out);
     }
-    let mut all = vec![ContinuationPoint {
-        speed: start,
-        fixed_point: first,
-    }];
+    let mut all = vec![ContinuationPoint { speed: start, fixed_point: first }];
     for &target in targets {
         let dir = if target >= start { 1.0 } else { -1.0 };
         let mut branch: Vec<ContinuationPoint> = vec![all[0]];
@@ -185,11 +166,7 @@ pub fn continue_in_speed(
             if branch.len() > opts.max_points {
                 break format!("stopped after {} points", opts.max_points);
             }
-            let v = if (target - last.speed) * dir <= ds {
-                target
-            } else {
-                last.speed + dir * ds
-            };
+            let v = if (target - last.speed) * dir <= ds { target } else { last.speed + dir * ds };
             let z1 = last.fixed_point.z.to_array();
             let pred = if branch.len() >= 2 {
                 let prev = branch[branch.len() - 2];
@@ -199,17 +176,9 @@ pub fn continue_in_speed(
             } else {
                 z1
             };
-            let fp = find_fixed_point(
-                params,
-                v,
-                &Seed::Neighbour(fmch_model::SectionState::from_array(pred)),
-                &fopts,
-            )?;
+            let fp = find_fixed_point(params, v, &Seed::Neighbour(fmch_model::SectionState::from_array(pred)), &fopts)?;
             if fp.status == NewtonStatus::Converged {
-                branch.push(ContinuationPoint {
-                    speed: v,
-                    fixed_point: fp,
-                });
+                branch.push(ContinuationPoint { speed: v, fixed_point: fp });
                 if fp.iterations <= 3 {
                     ds = (ds * 1.5).min(opts.max_step);
                 }
@@ -253,11 +222,7 @@ pub fn continue_in_speed(
         } else {
             CrossingKind::MinusOne
         };
-        let s = if gb != ga {
-            (-ga / (gb - ga)).clamp(0.0, 1.0)
-        } else {
-            0.5
-        };
+        let s = if gb != ga { (-ga / (gb - ga)).clamp(0.0, 1.0) } else { 0.5 };
         out.crossings.push(Crossing {
             speed: w[0].speed + s * (w[1].speed - w[0].speed),
             between: (w[0].speed, w[1].speed),

@@ -21,9 +21,7 @@
 use crate::linalg::{eigen, eigenvalues, solve_least_squares, solve_square};
 use crate::map::StepMap;
 use crate::types::*;
-use fmch_model::{
-    FailureReason, HipKind, NoObserver, ParamError, Params, SectionState, StepFailure, walk,
-};
+use fmch_model::{FailureReason, HipKind, NoObserver, ParamError, Params, SectionState, StepFailure, walk};
 
 /// Where Newton starts.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -73,11 +71,7 @@ impl FixedPointOptions {
     /// Checks the options; errors name the field and the allowed range.
     pub fn validate(&self, l0: f64) -> Result<(), ParamError> {
         let bad = |field: &str, value: f64, expected: &str| {
-            Err(ParamError {
-                field: field.into(),
-                value,
-                expected: expected.into(),
-            })
+            Err(ParamError { field: field.into(), value, expected: expected.into() })
         };
         if !(self.tol > 0.0 && self.tol < 1.0) {
             return bad("tol", self.tol, "in (0, 1)");
@@ -133,12 +127,7 @@ fn jacobian(
 }
 
 /// Damped Newton on `P(z) - z = 0` from `z0` in the given formulation.
-pub fn newton(
-    map: &mut StepMap,
-    z0: [f64; 5],
-    formulation: Formulation,
-    opts: &FixedPointOptions,
-) -> NewtonRun {
+pub fn newton(map: &mut StepMap, z0: [f64; 5], formulation: Formulation, opts: &FixedPointOptions) -> NewtonRun {
     let idx = unknowns(formulation);
     let mut z = z0;
     let mut history = Vec::new();
@@ -154,14 +143,7 @@ pub fn newton(
     let mut r = match map.eval(&z) {
         Ok(p) => residual(&p, &z),
         Err(f) => {
-            return run(
-                NewtonStatus::StepFailed(f.reason),
-                z,
-                None,
-                0,
-                history,
-                None,
-            );
+            return run(NewtonStatus::StepFailed(f.reason), z, None, 0, history, None);
         }
     };
     history.push(max_abs(&r));
@@ -172,14 +154,7 @@ pub fn newton(
         let (_, dp) = match jacobian(map, &z, opts) {
             Ok(j) => j,
             Err(f) => {
-                return run(
-                    NewtonStatus::StepFailed(f.reason),
-                    z,
-                    Some(r),
-                    iter,
-                    history,
-                    None,
-                );
+                return run(NewtonStatus::StepFailed(f.reason), z, Some(r), iter, history, None);
             }
         };
         let neg_r: [f64; 5] = std::array::from_fn(|i| -r[i]);
@@ -191,21 +166,13 @@ pub fn newton(
                 solve_least_squares(&a, &neg_r).map(|d| d.to_vec())
             }
             Formulation::Isolated => {
-                let a: [[f64; 5]; 5] = std::array::from_fn(|i| {
-                    std::array::from_fn(|j| dp[i][j] - if i == j { 1.0 } else { 0.0 })
-                });
+                let a: [[f64; 5]; 5] =
+                    std::array::from_fn(|i| std::array::from_fn(|j| dp[i][j] - if i == j { 1.0 } else { 0.0 }));
                 solve_square(&a, &neg_r).map(|d| d.to_vec())
             }
         };
         let Some(delta) = delta else {
-            return run(
-                NewtonStatus::Singular,
-                z,
-                Some(r),
-                iter + 1,
-                history,
-                Some(dp),
-            );
+            return run(NewtonStatus::Singular, z, Some(r), iter + 1, history, Some(dp));
         };
         // Backtracking line search on |r|_2.
         let n0 = norm2(&r);
@@ -244,11 +211,7 @@ pub fn newton(
             }
         }
     }
-    let status = if max_abs(&r) < opts.tol {
-        NewtonStatus::Converged
-    } else {
-        NewtonStatus::MaxIterations
-    };
+    let status = if max_abs(&r) < opts.tol { NewtonStatus::Converged } else { NewtonStatus::MaxIterations };
     run(status, z, Some(r), opts.max_iter, history, None)
 }
 
@@ -257,9 +220,8 @@ pub fn newton(
 /// least-squares solution of `(DP - I)[:, u] t_u = -(DP - I)[:, vx]`.
 pub fn family_tangent(dp: &[[f64; 5]; 5]) -> Option<[f64; 5]> {
     let idx = unknowns(Formulation::Family);
-    let a: [[f64; 4]; 5] = std::array::from_fn(|i| {
-        std::array::from_fn(|k| dp[i][idx[k]] - if i == idx[k] { 1.0 } else { 0.0 })
-    });
+    let a: [[f64; 4]; 5] =
+        std::array::from_fn(|i| std::array::from_fn(|k| dp[i][idx[k]] - if i == idx[k] { 1.0 } else { 0.0 }));
     let b: [f64; 5] = std::array::from_fn(|i| -(dp[i][1] - if i == 1 { 1.0 } else { 0.0 }));
     let tu = solve_least_squares(&a, &b)?;
     let mut t = [0.0; 5];
@@ -280,33 +242,19 @@ pub fn floquet_multipliers(
 ) -> Option<([Multiplier; 5], Option<Multiplier>, f64)> {
     let all = eigenvalues(dp)?;
     match formulation {
-        Formulation::Isolated => Some((
-            all,
-            None,
-            all.iter().map(Multiplier::abs).fold(0.0, f64::max),
-        )),
+        Formulation::Isolated => Some((all, None, all.iter().map(Multiplier::abs).fold(0.0, f64::max))),
         Formulation::Family => {
             let pairs = eigen(dp)?;
             let t = family_tangent(dp)?;
             let tn = t.iter().map(|x| x * x).sum::<f64>().sqrt();
             let align = |v: &[(f64, f64); 5]| {
-                let (re, im) = v.iter().zip(&t).fold((0.0, 0.0), |(a, b), ((vr, vi), ti)| {
-                    (a + vr * ti, b + vi * ti)
-                });
+                let (re, im) = v.iter().zip(&t).fold((0.0, 0.0), |(a, b), ((vr, vi), ti)| (a + vr * ti, b + vi * ti));
                 re.hypot(im) / tn
             };
-            let (k, _) = pairs
-                .iter()
-                .enumerate()
-                .map(|(k, (_, v))| (k, align(v)))
-                .max_by(|a, b| a.1.total_cmp(&b.1))?;
+            let (k, _) =
+                pairs.iter().enumerate().map(|(k, (_, v))| (k, align(v))).max_by(|a, b| a.1.total_cmp(&b.1))?;
             let trivial = pairs[k].0;
-            let rest = pairs
-                .iter()
-                .enumerate()
-                .filter(|(j, _)| *j != k)
-                .map(|(_, (m, _))| m.abs())
-                .fold(0.0, f64::max);
+            let rest = pairs.iter().enumerate().filter(|(j, _)| *j != k).map(|(_, (m, _))| m.abs()).fold(0.0, f64::max);
             Some((all, Some(trivial), rest))
         }
     }
@@ -324,12 +272,7 @@ struct Probe {
 
 impl Probe {
     fn new(z: SectionState) -> Self {
-        Self {
-            start: z,
-            end: z,
-            steps: 0,
-            failure: None,
-        }
+        Self { start: z, end: z, steps: 0, failure: None }
     }
     /// Walks up to `n` more steps unless the walk already failed.
     fn extend(&mut self, map: &mut StepMap, n: usize) {
@@ -349,16 +292,8 @@ impl Probe {
     /// Steps survived, the failure, and the mean change of the section speed
     /// per step (`NaN` when not one step was survived).
     fn evidence(&self) -> NoFixedPointEvidence {
-        let drift = if self.steps > 0 {
-            (self.end.vx - self.start.vx) / self.steps as f64
-        } else {
-            f64::NAN
-        };
-        NoFixedPointEvidence {
-            steps_survived: self.steps,
-            failure: self.failure,
-            speed_drift_per_step: drift,
-        }
+        let drift = if self.steps > 0 { (self.end.vx - self.start.vx) / self.steps as f64 } else { f64::NAN };
+        NoFixedPointEvidence { steps_survived: self.steps, failure: self.failure, speed_drift_per_step: drift }
     }
 }
 
@@ -386,11 +321,7 @@ pub fn find_fixed_point(
     params.validate()?;
     opts.validate(params.l0)?;
     if !(speed.is_finite() && speed > 0.0 && speed < 20.0) {
-        return Err(ParamError {
-            field: "speed".into(),
-            value: speed,
-            expected: "in (0, 20) m/s".into(),
-        });
+        return Err(ParamError { field: "speed".into(), value: speed, expected: "in (0, 20) m/s".into() });
     }
     let mut map = StepMap::new(params, &opts.sim)?;
     let formulation = match opts.mode {
@@ -401,13 +332,7 @@ pub fn find_fixed_point(
     };
     // Seeding.
     let (mut z, walk_steps) = match *seed {
-        Seed::Paper => (
-            SectionState {
-                vx: speed,
-                ..SectionState::default()
-            },
-            opts.seed_steps,
-        ),
+        Seed::Paper => (SectionState { vx: speed, ..SectionState::default() }, opts.seed_steps),
         Seed::State(z) => (z, opts.seed_steps),
         Seed::Neighbour(z) => (z, 0),
     };
@@ -420,11 +345,7 @@ pub fn find_fixed_point(
     // start of the probe that documents a failed solve.
     let mut walked = Probe::new(seed_state);
     walked.extend(&mut map, walk_steps);
-    let mut z = if walked.failure.is_some() {
-        seed_state
-    } else {
-        walked.end
-    };
+    let mut z = if walked.failure.is_some() { seed_state } else { walked.end };
     if formulation == Formulation::Family {
         z.vx = speed;
     }

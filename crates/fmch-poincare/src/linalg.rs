@@ -42,10 +42,7 @@ pub fn solve_square<const N: usize>(a: &[[f64; N]; N], b: &[f64; N]) -> Option<[
 /// Least-squares solution of the overdetermined `a x = b` (R x C, R >= C) by
 /// column-pivoted QR; `None` when `a` is rank deficient (condition above
 /// [`SINGULAR_CONDITION`]).
-pub fn solve_least_squares<const R: usize, const C: usize>(
-    a: &[[f64; C]; R],
-    b: &[f64; R],
-) -> Option<[f64; C]> {
+pub fn solve_least_squares<const R: usize, const C: usize>(a: &[[f64; C]; R], b: &[f64; R]) -> Option<[f64; C]> {
     if condition_number(a) > SINGULAR_CONDITION {
         return None;
     }
@@ -63,16 +60,8 @@ pub fn eigenvalues<const N: usize>(a: &[[f64; N]; N]) -> Option<[Multiplier; N]>
     if ev.len() != N {
         return None;
     }
-    let mut out: [Multiplier; N] = std::array::from_fn(|i| Multiplier {
-        re: ev[i].re,
-        im: ev[i].im,
-    });
-    out.sort_by(|x, y| {
-        y.abs()
-            .total_cmp(&x.abs())
-            .then(y.re.total_cmp(&x.re))
-            .then(y.im.total_cmp(&x.im))
-    });
+    let mut out: [Multiplier; N] = std::array::from_fn(|i| Multiplier { re: ev[i].re, im: ev[i].im });
+    out.sort_by(|x, y| y.abs().total_cmp(&x.abs()).then(y.re.total_cmp(&x.re)).then(y.im.total_cmp(&x.im)));
     Some(out)
 }
 
@@ -91,13 +80,7 @@ pub fn eigen<const N: usize>(a: &[[f64; N]; N]) -> Option<Vec<(Multiplier, Compl
         if !(n > 0.0 && n.is_finite()) {
             return None;
         }
-        out.push((
-            Multiplier {
-                re: vals[k].re,
-                im: vals[k].im,
-            },
-            v.map(|(r, i)| (r / n, i / n)),
-        ));
+        out.push((Multiplier { re: vals[k].re, im: vals[k].im }, v.map(|(r, i)| (r / n, i / n))));
     }
     Some(out)
 }
@@ -147,10 +130,7 @@ mod tests {
         let ev = eigenvalues(&a).unwrap();
         let expect = [(2.0, 0.0), (1.0, 0.0), (0.3, 0.6), (0.3, -0.6), (-0.5, 0.0)];
         for (m, (re, im)) in ev.iter().zip(expect) {
-            assert!(
-                (m.re - re).abs() < 1e-12 && (m.im - im).abs() < 1e-12,
-                "{ev:?}"
-            );
+            assert!((m.re - re).abs() < 1e-12 && (m.im - im).abs() < 1e-12, "{ev:?}");
         }
     }
 

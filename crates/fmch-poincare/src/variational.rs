@@ -21,8 +21,8 @@
 //! y', phi, phi')` is differentiated.
 
 use fmch_model::{
-    Dual, FailureReason, Phase, PhaseProblem, Problem, Scalar, SectionState, StepFailure,
-    integrate, integrator::Direction,
+    Dual, FailureReason, Phase, PhaseProblem, Problem, Scalar, SectionState, StepFailure, integrate,
+    integrator::Direction,
 };
 
 use crate::map::StepMap;
@@ -70,11 +70,7 @@ impl Problem<NA, 5> for VarProblem<'_> {
 }
 
 /// Gradient of a scalar function of `(q, x_B)` by dual numbers.
-fn gradient<F: Fn(&[Dual<NQ>; 6], Dual<NQ>) -> Dual<NQ>>(
-    q: &[f64; 6],
-    foot_b: f64,
-    f: F,
-) -> [f64; NQ] {
+fn gradient<F: Fn(&[Dual<NQ>; 6], Dual<NQ>) -> Dual<NQ>>(q: &[f64; 6], foot_b: f64, f: F) -> [f64; NQ] {
     let mut qd = [Dual::<NQ>::cst(0.0); 6];
     for (i, qi) in qd.iter_mut().enumerate() {
         *qi = Dual::var(q[i], i);
@@ -110,22 +106,13 @@ fn rank_one(y: &mut [f64; NA], a: &[f64; 6], b: &[f64; NZ], s: f64) {
 impl StepMap {
     /// `P(z)` and `DP(z)` from one integration of the variational equations
     /// with saltation matrices at touchdown, takeoff and the section.
-    pub fn jacobian_variational(
-        &mut self,
-        z: &[f64; 5],
-    ) -> Result<([f64; 5], [[f64; 5]; 5]), StepFailure> {
+    pub fn jacobian_variational(&mut self, z: &[f64; 5]) -> Result<([f64; 5], [[f64; 5]; 5]), StepFailure> {
         self.variational_evaluations += 1;
         let model = self.model;
         let opts = self.opts;
         let zs = SectionState::from_array(*z);
         let q0 = zs.to_q(model.r_h, 0.0);
-        let fail = |reason, phase, t, q| StepFailure {
-            reason,
-            phase,
-            t,
-            q,
-            integrator_error: None,
-        };
+        let fail = |reason, phase, t, q| StepFailure { reason, phase, t, q, integrator_error: None };
         let mut y = [0.0; NA];
         y[..6].copy_from_slice(&q0);
         let (s, c) = z[3].sin_cos();
@@ -150,11 +137,7 @@ impl StepMap {
         };
         let mut t = 0.0;
         let mut h = self.h_hint;
-        for ph in [
-            Phase::SingleSupportA,
-            Phase::DoubleSupport,
-            Phase::SingleSupportB,
-        ] {
+        for ph in [Phase::SingleSupportA, Phase::DoubleSupport, Phase::SingleSupportB] {
             phase.phase = ph;
             let q_start: [f64; 6] = y[..6].try_into().expect("6");
             if !q_start.iter().all(|v| v.is_finite()) {
@@ -162,23 +145,14 @@ impl StepMap {
             }
             fmch_model::walk::check_entry(&phase, t, &q_start)?;
             let prob = VarProblem { phase };
-            let stop = integrate(
-                &prob,
-                t,
-                y,
-                opts.limits.t_max,
-                h,
-                &opts.integrator,
-                &mut self.stats,
-                |_| {},
-            )
-            .map_err(|e| StepFailure {
-                reason: FailureReason::IntegratorFailure,
-                phase: ph,
-                t,
-                q: y[..6].try_into().expect("6"),
-                integrator_error: Some(e),
-            })?;
+            let stop = integrate(&prob, t, y, opts.limits.t_max, h, &opts.integrator, &mut self.stats, |_| {})
+                .map_err(|e| StepFailure {
+                    reason: FailureReason::IntegratorFailure,
+                    phase: ph,
+                    t,
+                    q: y[..6].try_into().expect("6"),
+                    integrator_error: Some(e),
+                })?;
             let qv: [f64; 6] = stop.y[..6].try_into().expect("6");
             match stop.event {
                 Some(fmch_model::walk::EV_PRIMARY) => {}
@@ -208,20 +182,12 @@ impl StepMap {
                     }
                     y[6] = foot;
                     phase.foot_b = foot;
-                    let f_plus = PhaseProblem {
-                        phase: Phase::DoubleSupport,
-                        ..phase
-                    }
-                    .rhs_generic(&qv, foot);
+                    let f_plus = PhaseProblem { phase: Phase::DoubleSupport, ..phase }.rhs_generic(&qv, foot);
                     let diff: [f64; 6] = std::array::from_fn(|i| f_plus[i] - f_minus[i]);
                     rank_one(&mut y, &diff, &dg_phi, dg_f);
                 }
                 Phase::DoubleSupport => {
-                    let f_plus = PhaseProblem {
-                        phase: Phase::SingleSupportB,
-                        ..phase
-                    }
-                    .rhs_generic(&qv, fb);
+                    let f_plus = PhaseProblem { phase: Phase::SingleSupportB, ..phase }.rhs_generic(&qv, fb);
                     let diff: [f64; 6] = std::array::from_fn(|i| f_plus[i] - f_minus[i]);
                     rank_one(&mut y, &diff, &dg_phi, dg_f);
                 }

@@ -4,10 +4,7 @@ use fmch_model::{HipKind, Params, SectionState, SimOptions};
 use fmch_poincare::*;
 
 fn opts() -> FixedPointOptions {
-    FixedPointOptions {
-        seed_steps: 30,
-        ..Default::default()
-    }
+    FixedPointOptions { seed_steps: 30, ..Default::default() }
 }
 
 fn tight_map(params: &Params) -> StepMap {
@@ -19,10 +16,7 @@ fn table2_gait_from_the_papers_initial_condition() {
     // The paper (Table II, Sec. III-A): stable walking at 1 m/s from
     // z0 = (0.99, 1, 0, pi/2, 0). Newton from z0 with no seed steps.
     let params = Params::default();
-    let o = FixedPointOptions {
-        tol: 1e-10,
-        ..Default::default()
-    };
+    let o = FixedPointOptions { tol: 1e-10, ..Default::default() };
     let fp = find_fixed_point(&params, 1.0, &Seed::Paper, &o).unwrap();
     assert_eq!(fp.status, NewtonStatus::Converged);
     assert_eq!(fp.formulation, Formulation::Family);
@@ -30,11 +24,7 @@ fn table2_gait_from_the_papers_initial_condition() {
     assert!(fp.residuals.iter().all(|r| r.abs() < 1e-10));
     assert!(fp.stable, "max nontrivial {}", fp.max_nontrivial);
     // Symmetric gait (MODEL.md): y' = 0 and phi = pi/2 at mid-stance.
-    assert!(
-        fp.z.vy.abs() < 1e-8 && (fp.z.phi - std::f64::consts::FRAC_PI_2).abs() < 1e-8,
-        "{:?}",
-        fp.z
-    );
+    assert!(fp.z.vy.abs() < 1e-8 && (fp.z.phi - std::f64::consts::FRAC_PI_2).abs() < 1e-8, "{:?}", fp.z);
     // An independent check of P(z*) = z* with a map integrated 100x more
     // tightly than the solve: the difference is the solve's integration
     // error, bounded by 1e-9.
@@ -52,15 +42,8 @@ fn newton_converges_quadratically() {
     // Near a regular solution Newton's error is squared each step:
     // r_{k+1} <= C r_k^2. Start 1e-3 away from the Table II gait.
     let params = Params::default();
-    let o = FixedPointOptions {
-        tol: 1e-13,
-        max_iter: 8,
-        ..Default::default()
-    };
-    let star = find_fixed_point(&params, 1.0, &Seed::Paper, &o)
-        .unwrap()
-        .z
-        .to_array();
+    let o = FixedPointOptions { tol: 1e-13, max_iter: 8, ..Default::default() };
+    let star = find_fixed_point(&params, 1.0, &Seed::Paper, &o).unwrap().z.to_array();
     let mut map = StepMap::new(&params, &o.sim).unwrap();
     let mut z0 = star;
     z0[0] += 1e-3;
@@ -69,11 +52,7 @@ fn newton_converges_quadratically() {
     let h = &run.history;
     assert!(h.len() >= 3, "{h:?}");
     // Pairs above the noise floor of the computed map (~1e-10).
-    let pairs: Vec<(f64, f64)> = h
-        .windows(2)
-        .map(|w| (w[0], w[1]))
-        .filter(|(_, b)| *b > 1e-9)
-        .collect();
+    let pairs: Vec<(f64, f64)> = h.windows(2).map(|w| (w[0], w[1])).filter(|(_, b)| *b > 1e-9).collect();
     assert!(pairs.len() >= 2, "{h:?}");
     for (a, b) in pairs {
         assert!(b < 50.0 * a * a, "not quadratic: {a:e} -> {b:e} in {h:?}");
@@ -84,24 +63,12 @@ fn newton_converges_quadratically() {
 #[test]
 fn trivial_multiplier_is_one_on_family_gaits() {
     // MODEL.md: every fixed point of the family has a multiplier 1 along it.
-    for (hip, v) in [
-        (HipKind::Fmch, 0.8),
-        (HipKind::Fmch, 1.1),
-        (HipKind::Linear, 1.0),
-        (HipKind::Vpp, 0.9),
-    ] {
-        let params = Params {
-            hip,
-            k_hip: 150.0,
-            ..Default::default()
-        };
+    for (hip, v) in [(HipKind::Fmch, 0.8), (HipKind::Fmch, 1.1), (HipKind::Linear, 1.0), (HipKind::Vpp, 0.9)] {
+        let params = Params { hip, k_hip: 150.0, ..Default::default() };
         let fp = find_fixed_point(&params, v, &Seed::Paper, &opts()).unwrap();
         assert_eq!(fp.status, NewtonStatus::Converged, "{hip:?} {v}");
         let t = fp.trivial_multiplier.expect("family");
-        assert!(
-            (t.re - 1.0).abs() < 1e-6 && t.im == 0.0,
-            "{hip:?} {v}: {t:?}"
-        );
+        assert!((t.re - 1.0).abs() < 1e-6 && t.im == 0.0, "{hip:?} {v}: {t:?}");
     }
 }
 
@@ -113,27 +80,14 @@ fn fmch_and_linear_spring_both_walk_and_are_compared() {
     for v in [0.8, 1.0] {
         let f = find_fixed_point(&Params::default(), v, &Seed::Paper, &opts()).unwrap();
         let l = find_fixed_point(
-            &Params {
-                hip: HipKind::Linear,
-                k_hip: 150.0,
-                ..Default::default()
-            },
+            &Params { hip: HipKind::Linear, k_hip: 150.0, ..Default::default() },
             v,
             &Seed::Paper,
             &opts(),
         )
         .unwrap();
-        assert!(
-            f.stable && l.stable,
-            "{v}: {} {}",
-            f.max_nontrivial,
-            l.max_nontrivial
-        );
-        let more = if f.max_nontrivial < l.max_nontrivial {
-            "fmch"
-        } else {
-            "linear"
-        };
+        assert!(f.stable && l.stable, "{v}: {} {}", f.max_nontrivial, l.max_nontrivial);
+        let more = if f.max_nontrivial < l.max_nontrivial { "fmch" } else { "linear" };
         rows.push(format!(
             "{v:.1} m/s | fmch {:.4} | linear {:.4} | more stable: {more}",
             f.max_nontrivial, l.max_nontrivial
@@ -158,13 +112,7 @@ fn assert_jacobians_agree(params: &Params, z: &SectionState) {
         assert!((p[i] - p_plain[i]).abs() < 1e-10);
         for j in 0..5 {
             let d = (jv[i][j] - jf[i][j]).abs();
-            assert!(
-                d < 1e-6,
-                "{:?} DP[{i}][{j}]: variational {} fd {} diff {d:e}",
-                params.hip,
-                jv[i][j],
-                jf[i][j]
-            );
+            assert!(d < 1e-6, "{:?} DP[{i}][{j}]: variational {} fd {} diff {d:e}", params.hip, jv[i][j], jf[i][j]);
         }
     }
 }
@@ -172,30 +120,15 @@ fn assert_jacobians_agree(params: &Params, z: &SectionState) {
 #[test]
 fn variational_jacobian_matches_finite_differences_for_every_controller() {
     let z0 = SectionState::default();
-    let off = SectionState {
-        y_h: 0.988,
-        vx: 1.05,
-        vy: 0.01,
-        phi: 1.58,
-        dphi: -0.05,
-    };
+    let off = SectionState { y_h: 0.988, vx: 1.05, vy: 0.01, phi: 1.58, dphi: -0.05 };
     for hip in HipKind::ALL {
         for z in [z0, off] {
-            let params = Params {
-                hip,
-                k_hip: 150.0,
-                ..Default::default()
-            };
+            let params = Params { hip, k_hip: 150.0, ..Default::default() };
             assert_jacobians_agree(&params, &z);
         }
     }
     // Fixed angle of attack and a non-zero rest angle.
-    let params = Params {
-        leg: fmch_model::LegKind::FixedAngle,
-        alpha0: 1.25,
-        psi0: 0.03,
-        ..Default::default()
-    };
+    let params = Params { leg: fmch_model::LegKind::FixedAngle, alpha0: 1.25, psi0: 0.03, ..Default::default() };
     assert_jacobians_agree(&params, &SectionState { y_h: 0.97, ..z0 });
 }
 
@@ -204,19 +137,13 @@ fn broken_symmetry_reports_drift_not_a_fake_gait() {
     // MODEL.md: psi0 != 0 breaks the symmetry; the speed drifts by about
     // 0.008 m/s per step for psi0 = -0.02 (slowing down) and no fixed point
     // need exist. The result must say so with the evidence.
-    let params = Params {
-        psi0: -0.02,
-        ..Default::default()
-    };
+    let params = Params { psi0: -0.02, ..Default::default() };
     let fp = find_fixed_point(&params, 1.0, &Seed::Paper, &opts()).unwrap();
     assert_eq!(fp.formulation, Formulation::Isolated);
     if fp.status != NewtonStatus::Converged {
         let ev = fp.evidence.expect("evidence");
         assert!(ev.steps_survived >= 10);
-        assert!(
-            ev.speed_drift_per_step < -0.004 && ev.speed_drift_per_step > -0.012,
-            "{ev:?}"
-        );
+        assert!(ev.speed_drift_per_step < -0.004 && ev.speed_drift_per_step > -0.012, "{ev:?}");
     } else {
         // A converged isolated gait must really be one.
         assert!(fp.residual < 1e-9);
@@ -225,48 +152,24 @@ fn broken_symmetry_reports_drift_not_a_fake_gait() {
 
 #[test]
 fn bad_input_is_an_error_naming_the_field() {
-    let e = find_fixed_point(
-        &Params {
-            k_n: -1.0,
-            ..Default::default()
-        },
-        1.0,
-        &Seed::Paper,
-        &opts(),
-    )
-    .unwrap_err();
+    let e = find_fixed_point(&Params { k_n: -1.0, ..Default::default() }, 1.0, &Seed::Paper, &opts()).unwrap_err();
     assert_eq!(e.field, "k_n");
     let e = find_fixed_point(&Params::default(), f64::NAN, &Seed::Paper, &opts()).unwrap_err();
     assert_eq!(e.field, "speed");
-    let e = find_fixed_point(
-        &Params::default(),
-        1.0,
-        &Seed::Paper,
-        &FixedPointOptions { tol: 0.0, ..opts() },
-    )
-    .unwrap_err();
+    let e =
+        find_fixed_point(&Params::default(), 1.0, &Seed::Paper, &FixedPointOptions { tol: 0.0, ..opts() }).unwrap_err();
     assert_eq!(e.field, "tol");
 }
 
 #[test]
 fn no_walking_is_a_named_failure_with_evidence() {
     // A steep VBLA with a soft leg: no walking at all (MODEL.md).
-    let params = Params {
-        mu: 0.9,
-        k_n: 10.0,
-        ..Default::default()
-    };
+    let params = Params { mu: 0.9, k_n: 10.0, ..Default::default() };
     let fp = find_fixed_point(&params, 1.0, &Seed::Paper, &opts()).unwrap();
-    assert_eq!(
-        fp.status,
-        NewtonStatus::StepFailed(fmch_model::FailureReason::SwingFootBelowGround)
-    );
+    assert_eq!(fp.status, NewtonStatus::StepFailed(fmch_model::FailureReason::SwingFootBelowGround));
     let ev = fp.evidence.unwrap();
     assert_eq!(ev.steps_survived, 0);
-    assert_eq!(
-        ev.failure,
-        Some(fmch_model::FailureReason::SwingFootBelowGround)
-    );
+    assert_eq!(ev.failure, Some(fmch_model::FailureReason::SwingFootBelowGround));
 }
 
 #[test]
@@ -275,8 +178,7 @@ fn continuation_follows_the_family_and_stays_on_it() {
     let c = continue_in_speed(&params, 1.0, &[0.9, 1.1], &ContinuationOptions::default()).unwrap();
     assert!(c.points.len() >= 5, "{:?}", c.ends);
     assert!(
-        c.points.first().unwrap().speed <= 0.9 + 1e-12
-            && c.points.last().unwrap().speed >= 1.1 - 1e-12,
+        c.points.first().unwrap().speed <= 0.9 + 1e-12 && c.points.last().unwrap().speed >= 1.1 - 1e-12,
         "{:?}",
         c.ends
     );
@@ -289,16 +191,8 @@ fn continuation_follows_the_family_and_stays_on_it() {
         assert!(w[1].speed > w[0].speed);
     }
     // A rest angle breaks the family: refused, naming the field.
-    let e = continue_in_speed(
-        &Params {
-            psi0: 0.01,
-            ..params
-        },
-        1.0,
-        &[1.1],
-        &ContinuationOptions::default(),
-    )
-    .unwrap_err();
+    let e =
+        continue_in_speed(&Params { psi0: 0.01, ..params }, 1.0, &[1.1], &ContinuationOptions::default()).unwrap_err();
     assert_eq!(e.field, "psi0");
 }
 

@@ -44,12 +44,7 @@ fn bench(c: &mut Criterion) {
     for threads in [1usize, 2] {
         g.bench_function(format!("threads_{threads}"), |b| {
             b.iter(|| {
-                let opts = RunOptions {
-                    out: out.clone(),
-                    threads: Some(threads),
-                    fresh: true,
-                    ..Default::default()
-                };
+                let opts = RunOptions { out: out.clone(), threads: Some(threads), fresh: true, ..Default::default() };
                 let s = run(&spec, &opts, &NoProgress).expect("sweep");
                 assert_eq!(s.counts.points, n);
             })

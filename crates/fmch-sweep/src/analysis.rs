@@ -166,11 +166,7 @@ fn select_rows(attempts: &[Attempt]) -> (Vec<usize>, usize) {
     let mut rows: Vec<usize> = Vec::new();
     for (i, a) in attempts.iter().enumerate() {
         let Some(fp) = a.converged() else { continue };
-        let seen = rows.iter().any(|&j| {
-            attempts[j]
-                .converged()
-                .is_some_and(|kept| same_gait(&kept.z, &fp.z))
-        });
+        let seen = rows.iter().any(|&j| attempts[j].converged().is_some_and(|kept| same_gait(&kept.z, &fp.z)));
         if !seen {
             rows.push(i);
         }
@@ -184,13 +180,7 @@ fn select_rows(attempts: &[Attempt]) -> (Vec<usize>, usize) {
 
 /// Computes the rows of chunk `c` into `t`; `on_point` is called after
 /// each point.
-pub fn run_chunk(
-    plan: &Plan<'_>,
-    c: u64,
-    t: &mut TableBuilder,
-    counts: &mut Counts,
-    on_point: &dyn Fn(),
-) {
+pub fn run_chunk(plan: &Plan<'_>, c: u64, t: &mut TableBuilder, counts: &mut Counts, on_point: &dyn Fn()) {
     let spec = plan.spec();
     match &spec.analysis {
         Analysis::FixedPoints { options, branches } => {
@@ -200,14 +190,11 @@ pub fn run_chunk(
                 let seed = match last {
                     // In the family formulation the speed is prescribed:
                     // the neighbour's gait with this point's speed.
-                    Some((z, Formulation::Family)) => {
-                        Seed::Neighbour(SectionState { vx: pt.speed, ..z })
-                    }
+                    Some((z, Formulation::Family)) => Seed::Neighbour(SectionState { vx: pt.speed, ..z }),
                     Some((z, Formulation::Isolated)) => Seed::Neighbour(z),
                     None => Seed::Paper,
                 };
-                let solve =
-                    |seed: &Seed| guarded(|| find_fixed_point(&pt.params, pt.speed, seed, options));
+                let solve = |seed: &Seed| guarded(|| find_fixed_point(&pt.params, pt.speed, seed, options));
                 let mut attempts = vec![Attempt {
                     seed: match seed {
                         Seed::Neighbour(_) => SeedKind::Neighbour,
@@ -221,26 +208,16 @@ pub fn run_chunk(
                     last = Some((fp.z, fp.formulation));
                 }
                 if *branches == Branches::All && attempts[0].seed == SeedKind::Neighbour {
-                    attempts.push(Attempt {
-                        seed: SeedKind::Paper,
-                        out: solve(&Seed::Paper),
-                    });
+                    attempts.push(Attempt { seed: SeedKind::Paper, out: solve(&Seed::Paper) });
                 }
                 point_rows(t, &pt, &attempts, counts);
                 on_point();
             }
         }
-        Analysis::Survival {
-            sim,
-            steps,
-            initial,
-        } => {
+        Analysis::Survival { sim, steps, initial } => {
             for id in plan.chunk_points(c) {
                 let pt = plan.point(id);
-                let z0 = SectionState {
-                    vx: pt.speed,
-                    ..*initial
-                };
+                let z0 = SectionState { vx: pt.speed, ..*initial };
                 let out = guarded(|| walk(&pt.params, sim, &z0, *steps, &mut NoObserver));
                 survival_row(t, &pt, &z0, *steps, &out, counts);
                 on_point();
@@ -255,10 +232,7 @@ fn point_rows(t: &mut TableBuilder, pt: &Point, attempts: &[Attempt], counts: &m
     counts.points += 1;
     if n_gaits > 0 {
         counts.ok += 1;
-        if rows
-            .iter()
-            .any(|&i| attempts[i].converged().is_some_and(|fp| fp.stable))
-        {
+        if rows.iter().any(|&i| attempts[i].converged().is_some_and(|fp| fp.stable)) {
             counts.stable += 1;
         }
         if n_gaits > 1 {
@@ -303,11 +277,7 @@ fn fixed_point_row(
     let fp = match out {
         Outcome::Done(fp) => fp,
         Outcome::Invalid(msg) | Outcome::Panicked(msg) => {
-            let status = if matches!(out, Outcome::Invalid(_)) {
-                "invalid_params"
-            } else {
-                "internal_error"
-            };
+            let status = if matches!(out, Outcome::Invalid(_)) { "invalid_params" } else { "internal_error" };
             t.str(Some(status));
             t.str(Some(seed_name));
             t.count(Some(gait as u64));
@@ -382,11 +352,7 @@ fn fixed_point_row(
     t.str(reason.map(|r| r.name()));
     t.count(fp.evidence.map(|e| e.steps_survived as u64));
     // NaN (no step survived) is written as null, which SQL aggregates skip.
-    t.f64(
-        fp.evidence
-            .map(|e| e.speed_drift_per_step)
-            .filter(|d| d.is_finite()),
-    );
+    t.f64(fp.evidence.map(|e| e.speed_drift_per_step).filter(|d| d.is_finite()));
     t.count(Some(fp.map_evaluations as u64));
     t.count(Some(fp.rhs_evaluations));
     t.str(None);
@@ -414,11 +380,7 @@ fn survival_row(
     let w = match out {
         Outcome::Done(w) => w,
         Outcome::Invalid(msg) | Outcome::Panicked(msg) => {
-            let status = if matches!(out, Outcome::Invalid(_)) {
-                "invalid_params"
-            } else {
-                "internal_error"
-            };
+            let status = if matches!(out, Outcome::Invalid(_)) { "invalid_params" } else { "internal_error" };
             counts.fail(status);
             t.str(Some(status));
             t.i64(None);
@@ -442,22 +404,16 @@ fn survival_row(
         }
         _ => counts.fail(failure.map_or("failed", |f| f.reason.name())),
     }
-    t.str(Some(if failure.is_none() && n == steps {
-        "survived"
-    } else {
-        "failed"
-    }));
+    t.str(Some(if failure.is_none() && n == steps { "survived" } else { "failed" }));
     t.count(Some(n as u64));
     t.str(failure.map(|f| f.reason.name()));
     t.str(failure.map(|f| phase_name(f.phase)));
     let last = w.last_state(z0);
     write_state(t, Some(&last));
-    let (dist, time) = w.steps.iter().fold((0.0, 0.0), |(d, tt), s| {
-        (
-            d + s.metrics.mean_speed * s.metrics.step_time,
-            tt + s.metrics.step_time,
-        )
-    });
+    let (dist, time) = w
+        .steps
+        .iter()
+        .fold((0.0, 0.0), |(d, tt), s| (d + s.metrics.mean_speed * s.metrics.step_time, tt + s.metrics.step_time));
     t.f64((n > 0).then(|| dist / time));
     t.f64((n > 0).then(|| (last.vx - z0.vx) / n as f64));
     t.count(Some(w.stats.rhs_evals));
@@ -475,11 +431,7 @@ mod tests {
     /// A synthetic solve result at `z` (converged or not).
     fn fp(z: SectionState, converged: bool) -> FixedPoint {
         FixedPoint {
-            status: if converged {
-                NewtonStatus::Converged
-            } else {
-                NewtonStatus::MaxIterations
-            },
+            status: if converged { NewtonStatus::Converged } else { NewtonStatus::MaxIterations },
             formulation: Formulation::Family,
             z,
             residuals: [0.0; 5],
@@ -497,56 +449,23 @@ mod tests {
     }
 
     fn attempt(seed: SeedKind, z: SectionState, converged: bool) -> Attempt {
-        Attempt {
-            seed,
-            out: Outcome::Done(fp(z, converged)),
-        }
+        Attempt { seed, out: Outcome::Done(fp(z, converged)) }
     }
 
     fn gait(dphi: f64) -> SectionState {
-        SectionState {
-            y_h: 0.95,
-            vx: 1.0,
-            vy: 0.0,
-            phi: std::f64::consts::FRAC_PI_2,
-            dphi,
-        }
+        SectionState { y_h: 0.95, vx: 1.0, vy: 0.0, phi: std::f64::consts::FRAC_PI_2, dphi }
     }
 
     #[test]
     fn same_gait_is_relative_to_the_scale() {
         let a = gait(0.1);
         assert!(same_gait(&a, &a));
-        assert!(same_gait(
-            &a,
-            &SectionState {
-                dphi: 0.1 + 5e-7,
-                ..a
-            }
-        ));
-        assert!(!same_gait(
-            &a,
-            &SectionState {
-                dphi: 0.1 + 5e-6,
-                ..a
-            }
-        ));
+        assert!(same_gait(&a, &SectionState { dphi: 0.1 + 5e-7, ..a }));
+        assert!(!same_gait(&a, &SectionState { dphi: 0.1 + 5e-6, ..a }));
         // Relative to |z_i| above 1.
         let big = SectionState { vx: 10.0, ..a };
-        assert!(same_gait(
-            &big,
-            &SectionState {
-                vx: 10.0 + 5e-6,
-                ..a
-            }
-        ));
-        assert!(!same_gait(
-            &big,
-            &SectionState {
-                vx: 10.0 + 5e-5,
-                ..a
-            }
-        ));
+        assert!(same_gait(&big, &SectionState { vx: 10.0 + 5e-6, ..a }));
+        assert!(!same_gait(&big, &SectionState { vx: 10.0 + 5e-5, ..a }));
     }
 
     #[test]
@@ -560,26 +479,17 @@ mod tests {
         assert_eq!(select_rows(&attempts), (vec![0, 1], 2));
         // A duplicate alone: one row, one gait.
         assert_eq!(select_rows(&attempts[..1]), (vec![0], 1));
-        let dup = [
-            attempt(SeedKind::Neighbour, gait(0.6), true),
-            attempt(SeedKind::Paper, gait(0.6 + 1e-9), true),
-        ];
+        let dup = [attempt(SeedKind::Neighbour, gait(0.6), true), attempt(SeedKind::Paper, gait(0.6 + 1e-9), true)];
         assert_eq!(select_rows(&dup), (vec![0], 1));
     }
 
     #[test]
     fn failed_attempts_give_no_row_unless_nothing_converged() {
-        let warm_failed = [
-            attempt(SeedKind::Neighbour, gait(0.6), false),
-            attempt(SeedKind::Paper, gait(0.8), true),
-        ];
+        let warm_failed = [attempt(SeedKind::Neighbour, gait(0.6), false), attempt(SeedKind::Paper, gait(0.8), true)];
         assert_eq!(select_rows(&warm_failed), (vec![1], 1));
         let none = [
             attempt(SeedKind::Neighbour, gait(0.6), false),
-            Attempt {
-                seed: SeedKind::Paper,
-                out: Outcome::Panicked("boom".into()),
-            },
+            Attempt { seed: SeedKind::Paper, out: Outcome::Panicked("boom".into()) },
         ];
         // The followed branch's failure is the point's row.
         assert_eq!(select_rows(&none), (vec![0], 0));
@@ -594,23 +504,12 @@ mod tests {
             params: fmch_model::Params::default(),
             speed: 1.0,
         };
-        let attempts = [
-            attempt(SeedKind::Neighbour, gait(0.6), true),
-            attempt(SeedKind::Paper, gait(0.8), true),
-        ];
+        let attempts = [attempt(SeedKind::Neighbour, gait(0.6), true), attempt(SeedKind::Paper, gait(0.8), true)];
         let mut t = TableBuilder::new(table::fixed_point_columns());
         let mut counts = Counts::default();
         point_rows(&mut t, &pt, &attempts, &mut counts);
         assert_eq!(t.rows(), 2);
-        assert_eq!(
-            (
-                counts.points,
-                counts.ok,
-                counts.stable,
-                counts.several_gaits
-            ),
-            (1, 1, 1, 1)
-        );
+        assert_eq!((counts.points, counts.ok, counts.stable, counts.several_gaits), (1, 1, 1, 1));
         let b = t.finish().unwrap();
         let ints = |name: &str| {
             b.column_by_name(name)
@@ -622,15 +521,8 @@ mod tests {
                 .to_vec()
         };
         let strs = |name: &str| {
-            let a = b
-                .column_by_name(name)
-                .unwrap()
-                .as_any()
-                .downcast_ref::<arrow_array::StringArray>()
-                .unwrap();
-            (0..a.len())
-                .map(|i| a.value(i).to_string())
-                .collect::<Vec<_>>()
+            let a = b.column_by_name(name).unwrap().as_any().downcast_ref::<arrow_array::StringArray>().unwrap();
+            (0..a.len()).map(|i| a.value(i).to_string()).collect::<Vec<_>>()
         };
         assert_eq!(ints("point_id"), vec![7, 7]);
         assert_eq!(ints("gait"), vec![0, 1]);

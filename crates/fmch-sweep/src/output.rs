@@ -38,11 +38,7 @@ pub const MANIFEST_FORMAT: u32 = 2;
 pub const SPEC_COPY: &str = "_spec.toml";
 
 fn io<'a>(action: &'static str, path: &'a Path) -> impl FnOnce(std::io::Error) -> SweepError + 'a {
-    move |source| SweepError::Io {
-        action,
-        path: path.to_path_buf(),
-        source,
-    }
+    move |source| SweepError::Io { action, path: path.to_path_buf(), source }
 }
 
 /// The temporary name of a file of `dir`.
@@ -53,9 +49,7 @@ pub fn temp_path(dir: &Path, name: &str) -> PathBuf {
 fn sync_dir(dir: &Path) -> Result<(), SweepError> {
     // Makes the rename durable; opening a folder read-only works on Unix.
     #[cfg(unix)]
-    File::open(dir)
-        .and_then(|d| d.sync_all())
-        .map_err(io("sync the folder", dir))?;
+    File::open(dir).and_then(|d| d.sync_all()).map_err(io("sync the folder", dir))?;
     #[cfg(not(unix))]
     let _ = dir;
     Ok(())
@@ -93,17 +87,10 @@ pub fn write_bytes_atomic(dir: &Path, name: &str, bytes: &[u8]) -> Result<(), Sw
 
 /// Writes one record batch as a Parquet file `dir/name`, atomically, with
 /// the key-value metadata `kv`.
-pub fn write_part_atomic(
-    dir: &Path,
-    name: &str,
-    batch: &RecordBatch,
-    kv: Vec<KeyValue>,
-) -> Result<(), SweepError> {
+pub fn write_part_atomic(dir: &Path, name: &str, batch: &RecordBatch, kv: Vec<KeyValue>) -> Result<(), SweepError> {
     atomic(dir, name, |f, tmp| {
-        let pq = |e: parquet::errors::ParquetError| SweepError::Parquet {
-            path: tmp.to_path_buf(),
-            message: e.to_string(),
-        };
+        let pq =
+            |e: parquet::errors::ParquetError| SweepError::Parquet { path: tmp.to_path_buf(), message: e.to_string() };
         let props = WriterProperties::builder()
             .set_compression(Compression::SNAPPY)
             .set_created_by(format!("fmch-sweep {TOOL_VERSION} (parquet-rs)"))
@@ -211,18 +198,15 @@ pub struct Manifest {
 impl Manifest {
     /// Writes it atomically to `dir`.
     pub fn write(&self, dir: &Path, name: &str) -> Result<(), SweepError> {
-        let mut text =
-            serde_json::to_string_pretty(self).map_err(|e| SweepError::Internal(e.to_string()))?;
+        let mut text = serde_json::to_string_pretty(self).map_err(|e| SweepError::Internal(e.to_string()))?;
         text.push('\n');
         write_bytes_atomic(dir, name, text.as_bytes())
     }
     /// Reads a manifest.
     pub fn read(path: &Path) -> Result<Manifest, SweepError> {
         let text = fs::read_to_string(path).map_err(io("read", path))?;
-        serde_json::from_str(&text).map_err(|e| SweepError::BadManifest {
-            path: path.to_path_buf(),
-            message: e.to_string(),
-        })
+        serde_json::from_str(&text)
+            .map_err(|e| SweepError::BadManifest { path: path.to_path_buf(), message: e.to_string() })
     }
 }
 
@@ -289,10 +273,7 @@ mod tests {
 
     #[test]
     fn shard_parsing() {
-        assert_eq!(
-            "1/4".parse::<Shard>().unwrap(),
-            Shard { index: 1, count: 4 }
-        );
+        assert_eq!("1/4".parse::<Shard>().unwrap(), Shard { index: 1, count: 4 });
         for bad in ["4/4", "1/0", "1", "a/b", "-1/2", ""] {
             let e = bad.parse::<Shard>().unwrap_err();
             assert!(e.to_string().contains("--shard"), "{e}");
@@ -302,14 +283,8 @@ mod tests {
     #[test]
     fn classifies_own_files() {
         assert_eq!(classify("part-000001-000002.parquet"), Some(OwnFile::Part));
-        assert_eq!(
-            classify(".part-000001-000002.parquet.tmp"),
-            Some(OwnFile::Temp)
-        );
-        assert_eq!(
-            classify("_manifest-shard-0-of-2.json"),
-            Some(OwnFile::Manifest)
-        );
+        assert_eq!(classify(".part-000001-000002.parquet.tmp"), Some(OwnFile::Temp));
+        assert_eq!(classify("_manifest-shard-0-of-2.json"), Some(OwnFile::Manifest));
         assert_eq!(classify("_spec.toml"), Some(OwnFile::SpecCopy));
         assert_eq!(classify("._spec.toml.tmp"), Some(OwnFile::Temp));
         assert_eq!(classify("notes.txt"), None);

@@ -70,20 +70,11 @@ impl<'a> Plan<'a> {
         let (mut first_point, mut first_chunk) = (0u64, 0u64);
         let mut segments = Vec::new();
         for &hip in &spec.hips {
-            let axes: Vec<usize> = (0..spec.axes.len())
-                .filter(|&i| spec.axes[i].applies(hip))
-                .collect();
-            let grid: u64 = axes
-                .iter()
-                .map(|&i| spec.axes[i].values.len() as u64)
-                .product();
+            let axes: Vec<usize> = (0..spec.axes.len()).filter(|&i| spec.axes[i].applies(hip)).collect();
+            let grid: u64 = axes.iter().map(|&i| spec.axes[i].values.len() as u64).product();
             let n_points = grid * n_sample;
             let line = axes.last().map_or(1, |&i| spec.axes[i].values.len() as u64);
-            let chunk_size = spec
-                .layout
-                .chunk_size
-                .map_or(line, |c| c as u64)
-                .clamp(1, line);
+            let chunk_size = spec.layout.chunk_size.map_or(line, |c| c as u64).clamp(1, line);
             let chunks_per_line = line.div_ceil(chunk_size);
             let n_chunks = (n_points / line) * chunks_per_line;
             segments.push(Segment {
@@ -103,14 +94,7 @@ impl<'a> Plan<'a> {
         }
         let chunks_per_part = (spec.layout.chunks_per_part as u64).max(1);
         let n_parts = first_chunk.div_ceil(chunks_per_part);
-        Self {
-            spec,
-            segments,
-            total: first_point,
-            chunks_per_part,
-            n_chunks: first_chunk,
-            n_parts,
-        }
+        Self { spec, segments, total: first_point, chunks_per_part, n_chunks: first_chunk, n_parts }
     }
 
     /// The spec.
@@ -131,16 +115,12 @@ impl<'a> Plan<'a> {
     }
 
     fn segment_of_chunk(&self, c: u64) -> &Segment {
-        let i = self
-            .segments
-            .partition_point(|s| s.first_chunk + s.n_chunks <= c);
+        let i = self.segments.partition_point(|s| s.first_chunk + s.n_chunks <= c);
         &self.segments[i.min(self.segments.len() - 1)]
     }
 
     fn segment_of_point(&self, id: u64) -> &Segment {
-        let i = self
-            .segments
-            .partition_point(|s| s.first_point + s.n_points <= id);
+        let i = self.segments.partition_point(|s| s.first_point + s.n_points <= id);
         &self.segments[i.min(self.segments.len() - 1)]
     }
 
@@ -173,19 +153,8 @@ impl<'a> Plan<'a> {
     /// zero-padded so that names sort in chunk order.
     pub fn part_file_name(&self, p: u64) -> String {
         let c = self.part_chunks(p);
-        let width = self
-            .n_chunks
-            .saturating_sub(1)
-            .max(1)
-            .to_string()
-            .len()
-            .max(6);
-        format!(
-            "part-{:0w$}-{:0w$}.parquet",
-            c.start,
-            c.end.saturating_sub(1),
-            w = width
-        )
+        let width = self.n_chunks.saturating_sub(1).max(1).to_string().len().max(6);
+        format!("part-{:0w$}-{:0w$}.parquet", c.start, c.end.saturating_sub(1), w = width)
     }
 
     /// Point `id` (`id < n_points()`), with its parameters.
@@ -215,16 +184,8 @@ impl<'a> Plan<'a> {
             set(a.name, a.values[(g % n) as usize]);
             g /= n;
         }
-        let chunk = seg.first_chunk
-            + (local / seg.line) * seg.chunks_per_line
-            + (local % seg.line) / seg.chunk_size;
-        Point {
-            id,
-            chunk,
-            hip: seg.hip,
-            params,
-            speed,
-        }
+        let chunk = seg.first_chunk + (local / seg.line) * seg.chunks_per_line + (local % seg.line) / seg.chunk_size;
+        Point { id, chunk, hip: seg.hip, params, speed }
     }
 }
 
@@ -294,20 +255,10 @@ mod tests {
         assert_eq!(plan.chunk_points(0), 0..3);
         assert_eq!(plan.chunk_points(1), 3..5);
         let p = plan.point(2);
-        assert_eq!(
-            (p.hip, p.params.c, p.params.k_hip, p.chunk),
-            (HipKind::Fmch, 0.3, 200.0, 0)
-        );
+        assert_eq!((p.hip, p.params.c, p.params.k_hip, p.chunk), (HipKind::Fmch, 0.3, 200.0, 0));
         let p = plan.point(3);
-        assert_eq!(
-            (p.hip, p.params.c, p.params.k_hip, p.chunk),
-            (HipKind::Linear, 0.26, 100.0, 1)
-        );
-        let e = Spec::parse(
-            "p.toml",
-            &t.replace("hips = [\"linear\"]\n[surv", "hips = [\"vpp\"]\n[surv"),
-        )
-        .unwrap_err();
+        assert_eq!((p.hip, p.params.c, p.params.k_hip, p.chunk), (HipKind::Linear, 0.26, 100.0, 1));
+        let e = Spec::parse("p.toml", &t.replace("hips = [\"linear\"]\n[surv", "hips = [\"vpp\"]\n[surv")).unwrap_err();
         assert_eq!(e.key(), Some("axis[k_hip].hips[0]"), "{e}");
     }
 }

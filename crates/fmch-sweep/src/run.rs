@@ -29,12 +29,7 @@ pub struct RunOptions {
 
 impl Default for RunOptions {
     fn default() -> Self {
-        Self {
-            out: PathBuf::from("results"),
-            threads: None,
-            shard: Shard::default(),
-            fresh: false,
-        }
+        Self { out: PathBuf::from("results"), threads: None, shard: Shard::default(), fresh: false }
     }
 }
 
@@ -85,11 +80,7 @@ impl std::fmt::Display for Summary {
         if self.shard.count > 1 {
             write!(f, " (shard {})", self.shard)?;
         }
-        write!(
-            f,
-            ": {} points ({} computed, {} resumed); ",
-            c.points, self.computed, self.resumed
-        )?;
+        write!(f, ": {} points ({} computed, {} resumed); ", c.points, self.computed, self.resumed)?;
         match self.analysis {
             "fixed-points" => {
                 write!(f, "{} converged, {} stable", c.ok, c.stable)?;
@@ -107,12 +98,7 @@ impl std::fmt::Display for Summary {
             let parts: Vec<String> = v.iter().map(|(k, n)| format!("{k} {n}")).collect();
             write!(f, " ({})", parts.join(", "))?;
         }
-        write!(
-            f,
-            "; wall {:.1} s; {}",
-            self.wall.as_secs_f64(),
-            self.folder.display()
-        )
+        write!(f, "; wall {:.1} s; {}", self.wall.as_secs_f64(), self.folder.display())
     }
 }
 
@@ -132,25 +118,14 @@ fn part_metadata(plan: &Plan<'_>, p: u64) -> Vec<KeyValue> {
         kv("fmch.spec_hash", s.hash_hex()),
         kv("fmch.tool_version", TOOL_VERSION),
         kv("fmch.part", p.to_string()),
-        kv(
-            "fmch.chunks",
-            format!("{}-{}", chunks.start, chunks.end.saturating_sub(1)),
-        ),
-        kv(
-            "fmch.points",
-            format!("{}-{}", first, first + plan.part_len(p).saturating_sub(1)),
-        ),
+        kv("fmch.chunks", format!("{}-{}", chunks.start, chunks.end.saturating_sub(1))),
+        kv("fmch.points", format!("{}-{}", first, first + plan.part_len(p).saturating_sub(1))),
         kv("fmch.n_points", plan.n_points().to_string()),
     ]
 }
 
 /// Computes part `p` and writes its file; returns its record.
-fn run_part(
-    plan: &Plan<'_>,
-    dir: &Path,
-    p: u64,
-    progress: &dyn Progress,
-) -> Result<PartRecord, SweepError> {
+fn run_part(plan: &Plan<'_>, dir: &Path, p: u64, progress: &dyn Progress) -> Result<PartRecord, SweepError> {
     let spec = plan.spec();
     let mut table = TableBuilder::new(analysis::columns(&spec.analysis));
     let mut counts = Counts::default();
@@ -160,19 +135,11 @@ fn run_part(
     let batch = table.finish()?;
     let file = plan.part_file_name(p);
     output::write_part_atomic(dir, &file, &batch, part_metadata(plan, p))?;
-    Ok(PartRecord {
-        part: p,
-        file,
-        counts,
-    })
+    Ok(PartRecord { part: p, file, counts })
 }
 
 /// Checks the folder against the spec and returns the parts already done.
-fn prepare(
-    plan: &Plan<'_>,
-    dir: &Path,
-    opts: &RunOptions,
-) -> Result<BTreeMap<u64, PartRecord>, SweepError> {
+fn prepare(plan: &Plan<'_>, dir: &Path, opts: &RunOptions) -> Result<BTreeMap<u64, PartRecord>, SweepError> {
     let spec = plan.spec();
     if opts.fresh {
         output::clear(dir)?;
@@ -193,23 +160,14 @@ fn prepare(
             path: copy.clone(),
             source,
         })?;
-        let old = Spec::parse(&copy, &text)
-            .map(|s| s.hash_hex())
-            .unwrap_or_else(|_| "an unreadable _spec.toml".into());
+        let old = Spec::parse(&copy, &text).map(|s| s.hash_hex()).unwrap_or_else(|_| "an unreadable _spec.toml".into());
         if old != spec.hash_hex() {
-            return Err(changed(
-                "spec",
-                format!("spec hash {old}"),
-                format!("spec hash {}", spec.hash_hex()),
-            ));
+            return Err(changed("spec", format!("spec hash {old}"), format!("spec hash {}", spec.hash_hex())));
         }
     }
     let mut done = BTreeMap::new();
     let mut manifests = 0;
-    for name in names
-        .iter()
-        .filter(|n| output::classify(n) == Some(OwnFile::Manifest))
-    {
+    for name in names.iter().filter(|n| output::classify(n) == Some(OwnFile::Manifest)) {
         let m = Manifest::read(&dir.join(name))?;
         manifests += 1;
         if m.spec_hash != spec.hash_hex() {
@@ -227,30 +185,17 @@ fn prepare(
             ));
         }
         if m.tool_version != TOOL_VERSION {
-            return Err(changed(
-                "tool version",
-                m.tool_version.clone(),
-                TOOL_VERSION.to_string(),
-            ));
+            return Err(changed("tool version", m.tool_version.clone(), TOOL_VERSION.to_string()));
         }
         for r in m.parts {
-            if r.part < plan.n_parts()
-                && r.file == plan.part_file_name(r.part)
-                && names.contains(&r.file)
-            {
+            if r.part < plan.n_parts() && r.file == plan.part_file_name(r.part) && names.contains(&r.file) {
                 done.insert(r.part, r);
             }
         }
     }
-    let has_parts = names
-        .iter()
-        .any(|n| output::classify(n) == Some(OwnFile::Part));
+    let has_parts = names.iter().any(|n| output::classify(n) == Some(OwnFile::Part));
     if !has_copy && (has_parts || manifests > 0) {
-        return Err(changed(
-            "spec",
-            "results without _spec.toml".into(),
-            format!("spec hash {}", spec.hash_hex()),
-        ));
+        return Err(changed("spec", "results without _spec.toml".into(), format!("spec hash {}", spec.hash_hex())));
     }
     // Leftover temporary files of this shard's parts (and its manifest).
     let mut own_temps: HashSet<String> = (0..plan.n_parts())
@@ -260,11 +205,7 @@ fn prepare(
     own_temps.insert(format!(".{}.tmp", opts.shard.manifest_name()));
     for name in names.iter().filter(|n| own_temps.contains(*n)) {
         let p = dir.join(name);
-        std::fs::remove_file(&p).map_err(|source| SweepError::Io {
-            action: "remove",
-            path: p.clone(),
-            source,
-        })?;
+        std::fs::remove_file(&p).map_err(|source| SweepError::Io { action: "remove", path: p.clone(), source })?;
     }
     if !has_copy {
         output::write_bytes_atomic(dir, SPEC_COPY, spec.text.as_bytes())?;
@@ -276,11 +217,7 @@ fn prepare(
 pub fn run(spec: &Spec, opts: &RunOptions, progress: &dyn Progress) -> Result<Summary, SweepError> {
     let started = Instant::now();
     if opts.threads == Some(0) {
-        return Err(SweepError::BadOption {
-            option: "--threads",
-            expected: "an integer >= 1",
-            found: "0".into(),
-        });
+        return Err(SweepError::BadOption { option: "--threads", expected: "an integer >= 1", found: "0".into() });
     }
     let plan = Plan::new(spec);
     let dir = opts.out.join(&spec.name);
@@ -305,11 +242,7 @@ pub fn run(spec: &Spec, opts: &RunOptions, progress: &dyn Progress) -> Result<Su
         n_points: plan.n_points(),
         parts: mine.iter().filter_map(|p| done.get(p).cloned()).collect(),
     };
-    let todo: Vec<u64> = mine
-        .iter()
-        .copied()
-        .filter(|p| !done.contains_key(p))
-        .collect();
+    let todo: Vec<u64> = mine.iter().copied().filter(|p| !done.contains_key(p)).collect();
     let total: u64 = mine.iter().map(|p| plan.part_len(*p)).sum();
     let resumed: u64 = manifest.parts.iter().map(|r| r.counts.points).sum();
     let manifest_name = shard.manifest_name();
@@ -318,34 +251,26 @@ pub fn run(spec: &Spec, opts: &RunOptions, progress: &dyn Progress) -> Result<Su
     progress.start(total, resumed);
     let manifest = Mutex::new(manifest);
     let work = || {
-        todo.par_iter()
-            .try_for_each(|&p| -> Result<(), SweepError> {
-                let rec = run_part(&plan, &dir, p, progress)?;
-                let mut m = manifest
-                    .lock()
-                    .map_err(|_| SweepError::Internal("manifest lock poisoned".into()))?;
-                let at = m.parts.partition_point(|r| r.part < p);
-                m.parts.insert(at, rec);
-                m.write(&dir, &manifest_name)
-            })
+        todo.par_iter().try_for_each(|&p| -> Result<(), SweepError> {
+            let rec = run_part(&plan, &dir, p, progress)?;
+            let mut m = manifest.lock().map_err(|_| SweepError::Internal("manifest lock poisoned".into()))?;
+            let at = m.parts.partition_point(|r| r.part < p);
+            m.parts.insert(at, rec);
+            m.write(&dir, &manifest_name)
+        })
     };
     let result = match opts.threads {
         Some(n) => rayon::ThreadPoolBuilder::new()
             .num_threads(n)
             .build()
-            .map_err(|e| SweepError::ThreadPool {
-                threads: n,
-                message: e.to_string(),
-            })?
+            .map_err(|e| SweepError::ThreadPool { threads: n, message: e.to_string() })?
             .install(work),
         None => work(),
     };
     progress.finish();
     result?;
 
-    let manifest = manifest
-        .into_inner()
-        .map_err(|_| SweepError::Internal("manifest lock poisoned".into()))?;
+    let manifest = manifest.into_inner().map_err(|_| SweepError::Internal("manifest lock poisoned".into()))?;
     let mut counts = Counts::default();
     for r in &manifest.parts {
         counts.add(&r.counts);

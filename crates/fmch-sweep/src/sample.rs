@@ -63,9 +63,7 @@ impl SampleMethod {
     }
 }
 
-const PRIMES: [u64; 20] = [
-    2, 3, 5, 7, 11, 13, 17, 19, 23, 29, 31, 37, 41, 43, 47, 53, 59, 61, 67, 71,
-];
+const PRIMES: [u64; 20] = [2, 3, 5, 7, 11, 13, 17, 19, 23, 29, 31, 37, 41, 43, 47, 53, 59, 61, 67, 71];
 
 /// The most dimensions a sample can have.
 pub const MAX_DIMS: usize = PRIMES.len();
@@ -101,9 +99,7 @@ pub fn unit_sample(method: SampleMethod, n: usize, dims: usize, seed: u64) -> Ve
             }
         }
         SampleMethod::Halton => {
-            let shifts: Vec<f64> = (0..dims)
-                .map(|_| if seed == 0 { 0.0 } else { rng.next_f64() })
-                .collect();
+            let shifts: Vec<f64> = (0..dims).map(|_| if seed == 0 { 0.0 } else { rng.next_f64() }).collect();
             for i in 0..n {
                 for d in 0..dims {
                     let u = radical_inverse(i as u64 + 1, PRIMES[d]) + shifts[d];
@@ -140,8 +136,7 @@ mod tests {
         let n = 50;
         let s = unit_sample(SampleMethod::LatinHypercube, n, 3, 7);
         for d in 0..3 {
-            let mut strata: Vec<usize> =
-                (0..n).map(|i| (s[i * 3 + d] * n as f64) as usize).collect();
+            let mut strata: Vec<usize> = (0..n).map(|i| (s[i * 3 + d] * n as f64) as usize).collect();
             strata.sort();
             assert_eq!(strata, (0..n).collect::<Vec<_>>());
         }

@@ -321,12 +321,7 @@ struct Ctx<'a> {
 }
 
 impl Ctx<'_> {
-    fn bad(
-        &self,
-        key: impl Into<String>,
-        expected: impl Into<String>,
-        found: impl std::fmt::Display,
-    ) -> SpecError {
+    fn bad(&self, key: impl Into<String>, expected: impl Into<String>, found: impl std::fmt::Display) -> SpecError {
         SpecError::Invalid {
             file: self.file.to_path_buf(),
             key: key.into(),
@@ -335,18 +330,10 @@ impl Ctx<'_> {
         }
     }
     fn finite(&self, key: &str, v: f64) -> Result<f64, SpecError> {
-        if v.is_finite() {
-            Ok(v)
-        } else {
-            Err(self.bad(key, "a finite number", v))
-        }
+        if v.is_finite() { Ok(v) } else { Err(self.bad(key, "a finite number", v)) }
     }
     fn positive(&self, key: &str, v: f64) -> Result<f64, SpecError> {
-        if v.is_finite() && v > 0.0 {
-            Ok(v)
-        } else {
-            Err(self.bad(key, "a finite number > 0", v))
-        }
+        if v.is_finite() && v > 0.0 { Ok(v) } else { Err(self.bad(key, "a finite number > 0", v)) }
     }
     fn count(&self, key: &str, v: i64, min: i64) -> Result<usize, SpecError> {
         if v >= min {
@@ -373,10 +360,8 @@ impl Spec {
     /// Reads and validates a spec file.
     pub fn from_file(path: impl AsRef<Path>) -> Result<Spec, SpecError> {
         let path = path.as_ref();
-        let text = std::fs::read_to_string(path).map_err(|source| SpecError::Read {
-            file: path.to_path_buf(),
-            source,
-        })?;
+        let text =
+            std::fs::read_to_string(path).map_err(|source| SpecError::Read { file: path.to_path_buf(), source })?;
         Spec::parse(path, &text)
     }
 
@@ -396,10 +381,7 @@ impl Spec {
         let name_ok = !raw.name.is_empty()
             && raw.name.len() <= 100
             && !raw.name.starts_with('.')
-            && raw
-                .name
-                .chars()
-                .all(|c| c.is_ascii_alphanumeric() || "-_.".contains(c));
+            && raw.name.chars().all(|c| c.is_ascii_alphanumeric() || "-_.".contains(c));
         if !name_ok {
             return Err(cx.bad(
                 "name",
@@ -410,27 +392,15 @@ impl Spec {
 
         // hips
         if raw.hips.is_empty() {
-            return Err(cx.bad(
-                "hips",
-                "a non-empty list of fmch, fmch_general, linear, vpp, none",
-                "[]",
-            ));
+            return Err(cx.bad("hips", "a non-empty list of fmch, fmch_general, linear, vpp, none", "[]"));
         }
         let mut hips = Vec::new();
         for (i, h) in raw.hips.iter().enumerate() {
             let k = HipKind::parse(h).ok_or_else(|| {
-                cx.bad(
-                    format!("hips[{i}]"),
-                    "one of fmch, fmch_general, linear, vpp, none",
-                    format!("{h:?}"),
-                )
+                cx.bad(format!("hips[{i}]"), "one of fmch, fmch_general, linear, vpp, none", format!("{h:?}"))
             })?;
             if hips.contains(&k) {
-                return Err(cx.bad(
-                    format!("hips[{i}]"),
-                    "each controller once",
-                    format!("{h:?} twice"),
-                ));
+                return Err(cx.bad(format!("hips[{i}]"), "each controller once", format!("{h:?} twice")));
             }
             hips.push(k);
         }
@@ -441,26 +411,15 @@ impl Spec {
         for (key, v) in &raw.params {
             let k = format!("params.{key}");
             if key == "leg" {
-                let s = v
-                    .as_str()
-                    .ok_or_else(|| cx.bad(&k, "a string (vbla or fixed_angle)", toml_type(v)))?;
-                base.leg = LegKind::parse(s)
-                    .ok_or_else(|| cx.bad(&k, "vbla or fixed_angle", format!("{s:?}")))?;
+                let s = v.as_str().ok_or_else(|| cx.bad(&k, "a string (vbla or fixed_angle)", toml_type(v)))?;
+                base.leg = LegKind::parse(s).ok_or_else(|| cx.bad(&k, "vbla or fixed_angle", format!("{s:?}")))?;
                 continue;
             }
             if key == "hip" {
-                return Err(cx.bad(
-                    &k,
-                    "no `hip` here: list the controllers in `hips`",
-                    "a `hip` key",
-                ));
+                return Err(cx.bad(&k, "no `hip` here: list the controllers in `hips`", "a `hip` key"));
             }
             let Some(name) = canonical_name(key) else {
-                return Err(cx.bad(
-                    &k,
-                    format!("a parameter name: {} or `leg`", expected_names()),
-                    "an unknown key",
-                ));
+                return Err(cx.bad(&k, format!("a parameter name: {} or `leg`", expected_names()), "an unknown key"));
             };
             let x = match v {
                 toml::Value::Float(f) => *f,
@@ -479,13 +438,8 @@ impl Spec {
         let mut axes: Vec<Axis> = Vec::new();
         for (i, a) in raw.axis.iter().enumerate() {
             let label = format!("axis[{i}]");
-            let name = canonical_name(&a.name).ok_or_else(|| {
-                cx.bad(
-                    format!("{label}.name"),
-                    expected_names(),
-                    format!("{:?}", a.name),
-                )
-            })?;
+            let name = canonical_name(&a.name)
+                .ok_or_else(|| cx.bad(format!("{label}.name"), expected_names(), format!("{:?}", a.name)))?;
             let label = format!("axis[{name}]");
             if axes.iter().any(|b| b.name == name) {
                 return Err(cx.bad(
@@ -497,11 +451,7 @@ impl Spec {
             let values = match (&a.values, &a.linspace) {
                 (Some(v), None) => {
                     if v.is_empty() {
-                        return Err(cx.bad(
-                            format!("{label}.values"),
-                            "a non-empty list of numbers",
-                            "[]",
-                        ));
+                        return Err(cx.bad(format!("{label}.values"), "a non-empty list of numbers", "[]"));
                     }
                     for (j, x) in v.iter().enumerate() {
                         cx.finite(&format!("{label}.values[{j}]"), *x)?;
@@ -513,11 +463,7 @@ impl Spec {
                     let stop = cx.finite(&format!("{label}.linspace.stop"), l.stop)?;
                     let num = cx.count(&format!("{label}.linspace.num"), l.num, 1)?;
                     if num > 100_000_000 {
-                        return Err(cx.bad(
-                            format!("{label}.linspace.num"),
-                            "at most 100000000",
-                            num,
-                        ));
+                        return Err(cx.bad(format!("{label}.linspace.num"), "at most 100000000", num));
                     }
                     linspace(start, stop, num)
                 }
@@ -532,11 +478,7 @@ impl Spec {
                 None => None,
                 Some(list) => {
                     if list.is_empty() {
-                        return Err(cx.bad(
-                            format!("{label}.hips"),
-                            "a non-empty list of controllers of `hips`",
-                            "[]",
-                        ));
+                        return Err(cx.bad(format!("{label}.hips"), "a non-empty list of controllers of `hips`", "[]"));
                     }
                     let mut v = Vec::new();
                     for (j, h) in list.iter().enumerate() {
@@ -545,10 +487,7 @@ impl Spec {
                             None => {
                                 return Err(cx.bad(
                                     format!("{label}.hips[{j}]"),
-                                    format!(
-                                        "one of the controllers in `hips` ({})",
-                                        raw.hips.join(", ")
-                                    ),
+                                    format!("one of the controllers in `hips` ({})", raw.hips.join(", ")),
                                     format!("{h:?}"),
                                 ));
                             }
@@ -557,11 +496,7 @@ impl Spec {
                     Some(v)
                 }
             };
-            axes.push(Axis {
-                name,
-                values,
-                hips: axis_hips,
-            });
+            axes.push(Axis { name, values, hips: axis_hips });
         }
 
         // [sample]
@@ -572,44 +507,26 @@ impl Spec {
                     "lhs" | "latin_hypercube" | "latin-hypercube" => SampleMethod::LatinHypercube,
                     "halton" => SampleMethod::Halton,
                     other => {
-                        return Err(cx.bad(
-                            "sample.method",
-                            "\"lhs\" or \"halton\"",
-                            format!("{other:?}"),
-                        ));
+                        return Err(cx.bad("sample.method", "\"lhs\" or \"halton\"", format!("{other:?}")));
                     }
                 };
                 let n = cx.count("sample.n", s.n, 1)?;
                 if n > 100_000_000 {
                     return Err(cx.bad("sample.n", "at most 100000000", n));
                 }
-                let seed = u64::try_from(s.seed)
-                    .map_err(|_| cx.bad("sample.seed", "an integer >= 0", s.seed))?;
+                let seed = u64::try_from(s.seed).map_err(|_| cx.bad("sample.seed", "an integer >= 0", s.seed))?;
                 if s.bounds.is_empty() {
-                    return Err(cx.bad(
-                        "sample.box",
-                        "at least one `name = [lo, hi]`",
-                        "an empty table",
-                    ));
+                    return Err(cx.bad("sample.box", "at least one `name = [lo, hi]`", "an empty table"));
                 }
                 let mut dims = Vec::new();
                 for (key, b) in &s.bounds {
                     let k = format!("sample.box.{key}");
-                    let name = canonical_name(key)
-                        .ok_or_else(|| cx.bad(&k, expected_names(), "an unknown name"))?;
+                    let name = canonical_name(key).ok_or_else(|| cx.bad(&k, expected_names(), "an unknown name"))?;
                     if axes.iter().any(|a| a.name == name) {
-                        return Err(cx.bad(
-                            &k,
-                            "a variable that is not also a grid axis",
-                            format!("axis {name:?}"),
-                        ));
+                        return Err(cx.bad(&k, "a variable that is not also a grid axis", format!("axis {name:?}")));
                     }
                     let [lo, hi] = b[..] else {
-                        return Err(cx.bad(
-                            &k,
-                            "[lo, hi]",
-                            format!("an array of {} numbers", b.len()),
-                        ));
+                        return Err(cx.bad(&k, "[lo, hi]", format!("an array of {} numbers", b.len())));
                     };
                     let lo = cx.finite(&format!("{k}[0]"), lo)?;
                     let hi = cx.finite(&format!("{k}[1]"), hi)?;
@@ -630,13 +547,7 @@ impl Spec {
                         lo + u * (hi - lo)
                     })
                     .collect();
-                Some(Sample {
-                    method,
-                    n,
-                    seed,
-                    dims,
-                    points,
-                })
+                Some(Sample { method, n, seed, dims, points })
             }
         };
 
@@ -644,10 +555,8 @@ impl Spec {
         let n_sample = sample.as_ref().map_or(1, |s| s.n as u64);
         let mut total = 0u64;
         for &h in &hips {
-            let grid = axes
-                .iter()
-                .filter(|a| a.applies(h))
-                .fold(1u64, |acc, a| acc.saturating_mul(a.values.len() as u64));
+            let grid =
+                axes.iter().filter(|a| a.applies(h)).fold(1u64, |acc, a| acc.saturating_mul(a.values.len() as u64));
             total = total.saturating_add(grid.saturating_mul(n_sample));
         }
         if total > MAX_POINTS {
@@ -657,12 +566,7 @@ impl Spec {
         // [layout]
         let longest_line = hips
             .iter()
-            .map(|&h| {
-                axes.iter()
-                    .rev()
-                    .find(|a| a.applies(h))
-                    .map_or(1, |a| a.values.len())
-            })
+            .map(|&h| axes.iter().rev().find(|a| a.applies(h)).map_or(1, |a| a.values.len()))
             .max()
             .unwrap_or(1);
         let chunk_size = match raw.layout.chunk_size {
@@ -671,14 +575,9 @@ impl Spec {
         };
         let chunks_per_part = match raw.layout.chunks_per_part {
             Some(v) => cx.count("layout.chunks_per_part", v, 1)?,
-            None => DEFAULT_POINTS_PER_PART
-                .div_ceil(chunk_size.unwrap_or(longest_line).min(longest_line))
-                .max(1),
+            None => DEFAULT_POINTS_PER_PART.div_ceil(chunk_size.unwrap_or(longest_line).min(longest_line)).max(1),
         };
-        let layout = Layout {
-            chunk_size,
-            chunks_per_part,
-        };
+        let layout = Layout { chunk_size, chunks_per_part };
 
         // Ranges: every corner of the box spanned by the swept parameters.
         validate_ranges(&cx, &base, base_speed, &axes, sample.as_ref())?;
@@ -688,16 +587,9 @@ impl Spec {
         let analysis = match raw.analysis.as_str() {
             "fixed-points" | "fixed_points" => {
                 if raw.survival.is_some() {
-                    return Err(cx.bad(
-                        "survival",
-                        "no [survival] table with analysis = \"fixed-points\"",
-                        "one",
-                    ));
+                    return Err(cx.bad("survival", "no [survival] table with analysis = \"fixed-points\"", "one"));
                 }
-                let mut options = FixedPointOptions {
-                    seed_steps: DEFAULT_SEED_STEPS,
-                    ..Default::default()
-                };
+                let mut options = FixedPointOptions { seed_steps: DEFAULT_SEED_STEPS, ..Default::default() };
                 apply_sim(&cx, o, &mut options.sim)?;
                 if let Some(v) = o.tol {
                     options.tol = cx.positive("options.tol", v)?;
@@ -725,10 +617,7 @@ impl Spec {
                     options.stability_margin = v;
                 }
                 check_sim(&cx, &options.sim, &base, &axes, sample.as_ref())?;
-                Analysis::FixedPoints {
-                    options,
-                    branches: o.branches.unwrap_or(DEFAULT_BRANCHES),
-                }
+                Analysis::FixedPoints { options, branches: o.branches.unwrap_or(DEFAULT_BRANCHES) }
             }
             "survival" => {
                 let fp_only = [
@@ -775,18 +664,10 @@ impl Spec {
                 let mut sim = SimOptions::default();
                 apply_sim(&cx, o, &mut sim)?;
                 check_sim(&cx, &sim, &base, &axes, sample.as_ref())?;
-                Analysis::Survival {
-                    sim,
-                    steps,
-                    initial,
-                }
+                Analysis::Survival { sim, steps, initial }
             }
             other => {
-                return Err(cx.bad(
-                    "analysis",
-                    "\"fixed-points\" or \"survival\"",
-                    format!("{other:?}"),
-                ));
+                return Err(cx.bad("analysis", "\"fixed-points\" or \"survival\"", format!("{other:?}")));
             }
         };
 
@@ -836,15 +717,7 @@ pub fn linspace(start: f64, stop: f64, num: usize) -> Vec<f64> {
         1 => vec![start],
         _ => {
             let step = (stop - start) / (num - 1) as f64;
-            (0..num)
-                .map(|i| {
-                    if i == num - 1 {
-                        stop
-                    } else {
-                        start + i as f64 * step
-                    }
-                })
-                .collect()
+            (0..num).map(|i| if i == num - 1 { stop } else { start + i as f64 * step }).collect()
         }
     }
 }
@@ -884,19 +757,12 @@ fn validate_ranges(
     sample: Option<&Sample>,
 ) -> Result<(), SpecError> {
     let param_err = |p: &Params, e: fmch_model::ParamError| {
-        cx.bad(
-            origin(&e.field, axes, sample),
-            p.range_of(&e.field).unwrap_or(e.expected),
-            e.value,
-        )
+        cx.bad(origin(&e.field, axes, sample), p.range_of(&e.field).unwrap_or(e.expected), e.value)
     };
     base.validate().map_err(|e| param_err(base, e))?;
     let ext = extremes(axes, sample);
     // Speed.
-    let (s_lo, s_hi) = ext
-        .iter()
-        .find(|e| e.0 == SPEED)
-        .map_or((base_speed, base_speed), |e| (e.1, e.2));
+    let (s_lo, s_hi) = ext.iter().find(|e| e.0 == SPEED).map_or((base_speed, base_speed), |e| (e.1, e.2));
     for v in [s_lo, s_hi] {
         if !(v.is_finite() && v > 0.0) {
             return Err(cx.bad(origin(SPEED, axes, sample), "a section speed > 0 (m/s)", v));
@@ -965,10 +831,7 @@ fn check_sim(
     axes: &[Axis],
     sample: Option<&Sample>,
 ) -> Result<(), SpecError> {
-    let l0_min = extremes(axes, sample)
-        .iter()
-        .find(|e| e.0 == "l0")
-        .map_or(base.l0, |e| e.1);
+    let l0_min = extremes(axes, sample).iter().find(|e| e.0 == "l0").map_or(base.l0, |e| e.1);
     sim.validate(l0_min).map_err(|e| {
         let key = e.field.rsplit('.').next().unwrap_or(&e.field).to_string();
         cx.bad(format!("options.{key}"), e.expected, e.value)
@@ -1066,10 +929,7 @@ steps = 5
         let e = err(&OK.replace("k_n = 30", "k_n = -3"));
         assert_eq!(e.key(), Some("params.k_n"), "{e}");
         // A coupled bound: c must stay below the smallest l0 of the sweep.
-        let t = OK.replace(
-            "k_n = 30",
-            "c = 0.45\n[[axis]]\nname = \"l0\"\nvalues = [0.4, 1.0]",
-        );
+        let t = OK.replace("k_n = 30", "c = 0.45\n[[axis]]\nname = \"l0\"\nvalues = [0.4, 1.0]");
         let e = err(&t);
         assert_eq!(e.key(), Some("params.c"), "{e}");
         let e = err(&OK.replace("steps = 5", "steps = 5\n[options]\ntol = 1e-9"));
@@ -1080,9 +940,8 @@ steps = 5
 
     #[test]
     fn branches_option_is_parsed_and_checked() {
-        let fp = OK
-            .replace("analysis = \"survival\"", "analysis = \"fixed-points\"")
-            .replace("[survival]\nsteps = 5\n", "");
+        let fp =
+            OK.replace("analysis = \"survival\"", "analysis = \"fixed-points\"").replace("[survival]\nsteps = 5\n", "");
         let branches = |text: &str| match Spec::parse("x.toml", text).unwrap().analysis {
             Analysis::FixedPoints { branches, .. } => branches,
             other => panic!("{other:?}"),
@@ -1108,15 +967,8 @@ steps = 5
         );
         let s = Spec::parse("x.toml", &t).unwrap();
         let smp = s.sample.as_ref().unwrap();
-        assert_eq!(
-            smp.dims.iter().map(|d| d.0).collect::<Vec<_>>(),
-            vec!["c", "psi0"]
-        );
-        assert!(
-            smp.points
-                .chunks(2)
-                .all(|p| (0.1..=0.5).contains(&p[0]) && (0.0..=0.1).contains(&p[1]))
-        );
+        assert_eq!(smp.dims.iter().map(|d| d.0).collect::<Vec<_>>(), vec!["c", "psi0"]);
+        assert!(smp.points.chunks(2).all(|p| (0.1..=0.5).contains(&p[0]) && (0.0..=0.1).contains(&p[1])));
         assert_eq!(s.total_points(), 120);
         let e = err(&t.replace("c = [0.1, 0.5]", "mu = [0.1, 0.5]"));
         assert_eq!(e.key(), Some("sample.box.mu"), "{e}");

@@ -60,20 +60,8 @@ pub struct Column {
     pub doc: &'static str,
 }
 
-fn col(
-    name: impl Into<String>,
-    kind: Kind,
-    nullable: bool,
-    unit: &'static str,
-    doc: &'static str,
-) -> Column {
-    Column {
-        name: name.into(),
-        kind,
-        nullable,
-        unit,
-        doc,
-    }
+fn col(name: impl Into<String>, kind: Kind, nullable: bool, unit: &'static str, doc: &'static str) -> Column {
+    Column { name: name.into(), kind, nullable, unit, doc }
 }
 
 /// Unit and meaning of a model parameter column.
@@ -106,29 +94,13 @@ pub const METRICS: [(&str, &str, &str); 18] = [
     ("ds_time", "s", "double support duration"),
     ("ds_fraction", "-", "ds_time / step_time"),
     ("mean_speed", "m/s", "CoM displacement over step time"),
-    (
-        "touchdown_angle",
-        "rad",
-        "leading leg angle from the horizontal at touchdown",
-    ),
+    ("touchdown_angle", "rad", "leading leg angle from the horizontal at touchdown"),
     ("peak_force_a", "N", "peak spring force of the trailing leg"),
     ("peak_force_b", "N", "peak spring force of the leading leg"),
     ("peak_grf_y", "N", "peak total vertical GRF"),
-    (
-        "peak_torque_a",
-        "N m",
-        "peak |hip torque| of the trailing leg",
-    ),
-    (
-        "peak_torque_b",
-        "N m",
-        "peak |hip torque| of the leading leg",
-    ),
-    (
-        "peak_torque_total",
-        "N m",
-        "peak |total hip torque| on the trunk",
-    ),
+    ("peak_torque_a", "N m", "peak |hip torque| of the trailing leg"),
+    ("peak_torque_b", "N m", "peak |hip torque| of the leading leg"),
+    ("peak_torque_total", "N m", "peak |total hip torque| on the trunk"),
     ("phi_min", "rad", "smallest trunk angle"),
     ("phi_max", "rad", "largest trunk angle"),
     ("hip_work", "J", "net work of both hips over the step"),
@@ -138,46 +110,16 @@ pub const METRICS: [(&str, &str, &str); 18] = [
 
 fn prefix() -> Vec<Column> {
     let mut c = vec![
-        col(
-            "point_id",
-            Kind::I64,
-            false,
-            "-",
-            "canonical index of the point (row-major over hip, sample, axes)",
-        ),
-        col(
-            "chunk_id",
-            Kind::I64,
-            false,
-            "-",
-            "chunk of consecutive points along the fastest axis",
-        ),
-        col(
-            "hip",
-            Kind::Str,
-            false,
-            "-",
-            "hip controller: fmch, fmch_general, linear, vpp, none",
-        ),
-        col(
-            "leg",
-            Kind::Str,
-            false,
-            "-",
-            "leg placement: vbla or fixed_angle",
-        ),
+        col("point_id", Kind::I64, false, "-", "canonical index of the point (row-major over hip, sample, axes)"),
+        col("chunk_id", Kind::I64, false, "-", "chunk of consecutive points along the fastest axis"),
+        col("hip", Kind::Str, false, "-", "hip controller: fmch, fmch_general, linear, vpp, none"),
+        col("leg", Kind::Str, false, "-", "leg placement: vbla or fixed_angle"),
     ];
     for p in PARAM_NAMES {
         let (unit, doc) = param_unit(p);
         c.push(col(p, Kind::F64, false, unit, doc));
     }
-    c.push(col(
-        "speed",
-        Kind::F64,
-        false,
-        "m/s",
-        "section speed x' asked for (the seed's vx)",
-    ));
+    c.push(col("speed", Kind::F64, false, "m/s", "section speed x' asked for (the seed's vx)"));
     c
 }
 
@@ -239,21 +181,9 @@ pub fn fixed_point_columns() -> Vec<Column> {
         "-",
         "distinct converged gaits found at the point (rows of the point, or 0 and one failure row)",
     ));
-    c.push(col(
-        "formulation",
-        Kind::Str,
-        true,
-        "-",
-        "family (speed fixed, 4 unknowns) or isolated (5 unknowns)",
-    ));
+    c.push(col("formulation", Kind::Str, true, "-", "family (speed fixed, 4 unknowns) or isolated (5 unknowns)"));
     c.extend(state(false));
-    c.push(col(
-        "residual",
-        Kind::F64,
-        true,
-        "-",
-        "max |P(z) - z| (mixed units of z)",
-    ));
+    c.push(col("residual", Kind::F64, true, "-", "max |P(z) - z| (mixed units of z)"));
     c.push(col("iterations", Kind::I64, true, "-", "Newton iterations"));
     const RE: [&str; 5] = [
         "real part of multiplier 1 (by decreasing modulus; null unless converged)",
@@ -264,42 +194,12 @@ pub fn fixed_point_columns() -> Vec<Column> {
     ];
     for (k, doc) in RE.iter().enumerate() {
         c.push(col(format!("mult{}_re", k + 1), Kind::F64, true, "-", doc));
-        c.push(col(
-            format!("mult{}_im", k + 1),
-            Kind::F64,
-            true,
-            "-",
-            "imaginary part of the same multiplier",
-        ));
+        c.push(col(format!("mult{}_im", k + 1), Kind::F64, true, "-", "imaginary part of the same multiplier"));
     }
-    c.push(col(
-        "trivial_re",
-        Kind::F64,
-        true,
-        "-",
-        "real part of the multiplier along the speed family (about 1)",
-    ));
-    c.push(col(
-        "trivial_im",
-        Kind::F64,
-        true,
-        "-",
-        "imaginary part of the trivial multiplier",
-    ));
-    c.push(col(
-        "max_nontrivial",
-        Kind::F64,
-        true,
-        "-",
-        "largest modulus of the other multipliers",
-    ));
-    c.push(col(
-        "stable",
-        Kind::Bool,
-        false,
-        "-",
-        "converged and max_nontrivial < 1 - stability_margin",
-    ));
+    c.push(col("trivial_re", Kind::F64, true, "-", "real part of the multiplier along the speed family (about 1)"));
+    c.push(col("trivial_im", Kind::F64, true, "-", "imaginary part of the trivial multiplier"));
+    c.push(col("max_nontrivial", Kind::F64, true, "-", "largest modulus of the other multipliers"));
+    c.push(col("stable", Kind::Bool, false, "-", "converged and max_nontrivial < 1 - stability_margin"));
     for (name, unit, doc) in METRICS {
         c.push(col(name, Kind::F64, true, unit, doc));
     }
@@ -310,41 +210,11 @@ pub fn fixed_point_columns() -> Vec<Column> {
         "-",
         "what ended the probe walk (or the failed step of step_failed): fmch_model FailureReason name",
     ));
-    c.push(col(
-        "steps_survived",
-        Kind::I64,
-        true,
-        "-",
-        "not converged: steps the probe walk survived",
-    ));
-    c.push(col(
-        "speed_drift_per_step",
-        Kind::F64,
-        true,
-        "m/s",
-        "not converged: mean change of vx per step",
-    ));
-    c.push(col(
-        "map_evaluations",
-        Kind::I64,
-        true,
-        "-",
-        "step-map evaluations, seeding included",
-    ));
-    c.push(col(
-        "rhs_evaluations",
-        Kind::I64,
-        true,
-        "-",
-        "right-hand-side evaluations of the integrator",
-    ));
-    c.push(col(
-        "error",
-        Kind::Str,
-        true,
-        "-",
-        "message for invalid_params or internal_error",
-    ));
+    c.push(col("steps_survived", Kind::I64, true, "-", "not converged: steps the probe walk survived"));
+    c.push(col("speed_drift_per_step", Kind::F64, true, "m/s", "not converged: mean change of vx per step"));
+    c.push(col("map_evaluations", Kind::I64, true, "-", "step-map evaluations, seeding included"));
+    c.push(col("rhs_evaluations", Kind::I64, true, "-", "right-hand-side evaluations of the integrator"));
+    c.push(col("error", Kind::Str, true, "-", "message for invalid_params or internal_error"));
     c
 }
 
@@ -358,20 +228,8 @@ pub fn survival_columns() -> Vec<Column> {
         "-",
         "survived (all steps), failed; invalid_params or internal_error (see error)",
     ));
-    c.push(col(
-        "steps_survived",
-        Kind::I64,
-        true,
-        "-",
-        "steps completed",
-    ));
-    c.push(col(
-        "failure_reason",
-        Kind::Str,
-        true,
-        "-",
-        "why the walk stopped: fmch_model FailureReason name",
-    ));
+    c.push(col("steps_survived", Kind::I64, true, "-", "steps completed"));
+    c.push(col("failure_reason", Kind::Str, true, "-", "why the walk stopped: fmch_model FailureReason name"));
     c.push(col(
         "failure_phase",
         Kind::Str,
@@ -380,41 +238,11 @@ pub fn survival_columns() -> Vec<Column> {
         "phase of the failed step: single_support_a, double_support, single_support_b",
     ));
     c.extend(state(true));
-    c.push(col(
-        "mean_speed",
-        Kind::F64,
-        true,
-        "m/s",
-        "CoM distance over time of the steps completed",
-    ));
-    c.push(col(
-        "speed_drift_per_step",
-        Kind::F64,
-        true,
-        "m/s",
-        "(final vx - initial vx) / steps_survived",
-    ));
-    c.push(col(
-        "rhs_evaluations",
-        Kind::I64,
-        true,
-        "-",
-        "right-hand-side evaluations of the integrator",
-    ));
-    c.push(col(
-        "integrator_steps",
-        Kind::I64,
-        true,
-        "-",
-        "accepted plus rejected integrator steps",
-    ));
-    c.push(col(
-        "error",
-        Kind::Str,
-        true,
-        "-",
-        "message for invalid_params or internal_error",
-    ));
+    c.push(col("mean_speed", Kind::F64, true, "m/s", "CoM distance over time of the steps completed"));
+    c.push(col("speed_drift_per_step", Kind::F64, true, "m/s", "(final vx - initial vx) / steps_survived"));
+    c.push(col("rhs_evaluations", Kind::I64, true, "-", "right-hand-side evaluations of the integrator"));
+    c.push(col("integrator_steps", Kind::I64, true, "-", "accepted plus rejected integrator steps"));
+    c.push(col("error", Kind::Str, true, "-", "message for invalid_params or internal_error"));
     c
 }
 
@@ -436,14 +264,7 @@ pub fn markdown_table(columns: &[Column]) -> String {
     let mut s = String::from("| column | type | unit | meaning |\n|---|---|---|---|\n");
     for c in columns {
         let null = if c.nullable { ", nullable" } else { "" };
-        s.push_str(&format!(
-            "| `{}` | {}{} | {} | {} |\n",
-            c.name,
-            c.kind.name(),
-            null,
-            c.unit,
-            c.doc
-        ));
+        s.push_str(&format!("| `{}` | {}{} | {} | {} |\n", c.name, c.kind.name(), null, c.unit, c.doc));
     }
     s
 }
@@ -476,21 +297,12 @@ impl TableBuilder {
                 Kind::Bool => Buf::Bool(Vec::new()),
             })
             .collect();
-        Self {
-            columns,
-            bufs,
-            cursor: 0,
-            rows: 0,
-            error: None,
-        }
+        Self { columns, bufs, cursor: 0, rows: 0, error: None }
     }
 
     fn mismatch(&mut self, what: &str) {
         if self.error.is_none() {
-            let name = self
-                .columns
-                .get(self.cursor)
-                .map_or("<past the end>", |c| c.name.as_str());
+            let name = self.columns.get(self.cursor).map_or("<past the end>", |c| c.name.as_str());
             self.error = Some(format!("row {}: column `{name}` given a {what}", self.rows));
         }
     }
@@ -534,12 +346,8 @@ impl TableBuilder {
     /// Ends the current row.
     pub fn end_row(&mut self) {
         if self.cursor != self.columns.len() && self.error.is_none() {
-            self.error = Some(format!(
-                "row {} has {} cells, the schema {}",
-                self.rows,
-                self.cursor,
-                self.columns.len()
-            ));
+            self.error =
+                Some(format!("row {} has {} cells, the schema {}", self.rows, self.cursor, self.columns.len()));
         }
         self.cursor = 0;
         self.rows += 1;
@@ -589,15 +397,8 @@ mod tests {
     #[test]
     fn every_column_is_documented_in_the_readme() {
         let doc = include_str!("../../../README.md");
-        for c in fixed_point_columns()
-            .iter()
-            .chain(survival_columns().iter())
-        {
-            assert!(
-                doc.contains(&format!("`{}`", c.name)),
-                "README.md lacks column `{}`",
-                c.name
-            );
+        for c in fixed_point_columns().iter().chain(survival_columns().iter()) {
+            assert!(doc.contains(&format!("`{}`", c.name)), "README.md lacks column `{}`", c.name);
         }
     }
 
@@ -614,10 +415,7 @@ mod tests {
         t.str(Some("x"));
         t.end_row();
         assert!(matches!(t.finish(), Err(SweepError::Internal(_))));
-        let mut t = TableBuilder::new(vec![
-            col("a", Kind::F64, false, "-", ""),
-            col("b", Kind::Bool, true, "-", ""),
-        ]);
+        let mut t = TableBuilder::new(vec![col("a", Kind::F64, false, "-", ""), col("b", Kind::Bool, true, "-", "")]);
         t.f64(1.0);
         t.bool(None);
         t.end_row();

@@ -41,11 +41,7 @@ fn scratch(name: &str) -> PathBuf {
 }
 
 fn opts(out: &Path, threads: usize) -> RunOptions {
-    RunOptions {
-        out: out.to_path_buf(),
-        threads: Some(threads),
-        ..Default::default()
-    }
+    RunOptions { out: out.to_path_buf(), threads: Some(threads), ..Default::default() }
 }
 
 /// File name -> bytes of every file in a result folder except manifests.
@@ -64,40 +60,21 @@ fn read(path: &Path) -> (Vec<RecordBatch>, BTreeMap<String, String>) {
         .metadata()
         .file_metadata()
         .key_value_metadata()
-        .map(|v| {
-            v.iter()
-                .map(|k| (k.key.clone(), k.value.clone().unwrap_or_default()))
-                .collect()
-        })
+        .map(|v| v.iter().map(|k| (k.key.clone(), k.value.clone().unwrap_or_default())).collect())
         .unwrap_or_default();
     (b.build().unwrap().map(|r| r.unwrap()).collect(), kv)
 }
 
 fn f64s(b: &RecordBatch, name: &str) -> Vec<f64> {
-    let a = b
-        .column_by_name(name)
-        .unwrap()
-        .as_any()
-        .downcast_ref::<Float64Array>()
-        .unwrap();
+    let a = b.column_by_name(name).unwrap().as_any().downcast_ref::<Float64Array>().unwrap();
     a.iter().map(|v| v.unwrap_or(f64::NAN)).collect()
 }
 fn i64s(b: &RecordBatch, name: &str) -> Vec<i64> {
-    let a = b
-        .column_by_name(name)
-        .unwrap()
-        .as_any()
-        .downcast_ref::<Int64Array>()
-        .unwrap();
+    let a = b.column_by_name(name).unwrap().as_any().downcast_ref::<Int64Array>().unwrap();
     a.iter().map(|v| v.unwrap_or(-1)).collect()
 }
 fn strs(b: &RecordBatch, name: &str) -> Vec<Option<String>> {
-    let a = b
-        .column_by_name(name)
-        .unwrap()
-        .as_any()
-        .downcast_ref::<StringArray>()
-        .unwrap();
+    let a = b.column_by_name(name).unwrap().as_any().downcast_ref::<StringArray>().unwrap();
     a.iter().map(|v| v.map(str::to_string)).collect()
 }
 
@@ -140,17 +117,8 @@ fn part_file_reads_back_with_schema_and_values() {
     assert_eq!(names[19], "speed");
     assert_eq!(names[20], "status");
     assert!(names.contains(&"speed_drift_per_step") && names.contains(&"failure_reason"));
-    assert_eq!(
-        b.schema()
-            .field_with_name("steps_survived")
-            .unwrap()
-            .data_type(),
-        &DataType::Int64
-    );
-    assert_eq!(
-        b.schema().field_with_name("speed").unwrap().metadata()["unit"],
-        "m/s"
-    );
+    assert_eq!(b.schema().field_with_name("steps_survived").unwrap().data_type(), &DataType::Int64);
+    assert_eq!(b.schema().field_with_name("speed").unwrap().metadata()["unit"], "m/s");
     // Chunks 0 and 1: the first line (fmch, mu = 0.3), speeds 0.9, 1.0, 1.1.
     assert_eq!(i64s(b, "point_id"), vec![0, 1, 2]);
     assert_eq!(i64s(b, "chunk_id"), vec![0, 0, 1]);
@@ -160,27 +128,14 @@ fn part_file_reads_back_with_schema_and_values() {
     assert_eq!(strs(b, "hip"), vec![Some("fmch".to_string()); 3]);
 
     // Values against an independent call of fmch_model::walk at point 1.
-    let p = Params {
-        mu: 0.3,
-        ..Default::default()
-    };
-    let z0 = SectionState {
-        vx: 1.0,
-        ..Default::default()
-    };
+    let p = Params { mu: 0.3, ..Default::default() };
+    let z0 = SectionState { vx: 1.0, ..Default::default() };
     let w = walk(&p, &SimOptions::default(), &z0, 3, &mut NoObserver).unwrap();
     assert_eq!(i64s(b, "steps_survived")[1], w.steps.len() as i64);
     assert_eq!(f64s(b, "vx")[1], w.last_state(&z0).vx);
     assert_eq!(i64s(b, "rhs_evaluations")[1], w.stats.rhs_evals as i64);
     let status = strs(b, "status")[1].clone().unwrap();
-    assert_eq!(
-        status,
-        if w.failure.is_none() {
-            "survived"
-        } else {
-            "failed"
-        }
-    );
+    assert_eq!(status, if w.failure.is_none() { "survived" } else { "failed" });
 
     // The last part: hip "none", mu = 0.34, the last speed.
     let (batches, _) = read(&dir.join("part-000006-000007.parquet"));
@@ -189,13 +144,9 @@ fn part_file_reads_back_with_schema_and_values() {
     assert_eq!(strs(b, "hip")[2].as_deref(), Some("none"));
     assert_eq!((f64s(b, "mu")[2], f64s(b, "speed")[2]), (0.34, 1.1));
     // A spec copy and a manifest listing every part.
-    assert_eq!(
-        std::fs::read_to_string(dir.join("_spec.toml")).unwrap(),
-        TINY
-    );
+    assert_eq!(std::fs::read_to_string(dir.join("_spec.toml")).unwrap(), TINY);
     let m: fmch_sweep::Manifest =
-        serde_json::from_str(&std::fs::read_to_string(dir.join("_manifest.json")).unwrap())
-            .unwrap();
+        serde_json::from_str(&std::fs::read_to_string(dir.join("_manifest.json")).unwrap()).unwrap();
     assert_eq!(m.parts.len(), 4);
     assert_eq!(m.parts.iter().map(|r| r.counts.points).sum::<u64>(), 12);
 }
@@ -220,10 +171,7 @@ fn union_of_shards_equals_a_single_run() {
     run(&spec, &opts(&single, 2), &NoProgress).unwrap();
     let mut points = 0;
     for index in 0..2 {
-        let o = RunOptions {
-            shard: Shard { index, count: 2 },
-            ..opts(&sharded, 1)
-        };
+        let o = RunOptions { shard: Shard { index, count: 2 }, ..opts(&sharded, 1) };
         let s = run(&spec, &o, &NoProgress).unwrap();
         points += s.counts.points;
     }
@@ -245,11 +193,7 @@ fn resume_after_lost_parts_and_leftover_temp_files() {
     let dir = broken.join("tiny");
     // As after a kill: a part lost before its rename, a truncated temporary file.
     std::fs::remove_file(dir.join("part-000002-000003.parquet")).unwrap();
-    std::fs::write(
-        dir.join(".part-000002-000003.parquet.tmp"),
-        b"PAR1 truncated",
-    )
-    .unwrap();
+    std::fs::write(dir.join(".part-000002-000003.parquet.tmp"), b"PAR1 truncated").unwrap();
     let s = run(&spec, &opts(&broken, 1), &NoProgress).unwrap();
     assert_eq!((s.computed, s.resumed, s.parts_written), (3, 9, 1));
     assert!(!dir.join(".part-000002-000003.parquet.tmp").exists());
@@ -267,23 +211,10 @@ fn changed_spec_is_refused_unless_fresh() {
     assert!(e.to_string().contains("--fresh"), "{e}");
     // A comment is not a change.
     let commented = Spec::parse("tiny.toml", &format!("# note\n{TINY}")).unwrap();
-    assert_eq!(
-        run(&commented, &opts(&out, 2), &NoProgress)
-            .unwrap()
-            .resumed,
-        12
-    );
+    assert_eq!(run(&commented, &opts(&out, 2), &NoProgress).unwrap().resumed, 12);
     // --fresh clears the old results (and only this tool's files).
     std::fs::write(out.join("tiny/notes.txt"), b"mine").unwrap();
-    let s = run(
-        &changed,
-        &RunOptions {
-            fresh: true,
-            ..opts(&out, 2)
-        },
-        &NoProgress,
-    )
-    .unwrap();
+    let s = run(&changed, &RunOptions { fresh: true, ..opts(&out, 2) }, &NoProgress).unwrap();
     assert_eq!((s.computed, s.resumed), (12, 0));
     assert!(out.join("tiny/notes.txt").exists());
     let (batches, kv) = read(&out.join("tiny/part-000000-000001.parquet"));
@@ -299,16 +230,7 @@ fn unwritable_output_folder_is_a_clear_error() {
     std::fs::write(&blocker, b"x").unwrap();
     let spec = Spec::parse("tiny.toml", TINY).unwrap();
     let e = run(&spec, &opts(&blocker, 1), &NoProgress).unwrap_err();
-    assert!(
-        matches!(
-            e,
-            SweepError::Io {
-                action: "create the output folder",
-                ..
-            }
-        ),
-        "{e}"
-    );
+    assert!(matches!(e, SweepError::Io { action: "create the output folder", .. }), "{e}");
     assert!(e.to_string().contains("not-a-folder"), "{e}");
 }
 
@@ -323,10 +245,8 @@ fn failed_part_write_leaves_no_partial_file() {
     let e = run(&spec, &opts(&out, 1), &NoProgress).unwrap_err();
     assert!(matches!(e, SweepError::Io { .. }), "{e}");
     assert!(e.to_string().contains("part-000002-000003.parquet"), "{e}");
-    let names: Vec<String> = std::fs::read_dir(&dir)
-        .unwrap()
-        .map(|e| e.unwrap().file_name().into_string().unwrap())
-        .collect();
+    let names: Vec<String> =
+        std::fs::read_dir(&dir).unwrap().map(|e| e.unwrap().file_name().into_string().unwrap()).collect();
     assert!(!names.iter().any(|n| n.ends_with(".tmp")), "{names:?}");
     // Every part file that exists is complete and readable.
     let written = parts(&dir);
@@ -341,15 +261,7 @@ fn shard_and_threads_options_are_checked() {
     assert!("2/2".parse::<Shard>().is_err());
     let spec = Spec::parse("tiny.toml", TINY).unwrap();
     let out = scratch("threads0");
-    let e = run(
-        &spec,
-        &RunOptions {
-            threads: Some(0),
-            ..opts(&out, 1)
-        },
-        &NoProgress,
-    )
-    .unwrap_err();
+    let e = run(&spec, &RunOptions { threads: Some(0), ..opts(&out, 1) }, &NoProgress).unwrap_err();
     assert!(e.to_string().contains("--threads"), "{e}");
 }
 
@@ -379,37 +291,15 @@ max_iter = 5
     let cols = fmch_sweep::table::fixed_point_columns();
     let schema = b.schema();
     let names: Vec<&str> = schema.fields().iter().map(|f| f.name().as_str()).collect();
-    assert_eq!(
-        names,
-        cols.iter().map(|c| c.name.as_str()).collect::<Vec<_>>()
-    );
-    for n in [
-        "mult1_re",
-        "mult5_im",
-        "trivial_re",
-        "max_nontrivial",
-        "step_length",
-        "hip_work_negative",
-    ] {
+    assert_eq!(names, cols.iter().map(|c| c.name.as_str()).collect::<Vec<_>>());
+    for n in ["mult1_re", "mult5_im", "trivial_re", "max_nontrivial", "step_length", "hip_work_negative"] {
         assert!(names.contains(&n), "{n}");
     }
-    let known = [
-        "converged",
-        "max_iterations",
-        "singular",
-        "step_failed",
-        "internal_error",
-        "invalid_params",
-    ];
+    let known = ["converged", "max_iterations", "singular", "step_failed", "internal_error", "invalid_params"];
     for st in strs(b, "status") {
         assert!(known.contains(&st.as_deref().unwrap()), "{st:?}");
     }
-    let stable = b
-        .column_by_name("stable")
-        .unwrap()
-        .as_any()
-        .downcast_ref::<BooleanArray>()
-        .unwrap();
+    let stable = b.column_by_name("stable").unwrap().as_any().downcast_ref::<BooleanArray>().unwrap();
     assert_eq!(stable.null_count(), 0);
     let status = strs(b, "status");
     assert_eq!(strs(b, "seed")[0].as_deref(), Some("paper"));
@@ -459,12 +349,7 @@ fn all_branches_reports_each_distinct_gait_of_a_point() {
     sorted.sort();
     sorted.dedup();
     assert_eq!(keys, sorted);
-    assert_eq!(
-        ids.iter()
-            .copied()
-            .collect::<std::collections::BTreeSet<_>>(),
-        (0..9).collect()
-    );
+    assert_eq!(ids.iter().copied().collect::<std::collections::BTreeSet<_>>(), (0..9).collect());
     // Point 7: two rows, the followed branch first, then the cold one.
     let rows: Vec<usize> = (0..ids.len()).filter(|&i| ids[i] == 7).collect();
     assert_eq!(rows.len(), 2);
@@ -475,17 +360,9 @@ fn all_branches_reports_each_distinct_gait_of_a_point() {
     assert_eq!(seed[r0].as_deref(), Some("neighbour"));
     assert_eq!(seed[r1].as_deref(), Some("paper"));
     let status = strs(b, "status");
-    assert!(
-        rows.iter()
-            .all(|&r| status[r].as_deref() == Some("converged"))
-    );
+    assert!(rows.iter().all(|&r| status[r].as_deref() == Some("converged")));
     let (dphi, vx) = (f64s(b, "dphi"), f64s(b, "vx"));
-    assert!(
-        (dphi[r0] - dphi[r1]).abs() > 0.1,
-        "{} {}",
-        dphi[r0],
-        dphi[r1]
-    );
+    assert!((dphi[r0] - dphi[r1]).abs() > 0.1, "{} {}", dphi[r0], dphi[r1]);
     assert_eq!((vx[r0], vx[r1]), (vx[r0], vx[r0]));
     // Every other point has one row whose n_gaits says 0 or 1 (a cold
     // solve that finds the followed gait again is not a second row).
@@ -496,11 +373,8 @@ fn all_branches_reports_each_distinct_gait_of_a_point() {
     }
     // The same line followed: one row per point, gait 0 identical to the
     // followed-branch row of "all".
-    let follow_spec = Spec::parse(
-        "two.toml",
-        &TWO_GAITS.replace("branches = \"all\"", "branches = \"follow\""),
-    )
-    .unwrap();
+    let follow_spec =
+        Spec::parse("two.toml", &TWO_GAITS.replace("branches = \"all\"", "branches = \"follow\"")).unwrap();
     let out_f = scratch("twogaits-follow");
     let sf = run(&follow_spec, &opts(&out_f, 1), &NoProgress).unwrap();
     assert_eq!(sf.counts.several_gaits, 0);
@@ -516,10 +390,8 @@ fn all_branches_reports_each_distinct_gait_of_a_point() {
 #[test]
 fn all_branches_table_does_not_depend_on_thread_count() {
     // Two lines (chunks of 5 and 4 points) in two parts.
-    let t = TWO_GAITS.replace(
-        "branches = \"all\"",
-        "branches = \"all\"\n[layout]\nchunk_size = 5\nchunks_per_part = 1",
-    );
+    let t =
+        TWO_GAITS.replace("branches = \"all\"", "branches = \"all\"\n[layout]\nchunk_size = 5\nchunks_per_part = 1");
     let spec = Spec::parse("two.toml", &t).unwrap();
     let (a, b) = (scratch("twogaits-t1"), scratch("twogaits-t2"));
     run(&spec, &opts(&a, 1), &NoProgress).unwrap();
