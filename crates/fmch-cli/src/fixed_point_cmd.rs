@@ -38,7 +38,7 @@ pub struct NewtonArgs {
     #[arg(long, default_value_t = 1e-9)]
     pub tol: f64,
     /// Newton iteration limit, 1 to 1000
-    #[arg(long, default_value_t = 30)]
+    #[arg(long, default_value_t = 20)]
     pub max_iter: usize,
     /// How DP is computed
     #[arg(long, value_enum, default_value_t = JacobianArg::Variational)]

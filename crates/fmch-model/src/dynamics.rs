@@ -45,6 +45,10 @@ pub struct Model {
     pub hip: HipController,
     /// Leg placement.
     pub leg: LegPlacement,
+    /// `1 / m`, 1/kg.
+    pub inv_m: f64,
+    /// `1 / J`, 1/(kg m^2).
+    pub inv_j: f64,
 }
 
 impl Model {
@@ -59,6 +63,8 @@ impl Model {
             k: p.leg_stiffness(),
             hip: p.hip_controller(),
             leg: p.leg_placement(),
+            inv_m: 1.0 / p.m,
+            inv_j: 1.0 / p.j,
         }
     }
 
@@ -93,8 +99,12 @@ impl Model {
         let theta = yh.atan2(dx);
         let psi = wrap_angle(theta - phi);
         let tau = self.hip.torque(f, l, psi);
-        let grf_x = f * dx / l + tau * yh / l2;
-        let grf_y = f * yh / l - tau * dx / l2;
+        // One division: a = F / l, b = tau / l^2.
+        let inv_l = S::cst(1.0) / l;
+        let a = f * inv_l;
+        let b = tau * inv_l * inv_l;
+        let grf_x = a * dx + b * yh;
+        let grf_y = a * yh - b * dx;
         Leg { l, f, theta, psi, tau, grf_x, grf_y }
     }
 
@@ -111,10 +121,10 @@ impl Model {
         self.rhs_with_legs(q, feet).0
     }
 
-    /// [`Model::rhs`] and the legs it computed (up to two; unused entries
-    /// are copies of the first), for event functions that need them.
+    /// [`Model::rhs`], the legs it computed (up to two; unused entries are
+    /// copies of the first) and the hip position, for event functions.
     #[inline]
-    pub fn rhs_with_legs<S: Scalar>(&self, q: &[S; 6], feet: &[S]) -> ([S; 6], [Leg<S>; 2]) {
+    pub fn rhs_with_legs<S: Scalar>(&self, q: &[S; 6], feet: &[S]) -> ([S; 6], [Leg<S>; 2], (S, S)) {
         let mut fx = S::cst(0.0);
         let mut fy = S::cst(0.0);
         let mut tau = S::cst(0.0);
@@ -135,10 +145,10 @@ impl Model {
         if feet.len() == 1 {
             legs[1] = legs[0];
         }
-        let ddx = fx.scale(1.0 / self.m);
-        let ddy = fy.scale(1.0 / self.m) - S::cst(self.g);
-        let ddphi = (tau + (fx * s - fy * c).scale(self.r_h)).scale(1.0 / self.j);
-        ([q[idx::VX], q[idx::VY], q[idx::DPHI], ddx, ddy, ddphi], legs)
+        let ddx = fx.scale(self.inv_m);
+        let ddy = fy.scale(self.inv_m) - S::cst(self.g);
+        let ddphi = (tau + (fx * s - fy * c).scale(self.r_h)).scale(self.inv_j);
+        ([q[idx::VX], q[idx::VY], q[idx::DPHI], ddx, ddy, ddphi], legs, (xh, yh))
     }
 
     /// Touchdown guard (eq. 6): the height of the swing foot,
@@ -146,6 +156,12 @@ impl Model {
     #[inline]
     pub fn swing_foot_height<S: Scalar>(&self, q: &[S; 6]) -> S {
         let (_, yh) = self.hip(q);
+        self.swing_foot_height_at(q, yh)
+    }
+
+    /// [`Model::swing_foot_height`] with the hip height `yh` already known.
+    #[inline]
+    pub fn swing_foot_height_at<S: Scalar>(&self, q: &[S; 6], yh: S) -> S {
         let (_, uy) = self.leg.direction(q[idx::VX], q[idx::VY]);
         yh + uy.scale(self.l0)
     }

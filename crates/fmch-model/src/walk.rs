@@ -395,15 +395,14 @@ impl Problem<6, 5> for PhaseProblem<'_> {
     #[inline]
     fn rhs_and_events(&self, _t: f64, q: &[f64; 6]) -> ([f64; 6], [f64; 5]) {
         let m = self.model;
-        let (f, legs) = match self.phase {
+        let (f, legs, (xh, yh)) = match self.phase {
             Phase::SingleSupportA => m.rhs_with_legs(q, &[self.foot_a]),
             Phase::DoubleSupport => m.rhs_with_legs(q, &[self.foot_a, self.foot_b]),
             Phase::SingleSupportB => m.rhs_with_legs(q, &[self.foot_b]),
         };
         let unload = |l: &Leg<f64>| if l.f < l.grf_y { l.f } else { l.grf_y };
-        let (xh, yh) = m.hip(q);
         let (primary, unloading) = match self.phase {
-            Phase::SingleSupportA => (m.swing_foot_height(q), unload(&legs[0])),
+            Phase::SingleSupportA => (m.swing_foot_height_at(q, yh), unload(&legs[0])),
             Phase::DoubleSupport => (unload(&legs[0]), unload(&legs[1])),
             Phase::SingleSupportB => (xh - self.foot_b, unload(&legs[0])),
         };

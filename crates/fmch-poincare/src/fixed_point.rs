@@ -15,7 +15,7 @@
 //! 5-unknown Newton, used when the symmetry is broken (`psi0 != 0`).
 //!
 //! Each Newton step is damped by a backtracking line search on the residual
-//! 2-norm (Armijo constant 1e-4, up to 12 halvings), which also backs off
+//! 2-norm (Armijo constant 1e-4, up to [`LINE_SEARCH_HALVINGS`] halvings), which also backs off
 //! when a trial state makes the step fail.
 
 use crate::linalg::{eigen, eigenvalues, solve_least_squares, solve_square};
@@ -36,6 +36,10 @@ pub enum Seed {
     /// family formulation.
     Neighbour(SectionState),
 }
+
+/// Backtracking halvings of a Newton step before the line search gives up
+/// (smallest step 1/256 of the full one).
+pub const LINE_SEARCH_HALVINGS: usize = 8;
 
 /// Whether the parameters make the model reversible, so that gaits come in a
 /// family parametrised by speed.
@@ -87,6 +91,9 @@ impl FixedPointOptions {
         }
         if self.probe_steps > 100_000 {
             return bad("probe_steps", self.probe_steps as f64, "in [0, 100000]");
+        }
+        if !(self.walk_rtol > 0.0 && self.walk_rtol <= 0.1) {
+            return bad("walk_rtol", self.walk_rtol, "in (0, 0.1]");
         }
         if !(self.stability_margin >= 0.0 && self.stability_margin < 1.0) {
             return bad("stability_margin", self.stability_margin, "in [0, 1)");
@@ -179,7 +186,7 @@ pub fn newton(map: &mut StepMap, z0: [f64; 5], formulation: Formulation, opts: &
         let mut alpha = 1.0;
         let mut accepted = None;
         let mut last_failure: Option<FailureReason> = None;
-        for _ in 0..12 {
+        for _ in 0..LINE_SEARCH_HALVINGS {
             let mut zt = z;
             for (k, &i) in idx.iter().enumerate() {
                 zt[i] += alpha * delta[k];
@@ -324,6 +331,10 @@ pub fn find_fixed_point(
         return Err(ParamError { field: "speed".into(), value: speed, expected: "in (0, 20) m/s".into() });
     }
     let mut map = StepMap::new(params, &opts.sim)?;
+    let mut walk_sim = opts.sim;
+    walk_sim.integrator.rtol = opts.walk_rtol.max(opts.sim.integrator.rtol);
+    walk_sim.integrator.atol = opts.walk_rtol.max(opts.sim.integrator.atol);
+    let mut walker = StepMap::new(params, &walk_sim)?;
     let formulation = match opts.mode {
         FixedPointMode::Family => Formulation::Family,
         FixedPointMode::Isolated => Formulation::Isolated,
@@ -344,7 +355,7 @@ pub fn find_fixed_point(
     // small basin) falls back to the seed itself. The walk is also the
     // start of the probe that documents a failed solve.
     let mut walked = Probe::new(seed_state);
-    walked.extend(&mut map, walk_steps);
+    walked.extend(&mut walker, walk_steps);
     let mut z = if walked.failure.is_some() { seed_state } else { walked.end };
     if formulation == Formulation::Family {
         z.vx = speed;
@@ -384,10 +395,10 @@ pub fn find_fixed_point(
         }
     }
     if out.status != NewtonStatus::Converged {
-        walked.extend(&mut map, opts.probe_steps.saturating_sub(walked.steps));
+        walked.extend(&mut walker, opts.probe_steps.saturating_sub(walked.steps));
         out.evidence = Some(walked.evidence());
     }
-    out.map_evaluations = map.evaluations + map.variational_evaluations;
-    out.rhs_evaluations = map.stats.rhs_evals;
+    out.map_evaluations = map.evaluations + map.variational_evaluations + walker.evaluations;
+    out.rhs_evaluations = map.stats.rhs_evals + walker.stats.rhs_evals;
     Ok(out)
 }

@@ -103,7 +103,8 @@ pub struct FixedPointOptions {
     /// Convergence when the largest component of `P(z) - z` is below this;
     /// default 1e-9.
     pub tol: f64,
-    /// Newton iteration limit; default 30.
+    /// Newton iteration limit; default 20 (a solve that converges does so
+    /// quadratically in a handful of iterations).
     pub max_iter: usize,
     /// Jacobian method; default variational.
     pub jacobian: JacobianMethod,
@@ -120,6 +121,10 @@ pub struct FixedPointOptions {
     /// Length of the probe walk from the seed that documents a failed
     /// solve (steps survived, speed drift); default 20.
     pub probe_steps: usize,
+    /// Relative (and absolute) tolerance of the seed and probe walks, which
+    /// only bring the seed near the gait and document failures; never
+    /// tighter than the solve's own. Default 1e-8.
+    pub walk_rtol: f64,
 }
 
 impl Default for FixedPointOptions {
@@ -130,13 +135,14 @@ impl Default for FixedPointOptions {
         Self {
             sim,
             tol: 1e-9,
-            max_iter: 30,
+            max_iter: 20,
             jacobian: JacobianMethod::Variational,
             fd_step: 1e-5,
             mode: FixedPointMode::Auto,
             seed_steps: 0,
             stability_margin: 1e-6,
             probe_steps: 20,
+            walk_rtol: 1e-8,
         }
     }
 }

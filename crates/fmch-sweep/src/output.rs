@@ -87,7 +87,10 @@ pub fn write_bytes_atomic(dir: &Path, name: &str, bytes: &[u8]) -> Result<(), Sw
 
 /// Writes one record batch as a Parquet file `dir/name`, atomically, with
 /// the key-value metadata `kv`.
-pub fn write_part_atomic(dir: &Path, name: &str, batch: &RecordBatch, kv: Vec<KeyValue>) -> Result<(), SweepError> {
+pub fn write_part_atomic(dir: &Path, name: &str, batches: &[RecordBatch], kv: Vec<KeyValue>) -> Result<(), SweepError> {
+    let Some(first) = batches.first() else {
+        return Err(SweepError::Internal(format!("part {name} has no rows")));
+    };
     atomic(dir, name, |f, tmp| {
         let pq =
             |e: parquet::errors::ParquetError| SweepError::Parquet { path: tmp.to_path_buf(), message: e.to_string() };
@@ -96,8 +99,10 @@ pub fn write_part_atomic(dir: &Path, name: &str, batch: &RecordBatch, kv: Vec<Ke
             .set_created_by(format!("fmch-sweep {TOOL_VERSION} (parquet-rs)"))
             .set_key_value_metadata(Some(kv))
             .build();
-        let mut w = ArrowWriter::try_new(f, batch.schema(), Some(props)).map_err(pq)?;
-        w.write(batch).map_err(pq)?;
+        let mut w = ArrowWriter::try_new(f, first.schema(), Some(props)).map_err(pq)?;
+        for batch in batches {
+            w.write(batch).map_err(pq)?;
+        }
         w.into_inner().map_err(pq)
     })
 }

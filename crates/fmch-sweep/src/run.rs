@@ -7,6 +7,7 @@ use crate::output::{self, Manifest, OwnFile, PartRecord, SPEC_COPY, Shard, TOOL_
 use crate::plan::Plan;
 use crate::spec::Spec;
 use crate::table::TableBuilder;
+use arrow_array::RecordBatch;
 use parquet::file::metadata::KeyValue;
 use rayon::prelude::*;
 use std::collections::{BTreeMap, HashSet};
@@ -127,14 +128,28 @@ fn part_metadata(plan: &Plan<'_>, p: u64) -> Vec<KeyValue> {
 /// Computes part `p` and writes its file; returns its record.
 fn run_part(plan: &Plan<'_>, dir: &Path, p: u64, progress: &dyn Progress) -> Result<PartRecord, SweepError> {
     let spec = plan.spec();
-    let mut table = TableBuilder::new(analysis::columns(&spec.analysis));
+    // The chunks of a part are computed in parallel too (a part is larger
+    // than a chunk, and parts differ in cost), then written in chunk order:
+    // the bytes do not depend on which thread finished first.
+    let chunks: Vec<u64> = plan.part_chunks(p).collect();
+    let results: Vec<Result<(RecordBatch, Counts), SweepError>> = chunks
+        .par_iter()
+        .map(|&c| {
+            let mut table = TableBuilder::new(analysis::columns(&spec.analysis));
+            let mut counts = Counts::default();
+            analysis::run_chunk(plan, c, &mut table, &mut counts, &|| progress.advance(1));
+            Ok((table.finish()?, counts))
+        })
+        .collect();
     let mut counts = Counts::default();
-    for c in plan.part_chunks(p) {
-        analysis::run_chunk(plan, c, &mut table, &mut counts, &|| progress.advance(1));
+    let mut batches = Vec::with_capacity(results.len());
+    for r in results {
+        let (batch, c) = r?;
+        counts.add(&c);
+        batches.push(batch);
     }
-    let batch = table.finish()?;
     let file = plan.part_file_name(p);
-    output::write_part_atomic(dir, &file, &batch, part_metadata(plan, p))?;
+    output::write_part_atomic(dir, &file, &batches, part_metadata(plan, p))?;
     Ok(PartRecord { part: p, file, counts })
 }
 
