@@ -71,15 +71,16 @@ impl Model {
     /// Hip position (eq. 1): `x_h = x - r_h cos phi`, `y_h = y - r_h sin phi`.
     #[inline]
     pub fn hip<S: Scalar>(&self, q: &[S; 6]) -> (S, S) {
-        let phi = q[idx::PHI];
-        (q[idx::X] - phi.cos().scale(self.r_h), q[idx::Y] - phi.sin().scale(self.r_h))
+        let (s, c) = q[idx::PHI].sin_cos();
+        (q[idx::X] - c.scale(self.r_h), q[idx::Y] - s.scale(self.r_h))
     }
 
     /// Hip velocity.
     #[inline]
     pub fn hip_velocity<S: Scalar>(&self, q: &[S; 6]) -> (S, S) {
-        let (phi, w) = (q[idx::PHI], q[idx::DPHI]);
-        (q[idx::VX] + (phi.sin() * w).scale(self.r_h), q[idx::VY] - (phi.cos() * w).scale(self.r_h))
+        let w = q[idx::DPHI];
+        let (s, c) = q[idx::PHI].sin_cos();
+        (q[idx::VX] + (s * w).scale(self.r_h), q[idx::VY] - (c * w).scale(self.r_h))
     }
 
     /// Everything about leg `i` with its foot at `(foot, 0)` (eq. 2, 5, 7–12).
@@ -90,7 +91,7 @@ impl Model {
     }
 
     /// [`Model::leg`] with the hip position `(xh, yh)` already known.
-    #[inline]
+    #[inline(always)]
     fn leg_at<S: Scalar>(&self, xh: S, yh: S, phi: S, foot: S) -> Leg<S> {
         let dx = xh - foot;
         let l2 = dx * dx + yh * yh;
@@ -118,37 +119,47 @@ impl Model {
     /// ```
     #[inline]
     pub fn rhs<S: Scalar>(&self, q: &[S; 6], feet: &[S]) -> [S; 6] {
-        self.rhs_with_legs(q, feet).0
+        self.field(q, feet, |_, _| {}).0
     }
 
     /// [`Model::rhs`], the legs it computed (up to two; unused entries are
     /// copies of the first) and the hip position, for event functions.
     #[inline]
     pub fn rhs_with_legs<S: Scalar>(&self, q: &[S; 6], feet: &[S]) -> ([S; 6], [Leg<S>; 2], (S, S)) {
+        let z = S::cst(0.0);
+        let mut legs = [Leg { l: z, f: z, theta: z, psi: z, tau: z, grf_x: z, grf_y: z }; 2];
+        let (f, hip) = self.field(q, feet, |k, leg| {
+            if k < 2 {
+                legs[k] = *leg;
+            }
+        });
+        if feet.len() == 1 {
+            legs[1] = legs[0];
+        }
+        (f, legs, hip)
+    }
+
+    /// The vector field, handing each leg to `on_leg`; always inlined so
+    /// that the plain field keeps nothing of the legs.
+    #[inline(always)]
+    fn field<S: Scalar, F: FnMut(usize, &Leg<S>)>(&self, q: &[S; 6], feet: &[S], mut on_leg: F) -> ([S; 6], (S, S)) {
         let mut fx = S::cst(0.0);
         let mut fy = S::cst(0.0);
         let mut tau = S::cst(0.0);
         let phi = q[idx::PHI];
-        let (s, c) = (phi.sin(), phi.cos());
+        let (s, c) = phi.sin_cos();
         let (xh, yh) = (q[idx::X] - c.scale(self.r_h), q[idx::Y] - s.scale(self.r_h));
-        let z = S::cst(0.0);
-        let mut legs = [Leg { l: z, f: z, theta: z, psi: z, tau: z, grf_x: z, grf_y: z }; 2];
         for (k, &foot) in feet.iter().enumerate() {
             let leg = self.leg_at(xh, yh, phi, foot);
             fx = fx + leg.grf_x;
             fy = fy + leg.grf_y;
             tau = tau + leg.tau;
-            if k < 2 {
-                legs[k] = leg;
-            }
-        }
-        if feet.len() == 1 {
-            legs[1] = legs[0];
+            on_leg(k, &leg);
         }
         let ddx = fx.scale(self.inv_m);
         let ddy = fy.scale(self.inv_m) - S::cst(self.g);
         let ddphi = (tau + (fx * s - fy * c).scale(self.r_h)).scale(self.inv_j);
-        ([q[idx::VX], q[idx::VY], q[idx::DPHI], ddx, ddy, ddphi], legs, (xh, yh))
+        ([q[idx::VX], q[idx::VY], q[idx::DPHI], ddx, ddy, ddphi], (xh, yh))
     }
 
     /// Touchdown guard (eq. 6): the height of the swing foot,

@@ -296,6 +296,42 @@ impl IntegratorOptions {
     }
 }
 
+/// `log2 x` for the step-size controller, to 1e-5 absolute: the exponent
+/// from the bits and a polynomial in the mantissa. A step-size factor
+/// needs no more, and the controller sits on the critical path of every
+/// step. Deterministic: plain IEEE arithmetic.
+#[inline]
+fn fast_log2(x: f64) -> f64 {
+    let bits = x.to_bits();
+    let exp = ((bits >> 52) & 0x7ff) as i64 - 1023;
+    let m = f64::from_bits((bits & 0x000f_ffff_ffff_ffff) | 0x3ff0_0000_0000_0000); // in [1, 2)
+    let t = m - 1.0;
+    // Least-squares degree-6 fit of log2(1 + t) on [0, 1] at Chebyshev
+    // nodes, p(0) = 0 exactly; max error 9e-6.
+    let p = t
+        * (1.442_683_251_938_520_6
+            + t * (-0.720_442_370_216_297_6
+                + t * (0.469_301_685_910_083_25
+                    + t * (-0.303_389_664_359_917_65
+                        + t * (0.146_433_611_444_560_63 + t * -0.034_595_209_977_773_09)))));
+    exp as f64 + p
+}
+
+/// `2^y` for the step-size controller, to 1e-6 relative.
+#[inline]
+fn fast_exp2(y: f64) -> f64 {
+    let y = y.clamp(-1000.0, 1000.0);
+    let k = y.floor();
+    let f = y - k; // in [0, 1)
+    // Least-squares degree-5 fit of 2^f on [0, 1), p(0) = 1 exactly; max
+    // relative error 2e-7.
+    let p = 1.0
+        + f * (0.693_147_577_469_276_7
+            + f * (0.240_206_874_048_200_8
+                + f * (0.055_658_664_213_100_07 + f * (0.009_196_802_063_373_035 + f * 0.001_789_665_033_963_551_8))));
+    p * f64::from_bits(((k as i64 + 1023) as u64) << 52)
+}
+
 /// A starting step size from the vector field alone (Hairer's `HINIT`).
 pub fn initial_step<const N: usize, const M: usize, P: Problem<N, M>>(
     p: &P,
@@ -372,9 +408,8 @@ where
         (None, Some(h)) if h > 0.0 && h.is_finite() => h.min(opts.h_max),
         _ => initial_step(p, t, &y, &k1, opts, stats),
     };
-    // ln of the previous accepted error (PI control), kept as a logarithm so
-    // that each step needs one ln and one exp instead of two powf.
-    let mut ln_facold: f64 = (1e-4f64).ln();
+    // log2 of the previous accepted error (PI control).
+    let mut log_facold: f64 = fast_log2(1e-4);
     let mut reject = false;
     let mut steps = 0usize;
     if t_end <= t {
@@ -472,9 +507,9 @@ where
                 h
             } else {
                 // err^EXPO1 / facold^BETA / SAFE, PI controller of DOPRI5.
-                let ln_err = err.max(1e-300).ln();
-                let fac = ((EXPO1 * ln_err - BETA * ln_facold).exp() / SAFE).clamp(1.0 / FAC_MAX, 1.0 / FAC_MIN);
-                ln_facold = ln_err.max((1e-4f64).ln());
+                let log_err = fast_log2(err.max(1e-300));
+                let fac = (fast_exp2(EXPO1 * log_err - BETA * log_facold) / SAFE).clamp(1.0 / FAC_MAX, 1.0 / FAC_MIN);
+                log_facold = log_err.max(fast_log2(1e-4));
                 let mut hn = h / fac;
                 if reject {
                     hn = hn.min(h);
@@ -754,6 +789,17 @@ mod tests {
             assert!((s.t - te).abs() < 1e-9, "bounce {k}: {} vs {te}", s.t);
             t = s.t;
             y = [s.y[0], -e * s.y[1]];
+        }
+    }
+
+    #[test]
+    fn fast_log2_and_exp2_are_good_enough_for_step_control() {
+        // Against libm over the range of error norms the controller sees.
+        for k in -400..=400 {
+            let x = 10f64.powf(k as f64 * 0.05);
+            assert!((fast_log2(x) - x.log2()).abs() < 2e-5, "log2 {x}");
+            let y = k as f64 * 0.1;
+            assert!((fast_exp2(y) / y.exp2() - 1.0).abs() < 1e-6, "exp2 {y}");
         }
     }
 

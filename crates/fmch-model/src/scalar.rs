@@ -23,6 +23,11 @@ pub trait Scalar:
     fn sin(self) -> Self;
     /// Cosine.
     fn cos(self) -> Self;
+    /// Sine and cosine together.
+    #[inline]
+    fn sin_cos(self) -> (Self, Self) {
+        (self.sin(), self.cos())
+    }
     /// Square root.
     fn sqrt(self) -> Self;
     /// `atan2(self, x)`, the angle of the vector `(x, self)`.
@@ -50,6 +55,10 @@ impl Scalar for f64 {
     #[inline]
     fn cos(self) -> Self {
         f64::cos(self)
+    }
+    #[inline]
+    fn sin_cos(self) -> (Self, Self) {
+        sin_cos_near_upright(self)
     }
     #[inline]
     fn sqrt(self) -> Self {
@@ -174,6 +183,11 @@ impl<const D: usize> Scalar for Dual<D> {
         self.chain(s, c)
     }
     #[inline]
+    fn sin_cos(self) -> (Self, Self) {
+        let (s, c) = sin_cos_near_upright(self.v);
+        (self.chain(s, c), self.chain(c, -s))
+    }
+    #[inline]
     fn cos(self) -> Self {
         let (s, c) = self.v.sin_cos();
         self.chain(c, -s)
@@ -203,9 +217,54 @@ impl<const D: usize> Scalar for Dual<D> {
     }
 }
 
+/// `(sin phi, cos phi)` for a trunk angle: near upright (`|phi - pi/2| <
+/// 1/8`, where a walking trunk spends its time) by the Taylor series of
+/// `cos u` and `sin u` in `u = phi - pi/2` (truncation below 1e-20
+/// relative, so the result is as accurate as `f64::sin_cos`, to within an
+/// ulp or two), elsewhere by `f64::sin_cos`. The vector field needs it at
+/// every evaluation, and the polynomial is about three times cheaper.
+#[inline]
+pub fn sin_cos_near_upright(phi: f64) -> (f64, f64) {
+    // pi/2 in two parts, so that u is exact to well below an ulp of u.
+    const PI_2_HI: f64 = std::f64::consts::FRAC_PI_2;
+    const PI_2_LO: f64 = 6.123_233_995_736_766e-17;
+    let u = (phi - PI_2_HI) - PI_2_LO;
+    if u.abs() >= 0.125 {
+        return phi.sin_cos();
+    }
+    let u2 = u * u;
+    let sin_u = u
+        * (1.0
+            + u2 * (-1.0 / 6.0
+                + u2 * (1.0 / 120.0 + u2 * (-1.0 / 5040.0 + u2 * (1.0 / 362_880.0 + u2 * (-1.0 / 39_916_800.0))))));
+    let cos_u = 1.0
+        + u2 * (-0.5
+            + u2 * (1.0 / 24.0
+                + u2 * (-1.0 / 720.0
+                    + u2 * (1.0 / 40_320.0 + u2 * (-1.0 / 3_628_800.0 + u2 * (1.0 / 479_001_600.0))))));
+    // sin(pi/2 + u) = cos u, cos(pi/2 + u) = -sin u.
+    (cos_u, -sin_u)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn fast_sin_cos_matches_libm() {
+        // Against the correctly rounded libm values, across the polynomial
+        // range and beyond it (where libm itself is used).
+        for k in -20_000..=20_000 {
+            let phi = std::f64::consts::FRAC_PI_2 + k as f64 * 1e-5;
+            let (s, c) = sin_cos_near_upright(phi);
+            let (s0, c0) = phi.sin_cos();
+            assert!((s - s0).abs() <= 2.0 * f64::EPSILON, "sin at {phi}");
+            // Relative to |cos| (which vanishes at upright), floor 1e-3.
+            assert!((c - c0).abs() <= 2.0 * f64::EPSILON * c0.abs().max(1e-3), "cos at {phi}: {c} vs {c0}");
+        }
+        let d = Dual::<1>::var(1.6, 0).sin_cos();
+        assert!((d.0.d[0] - 1.6f64.cos()).abs() < 1e-15 && (d.1.d[0] + 1.6f64.sin()).abs() < 1e-15);
+    }
 
     #[test]
     fn dual_derivatives_match_calculus() {
