@@ -1,6 +1,6 @@
 //! Points per second of the `fixed-points` analysis on the paper's box
 //! (Table II ranges: psi0 in {0, 0.05}, k_n in [10, 40], mu in [0.2, 0.4],
-//! c in [0.1, 0.5], speed in [0.5, 1.3]; 2000 grid points), on 1 and on 2
+//! c in [0.1, 0.5], speed in [0.5, 1.3]; 4000 grid points), on 1 and on 2
 //! threads, Parquet output included.
 //!
 //! `cargo bench -p fmch-sweep --bench sweep`
@@ -19,7 +19,7 @@ values = [0.0, 0.05]
 
 [[axis]]
 name = "k_n"
-linspace = { start = 10, stop = 40, num = 5 }
+linspace = { start = 10, stop = 40, num = 10 }
 
 [[axis]]
 name = "mu"
@@ -37,8 +37,8 @@ linspace = { start = 0.5, stop = 1.3, num = 10 }
 fn bench(c: &mut Criterion) {
     let spec = Spec::parse("bench-paper-box.toml", SPEC).expect("bench spec");
     let out = std::env::temp_dir().join(format!("fmch-sweep-bench-{}", std::process::id()));
-    let n = 2000u64;
-    let mut g = c.benchmark_group("sweep_fixed_points_paper_box_2000");
+    let n = 4000u64;
+    let mut g = c.benchmark_group("sweep_fixed_points_paper_box_4000");
     g.sample_size(10);
     g.throughput(Throughput::Elements(n));
     for threads in [1usize, 2] {

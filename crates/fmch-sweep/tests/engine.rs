@@ -82,7 +82,9 @@ fn strs(b: &RecordBatch, name: &str) -> Vec<Option<String>> {
 fn shipped_specs_are_valid() {
     let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("../..");
     let p = Spec::from_file(root.join("sweeps/paper-table2.toml")).unwrap();
-    assert_eq!(p.total_points(), 2700);
+    // 3 psi0 x 7 k_n x 9 mu x 9 c x 17 speeds, as its header says.
+    assert_eq!(p.total_points(), 28_917);
+    assert_eq!(fmch_sweep::Plan::new(&p).n_parts(), 69);
     let s = Spec::from_file(root.join("sweeps/stable-region.toml")).unwrap();
     // The counts stated in the spec's header comment.
     assert_eq!(s.total_points(), 1_123_564);
