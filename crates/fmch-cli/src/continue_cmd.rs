@@ -125,7 +125,7 @@ fn summary(c: &Continuation, wall: f64) -> String {
             x.between.0,
             x.between.1,
             x.kind.name(),
-            if x.destabilising_with_speed { "losing stability" } else { "gaining stability" }
+            if x.destabilising_with_speed { "leaving the unit circle" } else { "returning inside the unit circle" }
         );
     }
     for (target, why) in &c.ends {

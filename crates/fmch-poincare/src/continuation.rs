@@ -82,7 +82,8 @@ pub struct Crossing {
     pub between: (f64, f64),
     /// How it crosses.
     pub kind: CrossingKind,
-    /// True when the gait loses stability with increasing speed.
+    /// True when, with increasing speed, the number of nontrivial
+    /// multipliers outside the unit circle grows (one leaves it).
     pub destabilising_with_speed: bool,
 }
 
