@@ -559,11 +559,6 @@ fn locate<const N: usize, const M: usize, P: Problem<N, M>>(
     let before = g_a;
     let (mut a, mut fa) = (seg.t0, g_a);
     let (mut b, mut fb) = (seg.t_end, g_b);
-    if fb == 0.0 {
-        // Exactly on the surface at the step end: still search for an
-        // earlier zero only if the bracket says so (it does not: fa != 0).
-        // Fall through; the loop below shrinks [a, b] to the first zero.
-    }
     let mut side = 0i8;
     for _ in 0..200 {
         if (b - a).abs() <= tol {

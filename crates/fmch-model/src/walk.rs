@@ -826,9 +826,3 @@ pub fn walk<W: WalkObserver>(
     }
     Ok(out)
 }
-
-/// Convenience: the leg quantities of leg `i` at state `q`, or `None` when
-/// that leg is in the air.
-pub fn leg_state(model: &Model, feet: [Option<f64>; 2], i: usize, q: &[f64; 6]) -> Option<Leg<f64>> {
-    feet[i].map(|x| model.leg(q, x))
-}
