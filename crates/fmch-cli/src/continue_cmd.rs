@@ -1,7 +1,7 @@
 //! `fmch continue`: follow the gait family in speed, write one row per
 //! point to Parquet and plot the largest nontrivial multiplier against speed.
 
-use crate::args::ModelArgs;
+use crate::args::{ModelArgs, describe_param_error};
 use crate::error::user;
 use crate::fixed_point_cmd::NewtonArgs;
 use crate::output::{check_output_path, print_stdout, write_atomically, write_batch_parquet};
@@ -72,15 +72,8 @@ pub fn run(args: ContinueArgs) -> anyhow::Result<()> {
         ..Default::default()
     };
     let t0 = std::time::Instant::now();
-    let c = continue_in_speed(&params, args.from, &args.to, &opts).map_err(|e| {
-        user(format!(
-            "invalid value `{}` = {}: must be {} (set by --{})",
-            e.field,
-            e.value,
-            e.expected.trim_start_matches("must be "),
-            e.field.replace('_', "-")
-        ))
-    })?;
+    let c = continue_in_speed(&params, args.from, &args.to, &opts)
+        .map_err(|e| user(describe_param_error("value", &e, &format!("--{}", e.field.replace('_', "-")))))?;
     let wall = t0.elapsed().as_secs_f64();
     print_stdout(&summary(&c, wall));
     let meta = vec![

@@ -1,7 +1,7 @@
 //! `fmch fixed-point`: find the periodic gait of one parameter set at a
 //! section speed, with its Floquet multipliers, and print it (text or JSON).
 
-use crate::args::{InitialArgs, ModelArgs};
+use crate::args::{InitialArgs, ModelArgs, describe_param_error};
 use crate::error::user;
 use crate::output::print_stdout;
 use clap::{Args, ValueEnum};
@@ -104,15 +104,8 @@ pub fn run(args: FixedPointArgs) -> anyhow::Result<()> {
     let seed =
         if z0 == (SectionState { vx: speed, ..SectionState::default() }) { Seed::Paper } else { Seed::State(z0) };
     let t0 = std::time::Instant::now();
-    let fp = find_fixed_point(&params, speed, &seed, &opts).map_err(|e| {
-        let flag = format!("--{}", e.field.replace('_', "-"));
-        user(format!(
-            "invalid value `{}` = {}: must be {} (set by {flag})",
-            e.field,
-            e.value,
-            e.expected.trim_start_matches("must be ")
-        ))
-    })?;
+    let fp = find_fixed_point(&params, speed, &seed, &opts)
+        .map_err(|e| user(describe_param_error("value", &e, &format!("--{}", e.field.replace('_', "-")))))?;
     let wall = t0.elapsed().as_secs_f64();
     if args.json {
         print_stdout(&format!("{}\n", serde_json::to_string_pretty(&json(&fp, speed, wall))?));

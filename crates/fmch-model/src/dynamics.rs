@@ -199,8 +199,7 @@ impl Model {
     /// reaches zero (MODEL.md, takeoff rule).
     #[inline]
     pub fn unloading<S: Scalar>(&self, q: &[S; 6], foot: S) -> S {
-        let leg = self.leg(q, foot);
-        if leg.f < leg.grf_y { leg.f } else { leg.grf_y }
+        self.leg(q, foot).unloading()
     }
 
     /// Total mechanical energy, J: kinetic, gravitational and the elastic
@@ -246,6 +245,15 @@ pub struct Leg<S> {
     pub grf_x: S,
     /// Vertical ground reaction force, N (eq. 5).
     pub grf_y: S,
+}
+
+impl<S: Scalar> Leg<S> {
+    /// The unloading guard `min(F, GRF_y)` of this leg (MODEL.md, takeoff
+    /// rule): it leaves the ground where this reaches zero.
+    #[inline]
+    pub fn unloading(&self) -> S {
+        if self.f < self.grf_y { self.f } else { self.grf_y }
+    }
 }
 
 /// Wraps an angle to (-pi, pi].

@@ -15,7 +15,7 @@
 //!
 //! Anything else that ends a step is a [`FailureReason`], returned as data.
 
-use crate::dynamics::{Leg, Model, idx};
+use crate::dynamics::{Model, idx};
 use crate::integrator::{Direction, IntegratorError, IntegratorOptions, Problem, Segment, Stats, Stop, integrate};
 use crate::params::{ParamError, Params};
 use serde::{Deserialize, Serialize};
@@ -344,6 +344,19 @@ impl PhaseProblem<'_> {
         }
     }
 
+    /// Trunk-range guard: `trunk_max - |phi - pi/2|`.
+    #[inline]
+    fn trunk_guard(&self, q: &[f64; 6]) -> f64 {
+        self.limits.trunk_max - (q[idx::PHI] - FRAC_PI_2).abs()
+    }
+
+    /// The five event values from the phase's primary and unloading guards
+    /// and the hip height (fall, trunk range, stall follow from the state).
+    #[inline]
+    fn guards(&self, primary: f64, unloading: f64, yh: f64, q: &[f64; 6]) -> [f64; 5] {
+        [primary, unloading, yh - self.limits.y_h_min, self.trunk_guard(q), q[idx::VX]]
+    }
+
     /// The feet in contact, `[A, B]`.
     pub fn feet(&self) -> [Option<f64>; 2] {
         match self.phase {
@@ -380,14 +393,14 @@ impl Problem<6, 5> for PhaseProblem<'_> {
             Phase::SingleSupportA => m.unloading(q, self.foot_a),
             _ => m.unloading(q, self.foot_b),
         };
-        [primary, unload, yh - self.limits.y_h_min, self.limits.trunk_max - (q[idx::PHI] - FRAC_PI_2).abs(), q[idx::VX]]
+        self.guards(primary, unload, yh, q)
     }
     #[inline]
     fn event(&self, k: usize, t: f64, q: &[f64; 6]) -> f64 {
         match k {
             EV_PRIMARY => self.primary_guard(q, self.foot_b),
             EV_FELL => self.model.hip(q).1 - self.limits.y_h_min,
-            EV_TRUNK => self.limits.trunk_max - (q[idx::PHI] - FRAC_PI_2).abs(),
+            EV_TRUNK => self.trunk_guard(q),
             EV_STALL => q[idx::VX],
             _ => self.events(t, q)[k],
         }
@@ -400,20 +413,12 @@ impl Problem<6, 5> for PhaseProblem<'_> {
             Phase::DoubleSupport => m.rhs_with_legs(q, &[self.foot_a, self.foot_b]),
             Phase::SingleSupportB => m.rhs_with_legs(q, &[self.foot_b]),
         };
-        let unload = |l: &Leg<f64>| if l.f < l.grf_y { l.f } else { l.grf_y };
         let (primary, unloading) = match self.phase {
-            Phase::SingleSupportA => (m.swing_foot_height_at(q, yh), unload(&legs[0])),
-            Phase::DoubleSupport => (unload(&legs[0]), unload(&legs[1])),
-            Phase::SingleSupportB => (xh - self.foot_b, unload(&legs[0])),
+            Phase::SingleSupportA => (m.swing_foot_height_at(q, yh), legs[0].unloading()),
+            Phase::DoubleSupport => (legs[0].unloading(), legs[1].unloading()),
+            Phase::SingleSupportB => (xh - self.foot_b, legs[0].unloading()),
         };
-        let g = [
-            primary,
-            unloading,
-            yh - self.limits.y_h_min,
-            self.limits.trunk_max - (q[idx::PHI] - FRAC_PI_2).abs(),
-            q[idx::VX],
-        ];
-        (f, g)
+        (f, self.guards(primary, unloading, yh, q))
     }
     fn directions(&self) -> [Direction; 5] {
         let primary = match self.phase {

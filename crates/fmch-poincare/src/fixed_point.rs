@@ -59,6 +59,13 @@ fn unknowns(f: Formulation) -> &'static [usize] {
     }
 }
 
+/// The columns of the family unknowns `(y_h, y', phi, phi')` of `DP - I`
+/// (5 x 4).
+fn family_matrix(dp: &[[f64; 5]; 5]) -> [[f64; 4]; 5] {
+    let idx = unknowns(Formulation::Family);
+    std::array::from_fn(|i| std::array::from_fn(|k| dp[i][idx[k]] - if i == idx[k] { 1.0 } else { 0.0 }))
+}
+
 fn norm2(r: &[f64; 5]) -> f64 {
     r.iter().map(|x| x * x).sum::<f64>().sqrt()
 }
@@ -166,12 +173,7 @@ pub fn newton(map: &mut StepMap, z0: [f64; 5], formulation: Formulation, opts: &
         };
         let neg_r: [f64; 5] = std::array::from_fn(|i| -r[i]);
         let delta: Option<Vec<f64>> = match formulation {
-            Formulation::Family => {
-                let a: [[f64; 4]; 5] = std::array::from_fn(|i| {
-                    std::array::from_fn(|k| dp[i][idx[k]] - if i == idx[k] { 1.0 } else { 0.0 })
-                });
-                solve_least_squares(&a, &neg_r).map(|d| d.to_vec())
-            }
+            Formulation::Family => solve_least_squares(&family_matrix(&dp), &neg_r).map(|d| d.to_vec()),
             Formulation::Isolated => {
                 let a: [[f64; 5]; 5] =
                     std::array::from_fn(|i| std::array::from_fn(|j| dp[i][j] - if i == j { 1.0 } else { 0.0 }));
@@ -227,10 +229,8 @@ pub fn newton(map: &mut StepMap, z0: [f64; 5], formulation: Formulation, opts: &
 /// least-squares solution of `(DP - I)[:, u] t_u = -(DP - I)[:, vx]`.
 pub fn family_tangent(dp: &[[f64; 5]; 5]) -> Option<[f64; 5]> {
     let idx = unknowns(Formulation::Family);
-    let a: [[f64; 4]; 5] =
-        std::array::from_fn(|i| std::array::from_fn(|k| dp[i][idx[k]] - if i == idx[k] { 1.0 } else { 0.0 }));
     let b: [f64; 5] = std::array::from_fn(|i| -(dp[i][1] - if i == 1 { 1.0 } else { 0.0 }));
-    let tu = solve_least_squares(&a, &b)?;
+    let tu = solve_least_squares(&family_matrix(dp), &b)?;
     let mut t = [0.0; 5];
     t[1] = 1.0;
     for (k, &i) in idx.iter().enumerate() {
