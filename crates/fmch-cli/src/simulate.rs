@@ -123,6 +123,8 @@ pub fn describe_failure(r: FailureReason) -> &'static str {
         FailureReason::MidStanceInDoubleSupport => "the hip passed the leading foot before the trailing leg took off",
         FailureReason::InvalidState => "the section state is not finite",
         FailureReason::IntegratorFailure => "the integrator gave up",
+        FailureReason::NonFinite => "the state or the vector field became NaN or infinite",
+        FailureReason::Grazing => "an event is grazing: the step map's Jacobian is unbounded there",
     }
 }
 

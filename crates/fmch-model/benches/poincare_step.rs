@@ -1,5 +1,6 @@
 //! One Poincaré-step evaluation (mid-stance to mid-stance) of the paper's
-//! Table II gait at three tolerances, with the right-hand-side count per step.
+//! Table II gait at three tolerances, with the right-hand-side count per step,
+//! started from the previous step's step size (warm) and from none (cold).
 //!
 //! `cargo bench -p fmch-model --bench poincare_step`
 
@@ -32,6 +33,27 @@ fn bench(c: &mut Criterion) {
         });
     }
     group.finish();
+
+    // The same step with no hint: the first trial step size from the
+    // vector field at z alone, as `fmch_poincare::StepMap` evaluates it (a
+    // pure function of z, no history).
+    let mut cold = c.benchmark_group("poincare_step_table2_cold");
+    for rtol in [1e-6, 1e-8, 1e-10] {
+        let opts = SimOptions::with_rtol(rtol);
+        let mut stats = Stats::default();
+        step(&model, &opts, &z, None, &mut stats, &mut NoObserver).expect("Table II step");
+        eprintln!(
+            "cold, rtol {rtol:e}: {} rhs evaluations, {} accepted + {} rejected steps, {} event evaluations per step",
+            stats.rhs_evals, stats.accepted, stats.rejected, stats.event_evals
+        );
+        cold.bench_with_input(BenchmarkId::from_parameter(format!("{rtol:e}")), &opts, |b, o| {
+            b.iter(|| {
+                let mut st = Stats::default();
+                black_box(step(&model, o, black_box(&z), None, &mut st, &mut NoObserver)).ok()
+            })
+        });
+    }
+    cold.finish();
 
     // The vector field alone, single and double support.
     let q = SectionState::default().to_q(params.r_h, 0.0);

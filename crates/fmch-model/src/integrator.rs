@@ -19,7 +19,25 @@
 //!   of the step ends the integration; the returned point lies on the far
 //!   side of the crossing (or on it), so an event whose function is exactly
 //!   zero at the start of the next phase cannot fire again at once: a
-//!   crossing needs a strictly signed value before it.
+//!   crossing needs a strictly signed value before it;
+//! * an event function that dips across zero and back inside one step (a
+//!   near-grazing touchdown) has the same sign at both step ends. A guard
+//!   whose smaller end value `|g|` is within [`DIP_SAFETY`] times the dip a
+//!   parabola through its last three accepted values allows inside the step
+//!   (`|g''| h^2 / 8`, from their second divided difference) is also
+//!   sampled at the step's midpoint on the dense output; when the parabola
+//!   through start, midpoint and end has its extremum inside the step on the
+//!   crossing side (or near it), the extremum is searched for on the dense
+//!   output and, when it lies past zero, the first crossing is located in
+//!   the bracket from the step start (see [`find_dip`]). The first step of a
+//!   call, which has no history, is always sampled. Far from zero this costs
+//!   a few multiplications per event and step; a sampled step costs one
+//!   evaluation of the event functions;
+//! * a right-hand side that is NaN or infinite makes the step fail; the step
+//!   is retried smaller (the NaN may come from a trial step that left the
+//!   field's domain), and if it is still non-finite when the step falls
+//!   below `h_min` the error is [`IntegratorError::NonFinite`], not
+//!   [`IntegratorError::StepSizeTooSmall`].
 //!
 //! All events are terminal: the caller decides what happens next (a phase
 //! change in the walking model, a bounce in a test).
@@ -48,7 +66,29 @@ impl Direction {
     fn is_past(before: f64, g: f64) -> bool {
         if before < 0.0 { g >= 0.0 } else { g <= 0.0 }
     }
+    /// The sign `s` such that a crossing in this direction from `before`
+    /// is `s g` going from positive to non-positive; 0 when no crossing can
+    /// start from `before` (it is zero, or on the wrong side).
+    #[inline]
+    fn orientation(self, before: f64) -> f64 {
+        match self {
+            Direction::Falling if before > 0.0 => 1.0,
+            Direction::Rising if before < 0.0 => -1.0,
+            Direction::Either if before > 0.0 => 1.0,
+            Direction::Either if before < 0.0 => -1.0,
+            _ => 0.0,
+        }
+    }
 }
+
+/// Safety factor of the in-step dip test: a guard is sampled inside a step
+/// when its smaller end value (oriented towards the crossing) is below
+/// `DIP_SAFETY * |g''| h^2 / 8`, the largest dip below the chord of a
+/// parabola with the estimated curvature. 4 allows the curvature to vary by
+/// a factor of 4 across the three-point stencil before a dip can be
+/// missed; it is small enough that in the walking model only the steps
+/// next to an event (and the first step of each phase) are sampled.
+pub const DIP_SAFETY: f64 = 4.0;
 
 /// An initial-value problem with `N` states and `M` event functions.
 pub trait Problem<const N: usize, const M: usize> {
@@ -157,7 +197,8 @@ pub enum IntegratorError {
         /// Steps taken.
         steps: usize,
     },
-    /// The right-hand side or the state became NaN or infinite.
+    /// The right-hand side or the state became NaN or infinite (and stayed
+    /// so for every trial step down to `h_min`).
     #[error("non-finite state at t = {t} s")]
     NonFinite {
         /// Time reached, s.
@@ -411,6 +452,11 @@ where
     // log2 of the previous accepted error (PI control).
     let mut log_facold: f64 = fast_log2(1e-4);
     let mut reject = false;
+    // Whether the last rejection was for a non-finite value.
+    let mut nonfinite_reject = false;
+    // The event values and time at the start of the previous accepted step
+    // (for the curvature estimate of the in-step dip test).
+    let mut hist: Option<(f64, [f64; M])> = None;
     let mut steps = 0usize;
     if t_end <= t {
         return Ok(Stop { t, y, event: None, h_next: h });
@@ -425,7 +471,11 @@ where
             last = true;
         }
         if opts.fixed_step.is_none() && h < opts.h_min && !last {
-            return Err(IntegratorError::StepSizeTooSmall { t, h });
+            return Err(if nonfinite_reject {
+                IntegratorError::NonFinite { t }
+            } else {
+                IntegratorError::StepSizeTooSmall { t, h }
+            });
         }
         steps += 1;
         // The six new stages.
@@ -492,14 +542,32 @@ where
             let mut seg = Segment { t0: t, h, t_end: t_new, rcont };
             stats.event_evals += 1;
 
-            // Earliest event crossed in this step.
+            // Earliest event crossed in this step: a sign change between the
+            // step ends, or a dip across zero and back inside the step.
             let mut first: Option<(usize, f64)> = None;
+            let mut g_mid: Option<[f64; M]> = None;
             for k in 0..M {
-                if dirs[k].crossed(g_prev[k], g_new[k]) {
-                    let tk = locate(p, &seg, k, g_prev[k], g_new[k], opts.event_tol, stats);
-                    if first.is_none_or(|(_, tf)| tk < tf) {
-                        first = Some((k, tk));
+                let tk = if dirs[k].crossed(g_prev[k], g_new[k]) {
+                    Some(locate(p, &seg, k, (t, g_prev[k]), (t_new, g_new[k]), g_prev[k], opts.event_tol, stats))
+                } else {
+                    let s = dirs[k].orientation(g_prev[k]);
+                    if s != 0.0
+                        && may_dip(s, hist.as_ref().map(|(ta, ga)| (*ta, ga[k])), (t, g_prev[k]), (t_new, g_new[k]))
+                    {
+                        let gm = *g_mid.get_or_insert_with(|| {
+                            let tm = 0.5 * (t + t_new);
+                            stats.event_evals += 1;
+                            p.events(tm, &seg.eval(tm))
+                        });
+                        find_dip(p, &seg, k, s, [g_prev[k], gm[k], g_new[k]], opts.event_tol, stats)
+                    } else {
+                        None
                     }
+                };
+                if let Some(tk) = tk
+                    && first.is_none_or(|(_, tf)| tk < tf)
+                {
+                    first = Some((k, tk));
                 }
             }
             // Next step size from the PI controller.
@@ -524,6 +592,7 @@ where
                 return Ok(Stop { t: tk, y: yk, event: Some(k), h_next: h_next.max(opts.h_min * 10.0) });
             }
             observe(&seg);
+            hist = Some((t, g_prev));
             t = t_new;
             y = y_new;
             k1 = k7;
@@ -536,29 +605,38 @@ where
             // Rejected: shrink and retry.
             stats.rejected += 1;
             reject = true;
+            nonfinite_reject = !finite;
             let shrink = if err.is_finite() { (err.powf(EXPO1) / SAFE).min(1.0 / FAC_MIN) } else { 1.0 / FAC_MIN };
             h /= shrink;
             if h < opts.h_min {
-                return Err(IntegratorError::StepSizeTooSmall { t, h });
+                return Err(if nonfinite_reject {
+                    IntegratorError::NonFinite { t }
+                } else {
+                    IntegratorError::StepSizeTooSmall { t, h }
+                });
             }
         }
     }
 }
 
-/// Locates the crossing of event `k` inside `seg` by the Illinois method,
-/// returning a time on the far side of (or at) the crossing.
+/// Locates the crossing of event `k` in the bracket `[a, b]` of `seg` by the
+/// Illinois method, returning a time on the far side of (or at) the
+/// crossing. `before` is the value the crossing starts from (`g(a)`, on the
+/// near side; `g(b)` is past it).
+// The bracket's two ends and the near-side value are distinct inputs.
+#[allow(clippy::too_many_arguments)]
 fn locate<const N: usize, const M: usize, P: Problem<N, M>>(
     p: &P,
     seg: &Segment<N>,
     k: usize,
-    g_a: f64,
-    g_b: f64,
+    (a0, g_a): (f64, f64),
+    (b0, g_b): (f64, f64),
+    before: f64,
     tol: f64,
     stats: &mut Stats,
 ) -> f64 {
-    let before = g_a;
-    let (mut a, mut fa) = (seg.t0, g_a);
-    let (mut b, mut fb) = (seg.t_end, g_b);
+    let (mut a, mut fa) = (a0, g_a);
+    let (mut b, mut fb) = (b0, g_b);
     let mut side = 0i8;
     for _ in 0..200 {
         if (b - a).abs() <= tol {
@@ -590,6 +668,113 @@ fn locate<const N: usize, const M: usize, P: Problem<N, M>>(
         }
     }
     b
+}
+
+/// The cheap screen of the in-step dip test: may the oriented guard
+/// `u = s g`, positive at both ends of the step `[t0, t1]`, dip to zero
+/// inside it? `prev` is the guard at the start of the previous accepted step
+/// (`None` in the first step of a call: always sampled).
+#[inline]
+fn may_dip(s: f64, prev: Option<(f64, f64)>, (t0, g0): (f64, f64), (t1, g1): (f64, f64)) -> bool {
+    let (u0, u1) = (s * g0, s * g1);
+    // The end-sign test has already handled u1 <= 0 (a crossing) and u0 <= 0
+    // gives orientation 0; NaN guards are not screened.
+    if !(u0 > 0.0 && u1 > 0.0) {
+        return false;
+    }
+    let Some((ta, ga)) = prev else { return true };
+    let ua = s * ga;
+    let (h0, h1) = (t0 - ta, t1 - t0);
+    // min(u0, u1) <= DIP_SAFETY |u''| h1^2 / 8 with the second divided
+    // difference u'' = 2 ((u1 - u0)/h1 - (u0 - ua)/h0) / (h0 + h1),
+    // multiplied through by 4 h0 (h0 + h1) > 0 to keep divisions off the
+    // hot path.
+    4.0 * u0.min(u1) * h0 * (h0 + h1) <= DIP_SAFETY * h1 * ((u1 - u0) * h0 - (u0 - ua) * h1).abs()
+}
+
+/// The in-step dip test proper, on the dense output of `seg` (from `t0` to
+/// `t_end`): `g3` holds event `k` at the start, midpoint and end, all on the
+/// near side (oriented by `s`, `s g > 0`) except possibly the midpoint.
+/// Returns the time of the first crossing when the guard crosses zero
+/// inside the step, on the far side of (or at) it.
+///
+/// The extremum of `u = s g` is searched by successive parabolic
+/// interpolation through the best three points. It stops with no crossing
+/// when the parabola's minimum `p` is positive and larger than the dip it
+/// predicts below the best sample (`u_best - p < p`: the model would have
+/// to be wrong by more than 100% to reach zero); with a crossing as soon as
+/// a sample is past zero, which brackets the first root with the latest
+/// sample before it.
+fn find_dip<const N: usize, const M: usize, P: Problem<N, M>>(
+    p: &P,
+    seg: &Segment<N>,
+    k: usize,
+    s: f64,
+    g3: [f64; 3],
+    tol: f64,
+    stats: &mut Stats,
+) -> Option<f64> {
+    let before = g3[0];
+    let (t0, t1) = (seg.t0, seg.t_end);
+    let tm = 0.5 * (t0 + t1);
+    // Points (t, u) sorted by time: a < b < c with u(b) <= u(a), u(c) once
+    // the minimum is bracketed.
+    let (mut a, mut b, mut c) = ((t0, s * g3[0]), (tm, s * g3[1]), (t1, s * g3[2]));
+    if !b.1.is_finite() {
+        return None;
+    }
+    if b.1 <= 0.0 {
+        return Some(locate(p, seg, k, (t0, g3[0]), (tm, g3[1]), before, tol, stats));
+    }
+    for _ in 0..40 {
+        // The parabola through a, b, c: u(b) + beta (t - b) + gamma (t - b)^2.
+        let (xa, xc) = (a.0 - b.0, c.0 - b.0);
+        let (ra, rc) = ((a.1 - b.1) / xa, (c.1 - b.1) / xc);
+        let gamma = (ra - rc) / (xa - xc);
+        let beta = ra - gamma * xa;
+        // Concave or flat: no minimum to look for.
+        if gamma.is_nan() || gamma <= 0.0 {
+            return None;
+        }
+        let tv = b.0 - 0.5 * beta / gamma;
+        if !(tv > a.0 && tv < c.0) {
+            return None;
+        }
+        let pmin = b.1 - 0.25 * beta * beta / gamma;
+        let best = a.1.min(b.1).min(c.1);
+        if pmin > 0.0 && best - pmin < pmin {
+            return None;
+        }
+        if (c.0 - a.0) <= tol || (tv - b.0).abs() <= 0.5 * tol {
+            return None;
+        }
+        let gv = p.event(k, tv, &seg.eval(tv));
+        stats.event_evals += 1;
+        let uv = s * gv;
+        if !uv.is_finite() {
+            return None;
+        }
+        if uv <= 0.0 {
+            // The latest sample before tv is on the near side.
+            let left = if b.0 < tv { b } else { a };
+            return Some(locate(p, seg, k, (left.0, s * left.1), (tv, gv), before, tol, stats));
+        }
+        // Keep the minimum bracketed.
+        if tv < b.0 {
+            if uv <= b.1 {
+                c = b;
+                b = (tv, uv);
+            } else {
+                a = (tv, uv);
+            }
+        } else if uv <= b.1 {
+            a = b;
+            b = (tv, uv);
+        } else {
+            c = (tv, uv);
+        }
+    }
+    None
 }
 
 #[cfg(test)]
@@ -805,6 +990,124 @@ mod tests {
         assert!(err.to_string().contains("rtol"));
         let opts = IntegratorOptions { h_min: 1.0, h_max: 0.1, ..Default::default() };
         assert!(opts.validate().unwrap_err().to_string().contains("h_min"));
+    }
+
+    /// Uniform motion `y = t` with the guard `g = (y - a)^2 - eps`, whose
+    /// roots `a -+ sqrt(eps)` are close together: `g` dips below zero and
+    /// back inside one step when the steps are large.
+    struct Dip {
+        a: f64,
+        eps: f64,
+        dir: Direction,
+    }
+    impl Problem<1, 1> for Dip {
+        fn rhs(&self, _t: f64, _y: &[f64; 1]) -> [f64; 1] {
+            [1.0]
+        }
+        fn events(&self, _t: f64, y: &[f64; 1]) -> [f64; 1] {
+            let g = (y[0] - self.a).powi(2) - self.eps;
+            [if self.dir == Direction::Rising { -g } else { g }]
+        }
+        fn directions(&self) -> [Direction; 1] {
+            [self.dir]
+        }
+    }
+
+    #[test]
+    fn a_dip_across_zero_inside_one_step_is_found() {
+        // Fixed steps of 1 s: the step [2, 3] has g(2) = 0.09 - eps and
+        // g(3) = 0.49 - eps, both positive; the guard is negative on
+        // (2.3 - 1e-2, 2.3 + 1e-2). Same for the mirrored Rising guard and
+        // for Either.
+        for dir in [Direction::Falling, Direction::Rising, Direction::Either] {
+            let p = Dip { a: 2.3, eps: 1e-4, dir };
+            let opts = IntegratorOptions { fixed_step: Some(1.0), ..Default::default() };
+            let mut st = Stats::default();
+            let s = integrate(&p, 0.0, [0.0], 10.0, None, &opts, &mut st, no_obs).unwrap();
+            assert_eq!(s.event, Some(0), "{dir:?}");
+            assert!((s.t - 2.29).abs() < 1e-9, "{dir:?}: event at {}", s.t);
+        }
+        // Adaptive with a loose tolerance and a large h_max: the exact
+        // solution makes every error estimate zero, so the step grows by 10x
+        // per step up to [1.1111, 11.1111], which holds the whole dip
+        // (roots 5 -+ 1e-3).
+        let p = Dip { a: 5.0, eps: 1e-6, dir: Direction::Falling };
+        let opts = IntegratorOptions { rtol: 1e-3, atol: 1e-3, h_max: 100.0, ..Default::default() };
+        let mut st = Stats::default();
+        let mut widest: f64 = 0.0;
+        let s = integrate(&p, 0.0, [0.0], 50.0, None, &opts, &mut st, |seg: &Segment<1>| widest = widest.max(seg.h))
+            .unwrap();
+        assert!(widest > 1.0, "the test needs a step wider than the dip: {widest}");
+        assert_eq!(s.event, Some(0));
+        assert!((s.t - (5.0 - 1e-3)).abs() < 1e-9, "event at {}", s.t);
+        assert!(s.y[0] <= 5.0, "first root, not the second");
+    }
+
+    #[test]
+    fn a_near_miss_inside_one_step_is_not_an_event() {
+        // g = (t - 2.3)^2 + 1e-4 > 0 everywhere: no event, and the dip test
+        // costs a handful of event evaluations only.
+        let p = Dip { a: 2.3, eps: -1e-4, dir: Direction::Falling };
+        let opts = IntegratorOptions { fixed_step: Some(1.0), ..Default::default() };
+        let mut st = Stats::default();
+        let s = integrate(&p, 0.0, [0.0], 10.0, None, &opts, &mut st, no_obs).unwrap();
+        assert_eq!(s.event, None);
+        assert_eq!(s.t, 10.0);
+        assert!(st.event_evals < 60, "{} event evaluations", st.event_evals);
+    }
+
+    #[test]
+    fn far_from_zero_steps_are_not_sampled() {
+        // The oscillator with the guard sin t - 1.5, never reached: its
+        // maximum at pi/2 stays far from zero, so only the first step of the
+        // call (no curvature history yet) is sampled; event evaluations are
+        // the step ends plus one.
+        struct Far;
+        impl Problem<2, 1> for Far {
+            fn rhs(&self, _t: f64, y: &[f64; 2]) -> [f64; 2] {
+                [y[1], -y[0]]
+            }
+            fn events(&self, _t: f64, y: &[f64; 2]) -> [f64; 1] {
+                [y[0] - 1.5]
+            }
+            fn directions(&self) -> [Direction; 1] {
+                [Direction::Rising]
+            }
+        }
+        let opts = IntegratorOptions { rtol: 1e-8, atol: 1e-8, h_max: 1.0, ..Default::default() };
+        let mut st = Stats::default();
+        let s = integrate(&Far, 0.0, [0.0, 1.0], 3.0, None, &opts, &mut st, no_obs).unwrap();
+        assert_eq!(s.event, None);
+        assert_eq!(st.event_evals, 1 + st.accepted + 1, "{st:?}");
+    }
+
+    /// `y' = 1` until `t = 0.5`, then a NaN right-hand side.
+    struct NanAfter;
+    impl Problem<1, 0> for NanAfter {
+        fn rhs(&self, t: f64, _y: &[f64; 1]) -> [f64; 1] {
+            [if t > 0.5 { f64::NAN } else { 1.0 }]
+        }
+        fn events(&self, _t: f64, _y: &[f64; 1]) -> [f64; 0] {
+            []
+        }
+        fn directions(&self) -> [Direction; 0] {
+            []
+        }
+    }
+
+    #[test]
+    fn a_nan_right_hand_side_is_non_finite_not_a_small_step() {
+        let opts = IntegratorOptions { h_max: 0.1, ..Default::default() };
+        let mut st = Stats::default();
+        let r = integrate(&NanAfter, 0.0, [0.0], 2.0, None, &opts, &mut st, no_obs);
+        match r {
+            Err(IntegratorError::NonFinite { t }) => assert!((t - 0.5).abs() < 1e-6, "stopped at {t}"),
+            other => panic!("expected NonFinite, got {other:?}"),
+        }
+        // With fixed steps the first non-finite step is the error.
+        let opts = IntegratorOptions { fixed_step: Some(0.3), ..Default::default() };
+        let r = integrate(&NanAfter, 0.0, [0.0], 2.0, None, &opts, &mut st, no_obs);
+        assert!(matches!(r, Err(IntegratorError::NonFinite { .. })), "{r:?}");
     }
 
     #[test]

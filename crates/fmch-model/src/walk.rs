@@ -173,14 +173,22 @@ pub enum FailureReason {
     MidStanceInDoubleSupport,
     /// The section state is not finite.
     InvalidState,
-    /// The integrator gave up (step size too small, too many steps,
-    /// non-finite values).
+    /// The integrator gave up (step size too small, too many steps).
     IntegratorFailure,
+    /// The vector field or the state became NaN or infinite during the
+    /// integration (an [`IntegratorError::NonFinite`]).
+    NonFinite,
+    /// An event of the step is (nearly) grazing: the guard's time
+    /// derivative along the flow `Dg F` is (nearly) zero relative to
+    /// `|Dg| |F|`, so the step map's Jacobian (whose saltation matrices
+    /// divide by it) is unbounded there. Reported by the variational
+    /// Jacobian of `fmch_poincare`; the plain step map is still defined.
+    Grazing,
 }
 
 impl FailureReason {
     /// Every reason, in a fixed order.
-    pub const ALL: [FailureReason; 10] = [
+    pub const ALL: [FailureReason; 12] = [
         FailureReason::SwingFootBelowGround,
         FailureReason::Flight,
         FailureReason::LeadingLegLiftoff,
@@ -191,6 +199,8 @@ impl FailureReason {
         FailureReason::MidStanceInDoubleSupport,
         FailureReason::InvalidState,
         FailureReason::IntegratorFailure,
+        FailureReason::NonFinite,
+        FailureReason::Grazing,
     ];
     /// The name written to output tables.
     pub fn name(self) -> &'static str {
@@ -205,6 +215,20 @@ impl FailureReason {
             FailureReason::MidStanceInDoubleSupport => "mid_stance_in_double_support",
             FailureReason::InvalidState => "invalid_state",
             FailureReason::IntegratorFailure => "integrator_failure",
+            FailureReason::NonFinite => "non_finite",
+            FailureReason::Grazing => "grazing",
+        }
+    }
+
+    /// The reason for an integrator error: [`FailureReason::NonFinite`]
+    /// for a non-finite state or field, [`FailureReason::IntegratorFailure`]
+    /// otherwise.
+    pub fn of_integrator_error(e: &IntegratorError) -> FailureReason {
+        match e {
+            IntegratorError::NonFinite { .. } => FailureReason::NonFinite,
+            IntegratorError::StepSizeTooSmall { .. }
+            | IntegratorError::TooManySteps { .. }
+            | IntegratorError::BadOption { .. } => FailureReason::IntegratorFailure,
         }
     }
 }
@@ -248,7 +272,8 @@ pub struct StepFailure {
     pub t: f64,
     /// State at that time (foot A at x = 0).
     pub q: [f64; 6],
-    /// The integrator's error, for [`FailureReason::IntegratorFailure`].
+    /// The integrator's error, for [`FailureReason::IntegratorFailure`] and
+    /// [`FailureReason::NonFinite`].
     pub integrator_error: Option<IntegratorError>,
 }
 
@@ -516,7 +541,7 @@ fn run_phase<O: StepObserver>(
                 IntegratorError::BadOption { .. } => t0,
             };
             StepFailure {
-                reason: FailureReason::IntegratorFailure,
+                reason: FailureReason::of_integrator_error(&e),
                 phase: p.phase,
                 t,
                 q: q0,

@@ -181,6 +181,46 @@ fn each_failure_reason_is_produced_by_a_crafted_input() {
     let mut few = o;
     few.integrator.max_steps = 3;
     assert_eq!(failure_of(base, few, z), FailureReason::IntegratorFailure);
+    // Parameters that pass validation but overflow: K = k_N m g / l0 ~ 8e303
+    // N/m makes the leg force infinite, and the field NaN. Reported as
+    // non_finite, not as a step size too small.
+    let w = walk(&Params { k_n: 1e300, ..base }, &o, &z, 1, &mut NoObserver).unwrap();
+    let f = w.failure.expect("must fail").1;
+    assert_eq!(f.reason, FailureReason::NonFinite);
+    assert!(matches!(f.integrator_error, Some(IntegratorError::NonFinite { .. })), "{f:?}");
+    // A finite section state whose squares overflow.
+    assert_eq!(failure_of(base, o, SectionState { vx: 1e160, ..z }), FailureReason::NonFinite);
+    // FailureReason::Grazing comes from the variational Jacobian only (the
+    // plain map is defined at a grazing event); its crafted cases are the
+    // tests of `fmch_poincare::variational`.
+}
+
+#[test]
+fn failure_reason_names_are_unique_and_all_is_complete() {
+    let mut names: Vec<&str> = FailureReason::ALL.iter().map(|r| r.name()).collect();
+    for r in FailureReason::ALL {
+        assert_eq!(r.to_string(), r.name());
+        // Exhaustive: a new variant must be added here, to ALL and to name().
+        match r {
+            FailureReason::SwingFootBelowGround
+            | FailureReason::Flight
+            | FailureReason::LeadingLegLiftoff
+            | FailureReason::Fell
+            | FailureReason::TrunkOutOfRange
+            | FailureReason::Stalled
+            | FailureReason::NoMidStance
+            | FailureReason::MidStanceInDoubleSupport
+            | FailureReason::InvalidState
+            | FailureReason::IntegratorFailure
+            | FailureReason::NonFinite
+            | FailureReason::Grazing => {}
+        }
+    }
+    assert_eq!(FailureReason::ALL.len(), 12);
+    assert!(names.contains(&"non_finite") && names.contains(&"grazing"));
+    names.sort_unstable();
+    names.dedup();
+    assert_eq!(names.len(), FailureReason::ALL.len());
 }
 
 #[test]

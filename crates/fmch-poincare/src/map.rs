@@ -5,6 +5,12 @@ use fmch_model::{Model, NoObserver, ParamError, Params, SectionState, SimOptions
 
 /// The Poincaré (step) map `z -> P(z)` of one parameter set, counting its
 /// evaluations.
+///
+/// Every evaluation is a pure function of `z` (and the parameters and
+/// options): each starts from the integrator's initial-step rule at `z`
+/// (Hairer's `HINIT`), never from the step size a previous evaluation ended
+/// with, so that finite-difference Jacobians and Newton iterates see no
+/// history-dependent noise. The counters are the only state that changes.
 #[derive(Debug, Clone)]
 pub struct StepMap {
     /// The resolved model.
@@ -17,7 +23,6 @@ pub struct StepMap {
     pub variational_evaluations: usize,
     /// Integrator work so far.
     pub stats: Stats,
-    pub(crate) h_hint: Option<f64>,
 }
 
 impl StepMap {
@@ -31,18 +36,13 @@ impl StepMap {
             evaluations: 0,
             variational_evaluations: 0,
             stats: Stats::default(),
-            h_hint: None,
         })
     }
 
     /// One step from `z`: the full step record or the failure.
     pub fn step(&mut self, z: &SectionState) -> Result<Step, StepFailure> {
         self.evaluations += 1;
-        let r = step(&self.model, &self.opts, z, self.h_hint, &mut self.stats, &mut NoObserver);
-        if let Ok(s) = &r {
-            self.h_hint = Some(s.events.h_next);
-        }
-        r
+        step(&self.model, &self.opts, z, None, &mut self.stats, &mut NoObserver)
     }
 
     /// `P(z)` as an array `[y_h, vx, vy, phi, dphi]`.
@@ -89,5 +89,42 @@ impl StepMap {
             }
         }
         Ok(jac)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn evaluations_are_pure_functions_of_z() {
+        // P(z) from a fresh map and from a map that has evaluated P at other
+        // states first (which used to leave a step-size hint behind) agree
+        // bit for bit; so do Jacobians.
+        let params = Params::default();
+        for rtol in [1e-6, 1e-10] {
+            let opts = SimOptions::with_rtol(rtol);
+            let z = SectionState::default().to_array();
+            let fresh = StepMap::new(&params, &opts).unwrap().eval(&z).unwrap();
+            let mut used = StepMap::new(&params, &opts).unwrap();
+            for dz in [0.003, -0.02, 0.05] {
+                let mut other = z;
+                other[1] += dz;
+                other[0] -= 0.1 * dz;
+                let _ = used.eval(&other);
+            }
+            let _ = used.jacobian_variational(&[0.985, 1.1, 0.01, z[3], 0.02]);
+            let again = used.eval(&z).unwrap();
+            for i in 0..5 {
+                assert_eq!(fresh[i].to_bits(), again[i].to_bits(), "rtol {rtol}, component {i}");
+            }
+            let (p1, j1) = StepMap::new(&params, &opts).unwrap().jacobian_variational(&z).unwrap();
+            let (p2, j2) = used.jacobian_variational(&z).unwrap();
+            assert_eq!(p1.map(f64::to_bits), p2.map(f64::to_bits));
+            assert_eq!(j1.map(|r| r.map(f64::to_bits)), j2.map(|r| r.map(f64::to_bits)));
+            let f1 = StepMap::new(&params, &opts).unwrap().jacobian_fd(&z, 1e-5).unwrap();
+            let f2 = used.jacobian_fd(&z, 1e-5).unwrap();
+            assert_eq!(f1.map(|r| r.map(f64::to_bits)), f2.map(|r| r.map(f64::to_bits)));
+        }
     }
 }

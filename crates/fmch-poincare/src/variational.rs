@@ -19,6 +19,13 @@
 //! identity; at the final section only the time correction
 //! `Phi - F (Dh Phi) / (Dh F)` applies. Finally `z' = (y - r_h sin phi, x',
 //! y', phi, phi')` is differentiated.
+//!
+//! Every saltation divides by `Dg F`, the guard's rate along the flow. At a
+//! grazing event it vanishes and `DP` is unbounded (the event time depends
+//! on the square root of a perturbation). When `|Dg F| <= GRAZING_COS |Dg|
+//! |F|` (Euclidean norms over the six states) the Jacobian is refused with
+//! [`FailureReason::Grazing`] instead of returning huge or Inf/NaN entries;
+//! a non-finite `Dg F` or Jacobian is [`FailureReason::NonFinite`].
 
 use fmch_model::{
     Dual, FailureReason, Phase, PhaseProblem, Problem, Scalar, SectionState, StepFailure, integrate,
@@ -26,6 +33,22 @@ use fmch_model::{
 };
 
 use crate::map::StepMap;
+
+/// The smallest `|Dg F| / (|Dg| |F|)` (the cosine between the guard's
+/// gradient and the flow, norms over the six states) at which a saltation
+/// matrix is applied; below it the Jacobian is [`FailureReason::Grazing`].
+///
+/// Why 1e-6: the saltation term scales as `1 / cos`, and the event state is
+/// only known to the integration tolerance, so `Dg F` carries an absolute
+/// error of about `rtol |Dg| |F|`: a relative error of `rtol / cos` in the
+/// saltation term. At `cos = 1e-6` that is 1e-2 at the default rtol 1e-8 and
+/// 1e-4 at the 1e-10 used for fixed points; a smaller cosine would let the
+/// rounding, not the map, decide the multipliers. The linearisation is also
+/// only valid within a distance of order `cos^2` of `z` near grazing, so a
+/// Jacobian this close to grazing says little about finite perturbations
+/// anyway. The Table II gait's events have cosines of order 0.01 to 1, far
+/// above it.
+pub const GRAZING_COS: f64 = 1e-6;
 
 const NQ: usize = 7;
 const NZ: usize = 5;
@@ -82,6 +105,21 @@ fn dot<const K: usize>(a: &[f64; K], b: &[f64; K]) -> f64 {
     a.iter().zip(b).map(|(x, y)| x * y).sum()
 }
 
+/// The saltation denominator `Dg F` of a guard gradient `dg` (over the six
+/// states) and a field `f`, or why it cannot be divided by: non-finite, or
+/// grazing (`|Dg F| <= GRAZING_COS |Dg| |F|`, which includes `Dg F = 0`).
+pub fn saltation_denominator(dg: &[f64; 6], f: &[f64; 6]) -> Result<f64, FailureReason> {
+    let d = dot(dg, f);
+    let scale = dot(dg, dg).sqrt() * dot(f, f).sqrt();
+    if !(d.is_finite() && scale.is_finite()) {
+        return Err(FailureReason::NonFinite);
+    }
+    if d.abs() <= GRAZING_COS * scale {
+        return Err(FailureReason::Grazing);
+    }
+    Ok(d)
+}
+
 /// `Dg Phi` (1 x 5) for a gradient over the extended state.
 fn grad_phi(g: &[f64; NQ], y: &[f64; NA]) -> [f64; NZ] {
     let mut out = [0.0; NZ];
@@ -136,7 +174,9 @@ impl StepMap {
             foot_b: f64::NAN,
         };
         let mut t = 0.0;
-        let mut h = self.h_hint;
+        // The first trial step from the initial-step rule at z, as the plain
+        // map does: the result depends on z alone.
+        let mut h = None;
         for ph in [Phase::SingleSupportA, Phase::DoubleSupport, Phase::SingleSupportB] {
             phase.phase = ph;
             let q_start: [f64; 6] = y[..6].try_into().expect("6");
@@ -147,7 +187,7 @@ impl StepMap {
             let prob = VarProblem { phase };
             let stop = integrate(&prob, t, y, opts.limits.t_max, h, &opts.integrator, &mut self.stats, |_| {})
                 .map_err(|e| StepFailure {
-                    reason: FailureReason::IntegratorFailure,
+                    reason: FailureReason::of_integrator_error(&e),
                     phase: ph,
                     t,
                     q: y[..6].try_into().expect("6"),
@@ -167,7 +207,8 @@ impl StepMap {
             let fb = y[6];
             let f_minus = phase.rhs_generic(&qv, fb);
             let g = gradient(&qv, fb, |q, b| phase.primary_guard(q, b));
-            let dg_f = dot(&g[..6].try_into().expect("6"), &f_minus);
+            let dg_f = saltation_denominator(&g[..6].try_into().expect("6"), &f_minus)
+                .map_err(|reason| fail(reason, ph, t, qv))?;
             let dg_phi = grad_phi(&g, &y);
             match ph {
                 Phase::SingleSupportA => {
@@ -211,6 +252,32 @@ impl StepMap {
         dp[2] = row(4);
         dp[3] = rphi;
         dp[4] = row(5);
+        if !dp.iter().flatten().chain(&next).all(|v| v.is_finite()) {
+            return Err(fail(FailureReason::NonFinite, Phase::SingleSupportB, t, q_end));
+        }
         Ok((next, dp))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn grazing_and_non_finite_saltations_are_refused() {
+        let dg = [0.0, 1.0, 0.0, 0.0, 0.0, 0.0];
+        // Transversal: Dg F = 0.5.
+        assert_eq!(saltation_denominator(&dg, &[1.0, 0.5, 0.0, 0.0, -9.8, 0.0]), Ok(0.5));
+        // Tangent to the guard surface: exactly and nearly (cos = 1e-7).
+        assert_eq!(saltation_denominator(&dg, &[1.0, 0.0, 0.0, 0.0, -9.8, 0.0]), Err(FailureReason::Grazing));
+        let f = [1.0, 1e-7, 0.0, 0.0, 0.0, 0.0];
+        assert_eq!(saltation_denominator(&dg, &f), Err(FailureReason::Grazing));
+        // Just above the threshold.
+        let f = [1.0, 2e-6, 0.0, 0.0, 0.0, 0.0];
+        assert_eq!(saltation_denominator(&dg, &f), Ok(2e-6));
+        // A zero gradient or field is grazing too; NaN is non-finite.
+        assert_eq!(saltation_denominator(&[0.0; 6], &f), Err(FailureReason::Grazing));
+        let nan = [f64::NAN, 0.0, 0.0, 0.0, 0.0, 0.0];
+        assert_eq!(saltation_denominator(&dg, &nan), Err(FailureReason::NonFinite));
     }
 }
