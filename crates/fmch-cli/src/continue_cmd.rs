@@ -1,7 +1,7 @@
 //! `fmch continue`: follow the gait family in speed, write one row per
 //! point to Parquet and plot the largest nontrivial multiplier against speed.
 
-use crate::args::{ModelArgs, describe_param_error};
+use crate::args::{InitialArgs, ModelArgs, describe_param_error};
 use crate::error::user;
 use crate::fixed_point_cmd::NewtonArgs;
 use crate::output::{check_output_path, print_stdout, write_atomically, write_batch_parquet};
@@ -10,7 +10,9 @@ use anyhow::anyhow;
 use arrow_array::{ArrayRef, BooleanArray, Float64Array, Int64Array, RecordBatch, StringArray};
 use arrow_schema::{DataType, Field, Schema};
 use clap::Args;
-use fmch_poincare::{Continuation, ContinuationOptions, ContinuationPoint, continue_in_speed};
+use fmch_model::SectionState;
+use fmch_poincare::continuation::continue_from;
+use fmch_poincare::{Continuation, ContinuationOptions, ContinuationPoint};
 use parquet::file::metadata::KeyValue;
 use plotters::prelude::*;
 use std::fmt::Write as _;
@@ -23,23 +25,32 @@ pub struct ContinueArgs {
     /// Model parameters, options and the config file.
     #[command(flatten)]
     pub model: ModelArgs,
+    /// The seed of the first point (with `[initial]` of --config); tried
+    /// first, then the paper's initial condition. Its `--vx` (alias
+    /// `--speed`) is the start speed unless --from is given.
+    #[command(flatten)]
+    pub initial: InitialArgs,
     /// Newton options.
     #[command(flatten)]
     pub newton: NewtonArgs,
-    /// Start speed, m/s (the gait there is found from the paper's initial
-    /// condition)
-    #[arg(long, default_value_t = 1.0)]
-    pub from: f64,
+    /// Start speed, m/s [default: --vx, [initial] vx, else 1]
+    #[arg(long)]
+    pub from: Option<f64>,
+    /// Steps walked from the seed before the first point's Newton starts,
+    /// 0 to 10000
+    #[arg(long, default_value_t = 30)]
+    pub seed_steps: usize,
     /// Target speed(s), m/s; give it twice to go both ways
     #[arg(long = "to", num_args = 1, default_values_t = [0.4, 1.4])]
     pub to: Vec<f64>,
-    /// First speed step, m/s
+    /// First arclength step along the branch in (y_h, y', phi, phi', x')
+    /// (away from folds nearly a speed step in m/s)
     #[arg(long, default_value_t = 0.02)]
     pub step: f64,
-    /// Smallest speed step before a direction ends, m/s
+    /// Smallest arclength step before a direction ends
     #[arg(long, default_value_t = 1e-3)]
     pub min_step: f64,
-    /// Largest speed step, m/s
+    /// Largest arclength step
     #[arg(long, default_value_t = 0.05)]
     pub max_step: f64,
     /// Output table
@@ -52,7 +63,11 @@ pub struct ContinueArgs {
 
 /// Runs `fmch continue`.
 pub fn run(args: ContinueArgs) -> anyhow::Result<()> {
-    let (params, sim) = args.model.resolve()?;
+    let (params, sim, z0) = args.model.resolve_with_initial(&args.initial)?;
+    let start = args.from.unwrap_or(z0.vx);
+    // The paper's state at the start speed is the built-in seed; anything
+    // else the user set is tried first.
+    let seed = (z0 != SectionState { vx: z0.vx, ..SectionState::default() }).then_some(z0);
     for p in [&args.out, &args.plot] {
         if let Some(dir) = p.parent()
             && !dir.as_os_str().is_empty()
@@ -69,10 +84,11 @@ pub fn run(args: ContinueArgs) -> anyhow::Result<()> {
         step: args.step,
         min_step: args.min_step,
         max_step: args.max_step,
+        seed_steps: args.seed_steps,
         ..Default::default()
     };
     let t0 = std::time::Instant::now();
-    let c = continue_in_speed(&params, args.from, &args.to, &opts)
+    let c = continue_from(&params, start, seed, &args.to, &opts)
         .map_err(|e| user(describe_param_error("value", &e, &format!("--{}", e.field.replace('_', "-")))))?;
     let wall = t0.elapsed().as_secs_f64();
     print_stdout(&summary(&c, wall));
@@ -82,7 +98,9 @@ pub fn run(args: ContinueArgs) -> anyhow::Result<()> {
         KeyValue::new("fmch.params".into(), serde_json::to_string(&params)?),
         KeyValue::new("fmch.options".into(), serde_json::to_string(&opts)?),
         KeyValue::new("fmch.crossings".into(), serde_json::to_string(&c.crossings)?),
+        KeyValue::new("fmch.folds".into(), serde_json::to_string(&c.folds)?),
         KeyValue::new("fmch.ends".into(), serde_json::to_string(&c.ends)?),
+        KeyValue::new("fmch.start_seed".into(), serde_json::to_string(&c.start_seed)?),
     ];
     write_batch_parquet(&args.out, &table(&c.points)?, meta)?;
     eprintln!("wrote {} rows to {}", c.points.len(), args.out.display());
@@ -95,19 +113,42 @@ pub fn run(args: ContinueArgs) -> anyhow::Result<()> {
 
 fn summary(c: &Continuation, wall: f64) -> String {
     let mut s = String::new();
-    let _ =
-        writeln!(s, "{:>8} {:>10} {:>10} {:>9} {:>8} {:>6}", "speed", "y_h", "dphi", "max|lam|", "trivial", "stable");
+    if let Some(why) = &c.seed_failure {
+        let _ = writeln!(s, "{why}; trying the paper's initial condition");
+    }
+    match c.start_seed {
+        Some(fmch_poincare::continuation::StartSeed::Given) => {
+            let _ = writeln!(s, "first point from the given initial state");
+        }
+        Some(fmch_poincare::continuation::StartSeed::Paper) => {
+            let _ = writeln!(s, "first point from the paper's initial condition");
+        }
+        None => {}
+    }
+    let _ = writeln!(
+        s,
+        "{:>8} {:>6} {:>10} {:>10} {:>9} {:>8} {:>6}",
+        "speed", "branch", "y_h", "dphi", "max|lam|", "trivial", "stable"
+    );
     for p in &c.points {
         let fp = &p.fixed_point;
         let _ = writeln!(
             s,
-            "{:>8.4} {:>10.6} {:>10.5} {:>9.5} {:>8.5} {:>6}",
+            "{:>8.4} {:>6} {:>10.6} {:>10.5} {:>9.5} {:>8.5} {:>6}",
             p.speed,
+            p.branch,
             fp.z.y_h,
             fp.z.dphi,
             fp.max_nontrivial,
             fp.trivial_multiplier.map(|m| m.re).unwrap_or(f64::NAN),
             if fp.stable { "yes" } else { "no" }
+        );
+    }
+    for f in &c.folds {
+        let _ = writeln!(
+            s,
+            "fold at v = {:.4} m/s (the branch turns back; continuing on the other branch, branch {})",
+            f.speed, f.branch_after
         );
     }
     for x in &c.crossings {
@@ -125,7 +166,8 @@ fn summary(c: &Continuation, wall: f64) -> String {
         let _ = writeln!(s, "towards {target} m/s: {why}");
     }
     let stable: Vec<f64> = c.points.iter().filter(|p| p.fixed_point.stable).map(|p| p.speed).collect();
-    if let (Some(lo), Some(hi)) = (stable.first(), stable.last()) {
+    let (lo, hi) = stable.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &v| (a.min(v), b.max(v)));
+    if lo <= hi {
         let _ = writeln!(s, "stable gaits found between {lo:.4} and {hi:.4} m/s");
     }
     let _ = writeln!(s, "{} points in {:.2} s", c.points.len(), wall);
@@ -148,6 +190,8 @@ fn table(points: &[ContinuationPoint]) -> anyhow::Result<RecordBatch> {
     f64col("phi", points.iter().map(|p| fp(p).z.phi).collect());
     f64col("dphi", points.iter().map(|p| fp(p).z.dphi).collect());
     f64col("residual", points.iter().map(|p| fp(p).residual).collect());
+    f64col("arclength", points.iter().map(|p| p.arclength).collect());
+    f64col("tangent_speed", points.iter().map(|p| p.tangent[1]).collect());
     for k in 0..5 {
         f64col(&format!("mult{}_re", k + 1), points.iter().map(|p| fp(p).multipliers[k].re).collect());
         f64col(&format!("mult{}_im", k + 1), points.iter().map(|p| fp(p).multipliers[k].im).collect());
@@ -168,6 +212,8 @@ fn table(points: &[ContinuationPoint]) -> anyhow::Result<RecordBatch> {
     cols.push(Arc::new(BooleanArray::from(points.iter().map(|p| fp(p).stable).collect::<Vec<_>>())));
     fields.push(Field::new("status", DataType::Utf8, false));
     cols.push(Arc::new(StringArray::from(points.iter().map(|p| fp(p).status.name()).collect::<Vec<_>>())));
+    fields.push(Field::new("branch", DataType::Int64, false));
+    cols.push(Arc::new(Int64Array::from(points.iter().map(|p| p.branch as i64).collect::<Vec<_>>())));
     fields.push(Field::new("iterations", DataType::Int64, false));
     cols.push(Arc::new(Int64Array::from(points.iter().map(|p| fp(p).iterations as i64).collect::<Vec<_>>())));
     fields.push(Field::new("map_evaluations", DataType::Int64, false));
@@ -225,6 +271,18 @@ fn draw(file: &Path, c: &Continuation, params: &fmch_model::Params) -> anyhow::R
                 x.kind.name().to_string(),
                 (x.speed, 1.0 + dy),
                 ("sans-serif", 14).into_font().color(&RED),
+            )))
+            .map_err(|x| e(&x))?;
+    }
+    for f in &c.folds {
+        chart
+            .draw_series(std::iter::once(TriangleMarker::new((f.speed, 1.0), 8, BLACK.filled())))
+            .map_err(|x| e(&x))?;
+        chart
+            .draw_series(std::iter::once(Text::new(
+                "fold".to_string(),
+                (f.speed, 1.0 - 0.06 * (ymax - ymin)),
+                ("sans-serif", 14).into_font().color(&BLACK),
             )))
             .map_err(|x| e(&x))?;
     }
