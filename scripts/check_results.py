@@ -10,7 +10,9 @@ Checks, for every folder:
   * the point_id ranges of the parts are disjoint, each part sorted by
     (point_id, gait) and covering its range; when the manifests say every
     part is done, the union is exactly 0..n_points-1;
-  * the manifests' point counts match the files.
+  * the manifests' point counts match the files;
+  * fixed-points values: known statuses, no NaN, a gait state, `stable` and
+    multipliers exactly on converged rows, a search effort on failure rows.
 Exit code 0 when everything holds, 1 otherwise. Needs `pip install pyarrow`.
 """
 
@@ -27,14 +29,47 @@ PREFIX = ["point_id", "chunk_id", "hip", "leg"] + PARAMS + ["speed", "status"]
 REQUIRED = {
     "fixed-points": ["seed", "formulation", "y_h", "vx", "vy", "phi", "dphi", "residual",
                      "iterations"] + [f"mult{k}_{p}" for k in range(1, 6) for p in ("re", "im")]
-                    + ["trivial_re", "trivial_im", "max_nontrivial", "stable", "step_length",
+                    + ["trivial_re", "trivial_im", "trivial_deviation", "trivial_suspect",
+                       "max_nontrivial", "stable", "step_length",
                        "hip_work_negative", "failure_reason", "steps_survived",
-                       "speed_drift_per_step", "map_evaluations", "rhs_evaluations", "error"],
+                       "speed_drift_per_step", "best_status", "last_y_h", "last_dphi",
+                       "seeds_tried", "neighbours_tried", "newton_starts",
+                       "map_evaluations", "rhs_evaluations", "error"],
     "survival": ["steps_survived", "failure_reason", "failure_phase", "y_h", "vx", "vy", "phi",
                  "dphi", "mean_speed", "speed_drift_per_step", "rhs_evaluations", "error"],
 }
 KEYS = ["fmch.sweep", "fmch.analysis", "fmch.spec", "fmch.spec_hash", "fmch.tool_version",
         "fmch.part", "fmch.chunks", "fmch.points", "fmch.n_points"]
+
+
+STATUSES = {"converged", "exhausted", "no_step", "invalid_params", "internal_error"}
+
+
+def check_fixed_point_values(parts: list[str]) -> list[str]:
+    """Values a user can trust: known statuses; no NaN anywhere; a gait
+    state, `stable` and multipliers exactly on converged rows; a failure row
+    that says what the search tried."""
+    import math
+    errors = []
+    for path in parts:
+        name = os.path.basename(path)
+        t = pq.read_table(path).to_pylist()
+        for i, r in enumerate(t):
+            st = r["status"]
+            if st not in STATUSES:
+                errors.append(f"{name} row {i}: unknown status {st!r}")
+            nan = [k for k, v in r.items() if isinstance(v, float) and not math.isfinite(v)]
+            if nan:
+                errors.append(f"{name} row {i}: non-finite values in {nan}")
+            conv = st == "converged"
+            for k in ("y_h", "dphi", "stable", "max_nontrivial", "mult1_re"):
+                if (r[k] is not None) != conv:
+                    errors.append(f"{name} row {i}: `{k}` = {r[k]!r} with status {st}")
+            if st in ("exhausted", "no_step") and not (r["seeds_tried"] or 0) > 0:
+                errors.append(f"{name} row {i}: no gait, but no seeds tried")
+            if len(errors) > 20:
+                return errors
+    return errors
 
 
 def check(folder: str) -> list[str]:
@@ -111,6 +146,8 @@ def check(folder: str) -> list[str]:
             got = len(set(pq.read_table(p, columns=["point_id"]).column(0).to_pylist()))
             if got != pts:
                 errors.append(f"{fname}: manifest says {pts} points, the file has {got}")
+    if analysis == "fixed-points":
+        errors += check_fixed_point_values(parts)
     complete = manifests and len(listed) == n_parts
     if complete and rows_total != n_points:
         errors.append(f"{folder}: {rows_total} rows for {n_points} points")

@@ -7,7 +7,8 @@ use crate::output::print_stdout;
 use clap::{Args, ValueEnum};
 use fmch_model::SectionState;
 use fmch_poincare::{
-    FixedPoint, FixedPointMode, FixedPointOptions, JacobianMethod, NewtonStatus, Seed, find_fixed_point,
+    FixedPoint, FixedPointMode, FixedPointOptions, GaitSearch, JacobianMethod, NewtonStatus, SearchOptions, SeedSource,
+    search_gaits,
 };
 use std::fmt::Write as _;
 
@@ -90,29 +91,135 @@ pub struct FixedPointArgs {
     /// Steps walked from the seed before Newton starts, 0 to 10000
     #[arg(long, default_value_t = 30)]
     pub seed_steps: usize,
+    /// Newton solves from the search's seed grid at most (0: no grid), 0 to 10000
+    #[arg(long, default_value_t = SearchOptions::default().grid_starts)]
+    pub grid_starts: usize,
     /// Print one JSON object instead of text
     #[arg(long)]
     pub json: bool,
 }
 
-/// Runs `fmch fixed-point`.
+/// Runs `fmch fixed-point`: the gait search at one point (a user's seed,
+/// given by any of `--y-h`, `--vy`, `--phi`, `--dphi` or `[initial]`, is
+/// tried first), every gait found printed, stable ones first.
 pub fn run(args: FixedPointArgs) -> anyhow::Result<()> {
     let (params, sim, z0) = args.model.resolve_with_initial(&args.initial)?;
     let mut opts = args.newton.options(&args.model, sim);
     opts.seed_steps = args.seed_steps;
     let speed = z0.vx;
-    let seed =
-        if z0 == (SectionState { vx: speed, ..SectionState::default() }) { Seed::Paper } else { Seed::State(z0) };
+    let mut search = SearchOptions { fixed_point: opts, ..SearchOptions::default() };
+    search.grid_starts = args.grid_starts;
+    let has_user_seed = z0 != (SectionState { vx: speed, ..SectionState::default() });
+    let seeds: Vec<(SeedSource, SectionState)> = if has_user_seed { vec![(SeedSource::User, z0)] } else { vec![] };
     let t0 = std::time::Instant::now();
-    let fp = find_fixed_point(&params, speed, &seed, &opts)
-        .map_err(|e| user(describe_param_error("value", &e, &format!("--{}", e.field.replace('_', "-")))))?;
+    let found = search_gaits(&params, speed, &seeds, &search).map_err(|e| {
+        let flag = match e.field.as_str() {
+            "grid_starts" => "--grid-starts".to_string(),
+            f => format!("--{}", f.replace('_', "-")),
+        };
+        user(describe_param_error("value", &e, &flag))
+    })?;
     let wall = t0.elapsed().as_secs_f64();
     if args.json {
-        print_stdout(&format!("{}\n", serde_json::to_string_pretty(&json(&fp, speed, wall))?));
+        print_stdout(&format!("{}\n", serde_json::to_string_pretty(&search_json(&found, wall))?));
     } else {
-        print_stdout(&text(&fp, speed, wall));
+        print_stdout(&search_text(&found, wall));
     }
     Ok(())
+}
+
+/// The JSON object of a search: the top-level fields are those of the
+/// first gait (stable first), or of the best failed attempt when there is
+/// none; `gaits` lists every gait, `search` what was tried.
+pub fn search_json(s: &GaitSearch, wall: f64) -> serde_json::Value {
+    let gaits = s.gaits_stable_first();
+    let mut top = match (gaits.first(), &s.best_attempt) {
+        (Some(g), _) => json(&g.fixed_point, s.speed, wall),
+        (None, Some((_, fp))) => json(fp, s.speed, wall),
+        (None, None) => serde_json::json!({ "speed": s.speed, "wall_time_s": wall }),
+    };
+    let e = &s.effort;
+    let num = |x: f64| if x.is_finite() { serde_json::json!(x) } else { serde_json::Value::Null };
+    top["status"] = serde_json::json!(if gaits.is_empty() { s.outcome.name() } else { "converged" });
+    top["seed"] = serde_json::json!(
+        gaits.first().map(|g| g.source.name()).or(s.best_attempt.as_ref().map(|(src, _)| src.name()))
+    );
+    top["n_gaits"] = serde_json::json!(gaits.len());
+    top["gaits"] = serde_json::Value::Array(
+        gaits
+            .iter()
+            .map(|g| {
+                let mut v = json(&g.fixed_point, s.speed, wall);
+                v["seed"] = serde_json::json!(g.source.name());
+                v
+            })
+            .collect(),
+    );
+    if gaits.is_empty() {
+        top["failure_reason"] = serde_json::json!(s.failure.map(|r| r.name()));
+        top["best_status"] = serde_json::json!(s.best_attempt.as_ref().map(|(_, fp)| fp.status.name()));
+        top["evidence"] = serde_json::json!({
+            "steps_survived": s.walk.steps_survived,
+            "failure": s.walk.failure.map(|r| r.name()),
+            "speed_drift_per_step": num(s.walk.speed_drift_per_step),
+        });
+    }
+    top["search"] = serde_json::json!({
+        "outcome": s.outcome.name(),
+        "seeds": e.seeds,
+        "neighbours": e.neighbours,
+        "screened_out": e.screened_out,
+        "newton_starts": e.newton_starts,
+        "map_evaluations": e.map_evaluations,
+        "rhs_evaluations": e.rhs_evaluations,
+        "description": s.describe_failure(),
+    });
+    top["map_evaluations"] = serde_json::json!(e.map_evaluations);
+    top["rhs_evaluations"] = serde_json::json!(e.rhs_evaluations);
+    top
+}
+
+/// The text report of a search: every gait, stable first, then what was
+/// tried.
+fn search_text(s: &GaitSearch, wall: f64) -> String {
+    let gaits = s.gaits_stable_first();
+    let mut out = String::new();
+    if gaits.is_empty() {
+        let _ = writeln!(out, "no gait at section speed {} m/s", s.speed);
+        if let Some((src, fp)) = &s.best_attempt {
+            let _ = writeln!(out, "best failed attempt (from the {} seed):", src.name());
+            out.push_str(&text(fp, s.speed, wall));
+        }
+        let e = s.walk;
+        let _ = writeln!(
+            out,
+            "  walk        from the paper's seed: survived {} steps{}; speed drift {} m/s per step",
+            e.steps_survived,
+            e.failure.map(|r| format!(" and ended: {r}")).unwrap_or_default(),
+            if e.speed_drift_per_step.is_finite() { format!("{:+.5}", e.speed_drift_per_step) } else { "n/a".into() }
+        );
+    }
+    for (k, g) in gaits.iter().enumerate() {
+        let _ = writeln!(out, "gait {} of {} (found from the {} seed):", k + 1, gaits.len(), g.source.name());
+        out.push_str(&text(&g.fixed_point, s.speed, wall));
+    }
+    let e = &s.effort;
+    let _ = writeln!(
+        out,
+        "search      {}: {} seeds ({} failed their first step), {} Newton solves, {} map evaluations, {} \
+         right-hand-side evaluations, {:.2} ms",
+        s.outcome.name(),
+        e.seeds,
+        e.screened_out,
+        e.newton_starts,
+        e.map_evaluations,
+        e.rhs_evaluations,
+        wall * 1e3
+    );
+    if gaits.is_empty() {
+        let _ = writeln!(out, "  {}", s.describe_failure());
+    }
+    out
 }
 
 /// The JSON object of a result.
@@ -140,6 +247,8 @@ pub fn json(fp: &FixedPoint, speed: f64, wall: f64) -> serde_json::Value {
         "multipliers": if converged { fp.multipliers.iter().map(pair).collect::<Vec<_>>() } else { vec![] },
         "multiplier_moduli": if converged { fp.multipliers.iter().map(|m| m.abs()).collect::<Vec<_>>() } else { vec![] },
         "trivial_multiplier": fp.trivial_multiplier.as_ref().map(pair),
+        "trivial_deviation": fp.trivial_deviation.map(num),
+        "trivial_suspect": fp.trivial_suspect,
         "max_nontrivial_multiplier": num(fp.max_nontrivial),
         "stable": fp.stable,
         "step_length": fp.metrics.map(|m| m.step_length),
@@ -173,8 +282,8 @@ fn text(fp: &FixedPoint, speed: f64, wall: f64) -> String {
     let _ = writeln!(s, "  residual    {:.3e} (max |P(z) - z| over all five components)", fp.residual);
     if fp.status == NewtonStatus::Converged {
         let _ = writeln!(s, "  multipliers");
-        for m in &fp.multipliers {
-            let tag = if Some(*m) == fp.trivial_multiplier { "  (trivial: along the gait family)" } else { "" };
+        for (k, m) in fp.multipliers.iter().enumerate() {
+            let tag = if Some(k) == fp.trivial_index { "  (trivial: along the gait family)" } else { "" };
             let _ = writeln!(s, "    {:+.8} {:+.8}i   |lambda| = {:.8}{tag}", m.re, m.im, m.abs());
         }
         let _ = writeln!(
@@ -204,12 +313,11 @@ fn text(fp: &FixedPoint, speed: f64, wall: f64) -> String {
             e.speed_drift_per_step
         );
     }
+    let _ = wall;
     let _ = writeln!(
         s,
-        "  work        {} map evaluations, {} right-hand-side evaluations, {:.2} ms",
-        fp.map_evaluations,
-        fp.rhs_evaluations,
-        wall * 1e3
+        "  work        {} map evaluations, {} right-hand-side evaluations (this solve)",
+        fp.map_evaluations, fp.rhs_evaluations
     );
     s
 }

@@ -18,7 +18,7 @@
 //! 2-norm (Armijo constant 1e-4, up to [`LINE_SEARCH_HALVINGS`] halvings), which also backs off
 //! when a trial state makes the step fail.
 
-use crate::linalg::{eigen, eigenvalues, solve_least_squares, solve_square};
+use crate::linalg::{eigen, solve_least_squares, solve_square};
 use crate::map::StepMap;
 use crate::types::*;
 use fmch_model::{FailureReason, HipKind, NoObserver, ParamError, Params, SectionState, StepFailure, walk};
@@ -66,12 +66,22 @@ fn family_matrix(dp: &[[f64; 5]; 5]) -> [[f64; 4]; 5] {
     std::array::from_fn(|i| std::array::from_fn(|k| dp[i][idx[k]] - if i == idx[k] { 1.0 } else { 0.0 }))
 }
 
+/// The 2-norm of a residual; infinite when any component is not finite, so
+/// that a NaN can never pass a comparison that decides a verdict.
 fn norm2(r: &[f64; 5]) -> f64 {
-    r.iter().map(|x| x * x).sum::<f64>().sqrt()
+    if r.iter().all(|x| x.is_finite()) { r.iter().map(|x| x * x).sum::<f64>().sqrt() } else { f64::INFINITY }
 }
 
-fn max_abs(r: &[f64; 5]) -> f64 {
-    r.iter().fold(0.0, |m, x| m.max(x.abs()))
+/// The largest |component| of a residual; infinite when any component is
+/// not finite (`f64::max` would skip a NaN and let it count as converged).
+pub fn max_abs(r: &[f64; 5]) -> f64 {
+    r.iter().fold(0.0, |m: f64, x| if x.is_finite() { m.max(x.abs()) } else { f64::INFINITY })
+}
+
+/// The largest modulus of some multipliers; infinite when any is not finite
+/// (a NaN multiplier never leaves a gait "stable").
+pub fn max_modulus<'a>(m: impl IntoIterator<Item = &'a Multiplier>) -> f64 {
+    m.into_iter().map(Multiplier::abs).fold(0.0, |a: f64, x| if x.is_finite() { a.max(x) } else { f64::INFINITY })
 }
 
 fn residual(p: &[f64; 5], z: &[f64; 5]) -> [f64; 5] {
@@ -142,6 +152,34 @@ fn jacobian(
 
 /// Damped Newton on `P(z) - z = 0` from `z0` in the given formulation.
 pub fn newton(map: &mut StepMap, z0: [f64; 5], formulation: Formulation, opts: &FixedPointOptions) -> NewtonRun {
+    newton_abandoning(map, z0, formulation, opts, None, &[])
+}
+
+/// Whether `z` is within `tol` of `g` in every component, relative to
+/// `max(1, |g_i|)`.
+fn near(z: &[f64; 5], g: &[f64; 5], tol: f64) -> bool {
+    z.iter().zip(g).all(|(a, b)| (a - b).abs() <= tol * b.abs().max(1.0))
+}
+
+/// Distance (relative, per component) within which a multi-start Newton
+/// iterate is taken to be converging to a gait already known, and is
+/// stopped ([`NewtonStatus::Abandoned`]).
+pub const KNOWN_GAIT_TOL: f64 = 1e-4;
+
+/// [`newton`], abandoned ([`NewtonStatus::Abandoned`]) when after half of
+/// `opts.max_iter` iterations the residual is still above `abandon` (a
+/// start that is not converging quadratically near a gait is not worth the
+/// remaining iterations of a multi-start search), or when an iterate after
+/// the first comes within [`KNOWN_GAIT_TOL`] of one of the `known` gaits (it
+/// would find that gait again).
+pub fn newton_abandoning(
+    map: &mut StepMap,
+    z0: [f64; 5],
+    formulation: Formulation,
+    opts: &FixedPointOptions,
+    abandon: Option<f64>,
+    known: &[[f64; 5]],
+) -> NewtonRun {
     let idx = unknowns(formulation);
     let mut z = z0;
     let mut history = Vec::new();
@@ -164,6 +202,10 @@ pub fn newton(map: &mut StepMap, z0: [f64; 5], formulation: Formulation, opts: &
     for iter in 0..opts.max_iter {
         if max_abs(&r) < opts.tol {
             return run(NewtonStatus::Converged, z, Some(r), iter, history, None);
+        }
+        let heading_to_known = iter > 0 && known.iter().any(|g| near(&z, g, KNOWN_GAIT_TOL));
+        if heading_to_known || abandon.is_some_and(|a| iter >= opts.max_iter.div_ceil(2) && max_abs(&r) > a) {
+            return run(NewtonStatus::Abandoned, z, Some(r), iter, history, None);
         }
         let (_, dp) = match jacobian(map, &z, opts) {
             Ok(j) => j,
@@ -214,7 +256,7 @@ pub fn newton(map: &mut StepMap, z0: [f64; 5], formulation: Formulation, opts: &
             None => {
                 let status = match last_failure {
                     Some(reason) => NewtonStatus::StepFailed(reason),
-                    None => NewtonStatus::Singular,
+                    None => NewtonStatus::LineSearchFailed,
                 };
                 return run(status, z, Some(r), iter + 1, history, Some(dp));
             }
@@ -239,19 +281,41 @@ pub fn family_tangent(dp: &[[f64; 5]; 5]) -> Option<[f64; 5]> {
     Some(t)
 }
 
+/// A multiplier along the family counts as the trivial one only when it is
+/// within this of 1 (`MODEL.md`: about 1e-8 at the solver's tolerances).
+/// Beyond it the gait is flagged ([`FixedPoint::trivial_suspect`]) and the
+/// stability verdict takes all five multipliers into account.
+pub const TRIVIAL_MULTIPLIER_TOL: f64 = 1e-6;
+
+/// The Floquet multipliers of a fixed point, all from one eigen-decomposition.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Multipliers {
+    /// All five, by decreasing modulus (ties by decreasing real part, then
+    /// imaginary part).
+    pub all: [Multiplier; 5],
+    /// Index into `all` of the multiplier along the family (family
+    /// formulation only).
+    pub trivial: Option<usize>,
+    /// Largest modulus of the others (infinite when any is not finite).
+    pub max_nontrivial: f64,
+}
+
 /// All multipliers of `DP` by decreasing modulus, the trivial one (family
 /// formulation: the multiplier whose eigenvector is most nearly parallel to
 /// the family tangent [`family_tangent`]; it is 1 up to integration error)
-/// and the largest modulus of the others.
-pub fn floquet_multipliers(
-    dp: &[[f64; 5]; 5],
-    formulation: Formulation,
-) -> Option<([Multiplier; 5], Option<Multiplier>, f64)> {
-    let all = eigenvalues(dp)?;
+/// and the largest modulus of the others. One decomposition gives all of
+/// them, so the trivial one is identified by its index, never by comparing
+/// floats of two solves.
+pub fn floquet_multipliers(dp: &[[f64; 5]; 5], formulation: Formulation) -> Option<Multipliers> {
+    if !dp.iter().flatten().all(|x| x.is_finite()) {
+        return None;
+    }
+    let mut pairs = eigen(dp)?;
+    pairs.sort_by(|(x, _), (y, _)| y.abs().total_cmp(&x.abs()).then(y.re.total_cmp(&x.re)).then(y.im.total_cmp(&x.im)));
+    let all: [Multiplier; 5] = std::array::from_fn(|k| pairs[k].0);
     match formulation {
-        Formulation::Isolated => Some((all, None, all.iter().map(Multiplier::abs).fold(0.0, f64::max))),
+        Formulation::Isolated => Some(Multipliers { all, trivial: None, max_nontrivial: max_modulus(&all) }),
         Formulation::Family => {
-            let pairs = eigen(dp)?;
             let t = family_tangent(dp)?;
             let tn = t.iter().map(|x| x * x).sum::<f64>().sqrt();
             let align = |v: &[(f64, f64); 5]| {
@@ -260,9 +324,8 @@ pub fn floquet_multipliers(
             };
             let (k, _) =
                 pairs.iter().enumerate().map(|(k, (_, v))| (k, align(v))).max_by(|a, b| a.1.total_cmp(&b.1))?;
-            let trivial = pairs[k].0;
-            let rest = pairs.iter().enumerate().filter(|(j, _)| *j != k).map(|(_, (m, _))| m.abs()).fold(0.0, f64::max);
-            Some((all, Some(trivial), rest))
+            let rest = max_modulus(all.iter().enumerate().filter(|(j, _)| *j != k).map(|(_, m)| m));
+            Some(Multipliers { all, trivial: Some(k), max_nontrivial: rest })
         }
     }
 }
@@ -312,8 +375,175 @@ pub fn probe(map: &mut StepMap, z: &SectionState, n: usize) -> NoFixedPointEvide
     p.evidence()
 }
 
+impl FixedPoint {
+    /// The result of a Newton run before multipliers: its status, last
+    /// iterate and residuals; no multipliers, metrics or evidence yet.
+    pub fn from_run(run: &NewtonRun, formulation: Formulation) -> Self {
+        FixedPoint {
+            status: run.status,
+            formulation,
+            z: SectionState::from_array(run.z),
+            residuals: run.residuals.unwrap_or([f64::NAN; 5]),
+            residual: run.residuals.map(|r| max_abs(&r)).unwrap_or(f64::NAN),
+            iterations: run.iterations,
+            map_evaluations: 0,
+            rhs_evaluations: 0,
+            multipliers: [Multiplier::default(); 5],
+            trivial_multiplier: None,
+            trivial_index: None,
+            trivial_deviation: None,
+            trivial_suspect: false,
+            max_nontrivial: f64::NAN,
+            stable: false,
+            metrics: None,
+            evidence: None,
+        }
+    }
+}
+
+/// Checks a requested section speed.
+pub(crate) fn validate_speed(speed: f64) -> Result<(), ParamError> {
+    if !(speed.is_finite() && speed > 0.0 && speed < 20.0) {
+        return Err(ParamError { field: "speed".into(), value: speed, expected: "in (0, 20) m/s".into() });
+    }
+    Ok(())
+}
+
+/// The formulation that `opts.mode` selects for `params`.
+pub fn formulation_for(params: &Params, mode: FixedPointMode) -> Formulation {
+    match mode {
+        FixedPointMode::Family => Formulation::Family,
+        FixedPointMode::Isolated => Formulation::Isolated,
+        FixedPointMode::Auto if has_gait_family(params) => Formulation::Family,
+        FixedPointMode::Auto => Formulation::Isolated,
+    }
+}
+
+/// The solver of one parameter set: the step map at the solve's tolerance,
+/// a walker at the looser walk tolerance, and the options. Reused by every
+/// solve of a gait search, so that work counts add up.
+#[derive(Debug, Clone)]
+pub struct Solver {
+    /// The validated parameters.
+    pub params: Params,
+    /// The options.
+    pub opts: FixedPointOptions,
+    /// The formulation of every solve.
+    pub formulation: Formulation,
+    /// The map at the solve's tolerance.
+    pub map: StepMap,
+    /// The map at the walk tolerance (seed walks, probes, screening).
+    pub walker: StepMap,
+}
+
+impl Solver {
+    /// Validates the parameters and options.
+    pub fn new(params: &Params, opts: &FixedPointOptions) -> Result<Self, ParamError> {
+        params.validate()?;
+        opts.validate(params.l0)?;
+        let map = StepMap::new(params, &opts.sim)?;
+        let mut walk_sim = opts.sim;
+        walk_sim.integrator.rtol = opts.walk_rtol.max(opts.sim.integrator.rtol);
+        walk_sim.integrator.atol = opts.walk_rtol.max(opts.sim.integrator.atol);
+        let walker = StepMap::new(params, &walk_sim)?;
+        Ok(Self { params: *params, opts: *opts, formulation: formulation_for(params, opts.mode), map, walker })
+    }
+
+    /// Step-map evaluations so far (plain, augmented and walks).
+    pub fn map_evaluations(&self) -> usize {
+        self.map.evaluations + self.map.variational_evaluations + self.walker.evaluations
+    }
+
+    /// Right-hand-side evaluations so far.
+    pub fn rhs_evaluations(&self) -> u64 {
+        self.map.stats.rhs_evals + self.walker.stats.rhs_evals
+    }
+
+    /// Walks from `z` for up to `n` steps with the walker.
+    pub fn walk(&mut self, z: SectionState, n: usize) -> NoFixedPointEvidence {
+        probe(&mut self.walker, &z, n)
+    }
+
+    /// One step of the walker from `z`: the next section state.
+    pub fn walk_step(&mut self, z: &SectionState) -> Result<SectionState, StepFailure> {
+        self.walker.step(z).map(|s| s.next)
+    }
+
+    /// Newton from `z0` (its speed replaced by `speed` in the family
+    /// formulation), then, when converged, the multipliers and the gait
+    /// descriptors. `map_evaluations`/`rhs_evaluations` count this solve
+    /// only; `evidence` is left empty.
+    pub fn solve(&mut self, z0: SectionState, speed: f64) -> FixedPoint {
+        self.solve_abandoning(z0, speed, f64::INFINITY, &[])
+    }
+
+    /// A multi-start solve: Newton first on the walker's looser tolerance
+    /// (residual tolerance `max(tol, 100 walk_rtol)`, abandoned as in
+    /// [`Solver::solve_abandoning`]), and only when that converges the full
+    /// solve from its result. A start that goes nowhere costs about half as
+    /// much as at the solve's own tolerance.
+    pub fn solve_screened(&mut self, z0: SectionState, speed: f64, abandon: f64, known: &[[f64; 5]]) -> FixedPoint {
+        let (e0, r0) = (self.map_evaluations(), self.rhs_evaluations());
+        let mut z = z0;
+        if self.formulation == Formulation::Family {
+            z.vx = speed;
+        }
+        let mut loose = self.opts;
+        loose.tol = self.opts.tol.max(100.0 * self.opts.walk_rtol);
+        let abandon_at = abandon.is_finite().then_some(abandon.max(loose.tol));
+        let run = newton_abandoning(&mut self.walker, z.to_array(), self.formulation, &loose, abandon_at, known);
+        let mut out = if run.status == NewtonStatus::Converged {
+            let mut full = self.opts;
+            full.max_iter = self.opts.max_iter.max(6);
+            let saved = std::mem::replace(&mut self.opts, full);
+            let fp = self.solve(SectionState::from_array(run.z), speed);
+            self.opts = saved;
+            fp
+        } else {
+            FixedPoint::from_run(&run, self.formulation)
+        };
+        out.map_evaluations = self.map_evaluations() - e0;
+        out.rhs_evaluations = self.rhs_evaluations() - r0;
+        out
+    }
+
+    /// [`Solver::solve`] with Newton abandoned when the residual is above
+    /// `abandon` after half of the iterations, or when an iterate comes
+    /// within [`KNOWN_GAIT_TOL`] of a `known` gait ([`newton_abandoning`]).
+    pub fn solve_abandoning(&mut self, z0: SectionState, speed: f64, abandon: f64, known: &[[f64; 5]]) -> FixedPoint {
+        let (e0, r0) = (self.map_evaluations(), self.rhs_evaluations());
+        let mut z = z0;
+        if self.formulation == Formulation::Family {
+            z.vx = speed;
+        }
+        let opts = self.opts;
+        let abandon = abandon.is_finite().then_some(abandon);
+        let run = newton_abandoning(&mut self.map, z.to_array(), self.formulation, &opts, abandon, known);
+        let mut out = FixedPoint::from_run(&run, self.formulation);
+        if run.status == NewtonStatus::Converged {
+            match jacobian(&mut self.map, &run.z, &opts) {
+                Ok((_, dp)) => match floquet_multipliers(&dp, self.formulation) {
+                    Some(m) => out.set_multipliers(&m, opts.stability_margin),
+                    None => out.status = NewtonStatus::Singular,
+                },
+                Err(f) => out.status = NewtonStatus::StepFailed(f.reason),
+            }
+            if let Ok(w) = walk(&self.params, &opts.sim, &out.z, 1, &mut NoObserver) {
+                out.metrics = w.steps.first().map(|s| s.metrics);
+            }
+            if out.status != NewtonStatus::Converged {
+                out.stable = false;
+            }
+        }
+        out.map_evaluations = self.map_evaluations() - e0;
+        out.rhs_evaluations = self.rhs_evaluations() - r0;
+        out
+    }
+}
+
 /// Finds a periodic gait at section speed `speed` (m/s; in the isolated
-/// formulation only the starting guess).
+/// formulation only the starting guess) by one Newton solve from one seed.
+/// [`crate::search::search_gaits`] is the thorough search built on it.
 ///
 /// Parameters and options are validated first (an invalid value is an
 /// error). Everything else, including "no gait here", is a [`FixedPoint`]
@@ -325,22 +555,9 @@ pub fn find_fixed_point(
     seed: &Seed,
     opts: &FixedPointOptions,
 ) -> Result<FixedPoint, ParamError> {
-    params.validate()?;
-    opts.validate(params.l0)?;
-    if !(speed.is_finite() && speed > 0.0 && speed < 20.0) {
-        return Err(ParamError { field: "speed".into(), value: speed, expected: "in (0, 20) m/s".into() });
-    }
-    let mut map = StepMap::new(params, &opts.sim)?;
-    let mut walk_sim = opts.sim;
-    walk_sim.integrator.rtol = opts.walk_rtol.max(opts.sim.integrator.rtol);
-    walk_sim.integrator.atol = opts.walk_rtol.max(opts.sim.integrator.atol);
-    let mut walker = StepMap::new(params, &walk_sim)?;
-    let formulation = match opts.mode {
-        FixedPointMode::Family => Formulation::Family,
-        FixedPointMode::Isolated => Formulation::Isolated,
-        FixedPointMode::Auto if has_gait_family(params) => Formulation::Family,
-        FixedPointMode::Auto => Formulation::Isolated,
-    };
+    validate_speed(speed)?;
+    let mut solver = Solver::new(params, opts)?;
+    let formulation = solver.formulation;
     // Seeding.
     let (mut z, walk_steps) = match *seed {
         Seed::Paper => (SectionState { vx: speed, ..SectionState::default() }, opts.seed_steps),
@@ -355,50 +572,84 @@ pub fn find_fixed_point(
     // small basin) falls back to the seed itself. The walk is also the
     // start of the probe that documents a failed solve.
     let mut walked = Probe::new(seed_state);
-    walked.extend(&mut walker, walk_steps);
-    let mut z = if walked.failure.is_some() { seed_state } else { walked.end };
-    if formulation == Formulation::Family {
-        z.vx = speed;
-    }
-    let run = newton(&mut map, z.to_array(), formulation, opts);
-    let mut out = FixedPoint {
-        status: run.status,
-        formulation,
-        z: SectionState::from_array(run.z),
-        residuals: run.residuals.unwrap_or([f64::NAN; 5]),
-        residual: run.residuals.map(|r| max_abs(&r)).unwrap_or(f64::NAN),
-        iterations: run.iterations,
-        map_evaluations: 0,
-        rhs_evaluations: 0,
-        multipliers: [Multiplier::default(); 5],
-        trivial_multiplier: None,
-        max_nontrivial: f64::NAN,
-        stable: false,
-        metrics: None,
-        evidence: None,
-    };
-    if run.status == NewtonStatus::Converged {
-        match jacobian(&mut map, &run.z, opts) {
-            Ok((_, dp)) => match floquet_multipliers(&dp, formulation) {
-                Some((m, trivial, max_nt)) => {
-                    out.multipliers = m;
-                    out.trivial_multiplier = trivial;
-                    out.max_nontrivial = max_nt;
-                    out.stable = max_nt < 1.0 - opts.stability_margin;
-                }
-                None => out.status = NewtonStatus::Singular,
-            },
-            Err(f) => out.status = NewtonStatus::StepFailed(f.reason),
-        }
-        if let Ok(w) = walk(params, &opts.sim, &out.z, 1, &mut NoObserver) {
-            out.metrics = w.steps.first().map(|s| s.metrics);
-        }
-    }
+    walked.extend(&mut solver.walker, walk_steps);
+    let z = if walked.failure.is_some() { seed_state } else { walked.end };
+    let mut out = solver.solve(z, speed);
     if out.status != NewtonStatus::Converged {
-        walked.extend(&mut walker, opts.probe_steps.saturating_sub(walked.steps));
+        walked.extend(&mut solver.walker, opts.probe_steps.saturating_sub(walked.steps));
         out.evidence = Some(walked.evidence());
     }
-    out.map_evaluations = map.evaluations + map.variational_evaluations + walker.evaluations;
-    out.rhs_evaluations = map.stats.rhs_evals + walker.stats.rhs_evals;
+    out.map_evaluations = solver.map_evaluations();
+    out.rhs_evaluations = solver.rhs_evaluations();
     Ok(out)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn nan_never_passes_a_verdict() {
+        // f64::max skips NaN: a NaN component must make the residual
+        // infinite, never small.
+        assert_eq!(max_abs(&[1e-12, f64::NAN, 0.0, 0.0, 0.0]), f64::INFINITY);
+        assert_eq!(max_abs(&[1e-12, 0.0, f64::INFINITY, 0.0, 0.0]), f64::INFINITY);
+        assert_eq!(max_abs(&[1e-12, -3e-12, 0.0, 0.0, 0.0]), 3e-12);
+        assert_eq!(norm2(&[f64::NAN; 5]), f64::INFINITY);
+        let m = [Multiplier { re: 0.5, im: 0.0 }, Multiplier { re: f64::NAN, im: 0.0 }];
+        assert_eq!(max_modulus(&m), f64::INFINITY);
+        // A Jacobian holding NaN has no multipliers.
+        let mut dp = [[0.0; 5]; 5];
+        dp[2][3] = f64::NAN;
+        assert!(floquet_multipliers(&dp, Formulation::Family).is_none());
+    }
+
+    #[test]
+    fn a_nan_multiplier_leaves_no_gait_stable() {
+        let run = NewtonRun {
+            status: NewtonStatus::Converged,
+            z: [0.99, 1.0, 0.0, 1.5, 0.0],
+            residuals: Some([0.0; 5]),
+            iterations: 1,
+            history: vec![],
+            jacobian: None,
+        };
+        let mut fp = FixedPoint::from_run(&run, Formulation::Family);
+        let one = Multiplier { re: 1.0, im: 0.0 };
+        let half = Multiplier { re: 0.5, im: 0.0 };
+        let nan = Multiplier { re: f64::NAN, im: 0.0 };
+        let m = Multipliers { all: [one, half, half, half, half], trivial: Some(0), max_nontrivial: 0.5 };
+        fp.set_multipliers(&m, 1e-6);
+        assert!(fp.stable && !fp.trivial_suspect);
+        let m = Multipliers {
+            all: [one, nan, half, half, half],
+            trivial: Some(0),
+            max_nontrivial: max_modulus(&[nan, half, half, half]),
+        };
+        fp.set_multipliers(&m, 1e-6);
+        assert!(!fp.stable);
+        // A "trivial" multiplier far from 1 is flagged, and the verdict then
+        // counts it: 1.01 is outside the unit circle.
+        let off = Multiplier { re: 1.01, im: 0.0 };
+        let m = Multipliers { all: [off, half, half, half, half], trivial: Some(0), max_nontrivial: 0.5 };
+        fp.set_multipliers(&m, 1e-6);
+        assert!(fp.trivial_suspect && !fp.stable);
+        assert!((fp.trivial_deviation.unwrap() - 0.01).abs() < 1e-12);
+    }
+
+    #[test]
+    fn the_trivial_multiplier_comes_from_the_same_decomposition() {
+        // DP = diag(1, 0.5, 0.2, -0.3, 0.9) with the family along vx: the
+        // tangent is e_vx and the trivial multiplier is the 1 at index 0 of
+        // the sorted list (1, 0.9, 0.5, -0.3, 0.2).
+        let mut dp = [[0.0; 5]; 5];
+        for (i, v) in [0.5, 1.0, 0.2, -0.3, 0.9].into_iter().enumerate() {
+            dp[i][i] = v;
+        }
+        let m = floquet_multipliers(&dp, Formulation::Family).unwrap();
+        let k = m.trivial.unwrap();
+        assert_eq!((m.all[k].re, k), (1.0, 0));
+        assert!((m.max_nontrivial - 0.9).abs() < 1e-12);
+        assert!(floquet_multipliers(&dp, Formulation::Isolated).unwrap().trivial.is_none());
+    }
 }

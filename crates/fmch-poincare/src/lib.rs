@@ -22,6 +22,7 @@
 //!   saltation matrices.
 //! * [`fixed_point`]: damped Newton in the family (speed prescribed) and
 //!   isolated formulations, multipliers, probes of failed solves.
+//! * [`search`]: the thorough multi-start gait search used by every command.
 //! * [`continuation`]: following the gait family in speed, with detection of
 //!   multipliers leaving the unit circle.
 //! * [`linalg`]: the faer calls (LU, QR least squares, eigenvalues).
@@ -40,12 +41,17 @@ pub mod continuation;
 pub mod fixed_point;
 pub mod linalg;
 pub mod map;
+pub mod search;
 pub mod types;
 pub mod variational;
 
 pub use continuation::{
     Continuation, ContinuationOptions, ContinuationPoint, Crossing, CrossingKind, continue_in_speed,
 };
-pub use fixed_point::{Seed, find_fixed_point, has_gait_family, newton};
+pub use fixed_point::{Multipliers, Seed, Solver, find_fixed_point, floquet_multipliers, has_gait_family, newton};
 pub use map::StepMap;
+pub use search::{
+    FoundGait, GaitSearch, SAME_GAIT_TOL, SearchEffort, SearchOptions, SearchOutcome, SeedGrid, SeedSource, same_gait,
+    search_gaits,
+};
 pub use types::*;

@@ -3,6 +3,22 @@
 use fmch_model::{FailureReason, SectionState, SimOptions, StepMetrics};
 use serde::{Deserialize, Serialize};
 
+impl FixedPoint {
+    /// Stores the multipliers of a converged solve and decides stability.
+    /// Non-finite moduli count as unstable.
+    pub fn set_multipliers(&mut self, m: &crate::fixed_point::Multipliers, stability_margin: f64) {
+        self.multipliers = m.all;
+        self.trivial_index = m.trivial;
+        self.trivial_multiplier = m.trivial.map(|k| m.all[k]);
+        self.trivial_deviation = self.trivial_multiplier.map(|t| (t.re - 1.0).hypot(t.im));
+        self.trivial_suspect =
+            self.trivial_deviation.is_some_and(|d| d.is_nan() || d > crate::fixed_point::TRIVIAL_MULTIPLIER_TOL);
+        self.max_nontrivial = m.max_nontrivial;
+        let verdict = if self.trivial_suspect { crate::fixed_point::max_modulus(&m.all) } else { m.max_nontrivial };
+        self.stable = self.status == NewtonStatus::Converged && verdict < 1.0 - stability_margin;
+    }
+}
+
 /// A complex Floquet multiplier.
 #[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
 pub struct Multiplier {
@@ -74,8 +90,17 @@ pub enum NewtonStatus {
     Converged,
     /// The iteration limit was reached.
     MaxIterations,
-    /// The Newton matrix is singular (or the line search found no descent).
+    /// The Newton matrix is singular (condition number above
+    /// [`crate::linalg::SINGULAR_CONDITION`]) or its decomposition failed.
     Singular,
+    /// The Newton direction gave no sufficient decrease of the residual
+    /// within [`crate::fixed_point::LINE_SEARCH_HALVINGS`] halvings (and no
+    /// trial step failed in the model).
+    LineSearchFailed,
+    /// A multi-start solve stopped early: its residual was still above the
+    /// search's `grid_abandon` after half of its iterations, or it was
+    /// heading to a gait already found.
+    Abandoned,
     /// The step map failed at the current iterate (and no damped step
     /// recovered).
     StepFailed(FailureReason),
@@ -83,12 +108,14 @@ pub enum NewtonStatus {
 
 impl NewtonStatus {
     /// Name in output tables: `converged`, `max_iterations`, `singular`,
-    /// `step_failed`.
+    /// `line_search_failed`, `abandoned`, `step_failed`.
     pub fn name(&self) -> &'static str {
         match self {
             NewtonStatus::Converged => "converged",
             NewtonStatus::MaxIterations => "max_iterations",
             NewtonStatus::Singular => "singular",
+            NewtonStatus::LineSearchFailed => "line_search_failed",
+            NewtonStatus::Abandoned => "abandoned",
             NewtonStatus::StepFailed(_) => "step_failed",
         }
     }
@@ -183,9 +210,20 @@ pub struct FixedPoint {
     pub multipliers: [Multiplier; 5],
     /// The multiplier along the family (family formulation only).
     pub trivial_multiplier: Option<Multiplier>,
-    /// Largest modulus among the other multipliers.
+    /// Index of the trivial multiplier in `multipliers`.
+    pub trivial_index: Option<usize>,
+    /// `|lambda_trivial - 1|` (family formulation only).
+    pub trivial_deviation: Option<f64>,
+    /// The multiplier along the family is further than
+    /// [`crate::fixed_point::TRIVIAL_MULTIPLIER_TOL`] from 1: it may not be
+    /// the trivial one (e.g. `mode = "family"` forced with `psi0 != 0`), so
+    /// `stable` counts all five multipliers.
+    pub trivial_suspect: bool,
+    /// Largest modulus among the other multipliers (infinite when any is
+    /// not finite).
     pub max_nontrivial: f64,
-    /// `max_nontrivial < 1 - stability_margin` and converged.
+    /// Converged and `max_nontrivial < 1 - stability_margin` (with all five
+    /// multipliers when `trivial_suspect`).
     pub stable: bool,
     /// Gait descriptors of one step from `z` (when converged).
     pub metrics: Option<StepMetrics>,

@@ -1,16 +1,17 @@
 //! The analyses run at each point, and the rows they produce.
 //!
-//! A chunk is computed sequentially, in point order, so that `fixed-points`
-//! can warm-start each point from the last converged gait of the same chunk
-//! (`Seed::Neighbour`); a point with no converged predecessor in its chunk
-//! starts cold from the paper's initial condition (`Seed::Paper`, walked
-//! `seed_steps` steps first). Rows therefore depend only on the chunk, never
+//! A chunk is computed sequentially, in point order. At each point of
+//! `fixed-points` the gait search of `fmch_poincare::search` runs with the
+//! spec's `[seed]` (if any) and the gait followed from the previous point of
+//! the chunk as its first seeds, then the walk from the paper's seed, the
+//! drift and the seed grid. Rows therefore depend only on the chunk, never
 //! on the thread that computed it.
 //!
-//! With `branches = "all"` ([`Branches::All`]) a warm-started point is also
-//! solved cold, and each distinct converged gait ([`same_gait`]) becomes a
-//! row (`gait` 0, 1, ..., the followed branch first); the continuation
-//! along the chunk uses only the first solve, as with `follow`.
+//! With `branches = "all"` ([`Branches::All`]) each distinct gait the
+//! search finds ([`same_gait`]) becomes a row (`gait` 0, 1, ..., in the
+//! order found); with `"follow"` only the followed one (the gait continued
+//! from the neighbour, else the first found). A point without a gait has
+//! one row that says what was tried.
 //!
 //! A panic inside the model or the solver at one point does not end an
 //! overnight sweep: it is caught, and the point's row has status
@@ -20,7 +21,8 @@ use crate::plan::{Plan, Point};
 use crate::spec::{Analysis, Branches};
 use crate::table::{self, TableBuilder};
 use fmch_model::{NoObserver, Phase, SectionState, walk};
-use fmch_poincare::{FixedPoint, Formulation, NewtonStatus, Seed, find_fixed_point};
+use fmch_poincare::{FixedPoint, Formulation, FoundGait, GaitSearch, SearchOptions, SeedSource, search_gaits};
+pub use fmch_poincare::{SAME_GAIT_TOL, same_gait};
 use std::collections::BTreeMap;
 use std::panic::{AssertUnwindSafe, catch_unwind};
 
@@ -108,74 +110,30 @@ fn write_state(t: &mut TableBuilder, z: Option<&SectionState>) {
     }
 }
 
-/// Which seed a Newton solve started from (column `seed`).
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum SeedKind {
-    /// Warm: the last converged gait of the chunk (`Seed::Neighbour`).
-    Neighbour,
-    /// Cold: the paper's initial condition, walked `seed_steps` steps
-    /// first (`Seed::Paper`).
-    Paper,
-}
-
-impl SeedKind {
-    /// Name in the table: `neighbour` or `paper`.
-    pub fn name(self) -> &'static str {
-        match self {
-            SeedKind::Neighbour => "neighbour",
-            SeedKind::Paper => "paper",
-        }
+/// The seeds a point's search starts from: the spec's `[seed]` (with the
+/// point's speed) and the gait of the previous point of the chunk (with
+/// the point's speed in the family formulation).
+fn point_seeds(
+    user: Option<&SectionState>,
+    last: Option<(SectionState, Formulation)>,
+    speed: f64,
+) -> Vec<(SeedSource, SectionState)> {
+    let mut seeds = Vec::new();
+    if let Some(z) = user {
+        seeds.push((SeedSource::User, SectionState { vx: speed, ..*z }));
     }
-}
-
-/// Two converged gaits of a point are the same gait when every component
-/// of their section states agrees to within this, relative to
-/// `max(1, |z_i|)` of the larger of the two.
-pub const SAME_GAIT_TOL: f64 = 1e-6;
-
-/// Whether two section states are the same gait ([`SAME_GAIT_TOL`]).
-pub fn same_gait(a: &SectionState, b: &SectionState) -> bool {
-    let (a, b) = (a.to_array(), b.to_array());
-    a.iter().zip(&b).all(|(x, y)| {
-        let scale = x.abs().max(y.abs()).max(1.0);
-        (x - y).abs() <= SAME_GAIT_TOL * scale
-    })
-}
-
-/// One solve at a point.
-struct Attempt {
-    seed: SeedKind,
-    out: Outcome<FixedPoint>,
-}
-
-impl Attempt {
-    fn converged(&self) -> Option<&FixedPoint> {
-        match &self.out {
-            Outcome::Done(fp) if fp.status == NewtonStatus::Converged => Some(fp),
-            _ => None,
-        }
+    match last {
+        Some((z, Formulation::Family)) => seeds.push((SeedSource::Neighbour, SectionState { vx: speed, ..z })),
+        Some((z, Formulation::Isolated)) => seeds.push((SeedSource::Neighbour, z)),
+        None => {}
     }
+    seeds
 }
 
-/// The attempts that become rows of a point, in row (`gait`) order, and the
-/// number of distinct converged gaits: every converged attempt whose gait
-/// differs from those of the earlier ones ([`same_gait`]), in attempt
-/// order (the followed branch first); when none converged, the first
-/// attempt alone (its failure is the point's row) and 0.
-fn select_rows(attempts: &[Attempt]) -> (Vec<usize>, usize) {
-    let mut rows: Vec<usize> = Vec::new();
-    for (i, a) in attempts.iter().enumerate() {
-        let Some(fp) = a.converged() else { continue };
-        let seen = rows.iter().any(|&j| attempts[j].converged().is_some_and(|kept| same_gait(&kept.z, &fp.z)));
-        if !seen {
-            rows.push(i);
-        }
-    }
-    let n_gaits = rows.len();
-    if rows.is_empty() && !attempts.is_empty() {
-        rows.push(0);
-    }
-    (rows, n_gaits)
+/// The gait a chunk follows to its next point: the one continued from the
+/// neighbour when there is one, else the first found.
+fn followed(search: &GaitSearch) -> Option<&FoundGait> {
+    search.gaits.iter().find(|g| g.source == SeedSource::Neighbour).or(search.gaits.first())
 }
 
 /// Computes the rows of chunk `c` into `t`; `on_point` is called after
@@ -183,34 +141,19 @@ fn select_rows(attempts: &[Attempt]) -> (Vec<usize>, usize) {
 pub fn run_chunk(plan: &Plan<'_>, c: u64, t: &mut TableBuilder, counts: &mut Counts, on_point: &dyn Fn()) {
     let spec = plan.spec();
     match &spec.analysis {
-        Analysis::FixedPoints { options, branches } => {
+        Analysis::FixedPoints { options, search, seed, branches } => {
+            let sopts = SearchOptions { fixed_point: *options, ..**search };
             let mut last: Option<(SectionState, Formulation)> = None;
             for id in plan.chunk_points(c) {
                 let pt = plan.point(id);
-                let seed = match last {
-                    // In the family formulation the speed is prescribed:
-                    // the neighbour's gait with this point's speed.
-                    Some((z, Formulation::Family)) => Seed::Neighbour(SectionState { vx: pt.speed, ..z }),
-                    Some((z, Formulation::Isolated)) => Seed::Neighbour(z),
-                    None => Seed::Paper,
-                };
-                let solve = |seed: &Seed| guarded(|| find_fixed_point(&pt.params, pt.speed, seed, options));
-                let mut attempts = vec![Attempt {
-                    seed: match seed {
-                        Seed::Neighbour(_) => SeedKind::Neighbour,
-                        _ => SeedKind::Paper,
-                    },
-                    out: solve(&seed),
-                }];
-                // The branch followed along the chunk is that of the first
-                // attempt, whatever the others find.
-                if let Some(fp) = attempts[0].converged() {
-                    last = Some((fp.z, fp.formulation));
+                let seeds = point_seeds(seed.as_ref(), last, pt.speed);
+                let out = guarded(|| search_gaits(&pt.params, pt.speed, &seeds, &sopts));
+                if let Outcome::Done(s) = &out {
+                    last = followed(s).map(|g| (g.fixed_point.z, g.fixed_point.formulation));
+                } else {
+                    last = None;
                 }
-                if *branches == Branches::All && attempts[0].seed == SeedKind::Neighbour {
-                    attempts.push(Attempt { seed: SeedKind::Paper, out: solve(&Seed::Paper) });
-                }
-                point_rows(t, &pt, &attempts, counts);
+                point_rows(t, &pt, &out, *branches, counts);
                 on_point();
             }
         }
@@ -226,103 +169,135 @@ pub fn run_chunk(plan: &Plan<'_>, c: u64, t: &mut TableBuilder, counts: &mut Cou
     }
 }
 
-/// The rows of one point ([`select_rows`]) and its tallies.
-fn point_rows(t: &mut TableBuilder, pt: &Point, attempts: &[Attempt], counts: &mut Counts) {
-    let (rows, n_gaits) = select_rows(attempts);
+/// The gaits of a search that become rows, in row (`gait`) order: all of
+/// them (`branches = "all"`), or the followed one alone (`"follow"`).
+fn row_gaits(s: &GaitSearch, branches: Branches) -> Vec<&FoundGait> {
+    match branches {
+        Branches::All => s.gaits.iter().collect(),
+        Branches::Follow => followed(s).into_iter().collect(),
+    }
+}
+
+/// The rows of one point and its tallies: a row per gait, or one row that
+/// says what was tried.
+fn point_rows(t: &mut TableBuilder, pt: &Point, out: &Outcome<GaitSearch>, branches: Branches, counts: &mut Counts) {
     counts.points += 1;
-    if n_gaits > 0 {
-        counts.ok += 1;
-        if rows.iter().any(|&i| attempts[i].converged().is_some_and(|fp| fp.stable)) {
-            counts.stable += 1;
-        }
-        if n_gaits > 1 {
-            counts.several_gaits += 1;
-        }
-    } else if let Some(a) = attempts.first() {
-        counts.fail(&failure_label(&a.out));
-    }
-    for (gait, &i) in rows.iter().enumerate() {
-        let a = &attempts[i];
-        fixed_point_row(t, pt, a.seed, &a.out, gait, n_gaits);
-    }
-}
-
-/// The tally label of a point whose solve did not converge.
-fn failure_label(out: &Outcome<FixedPoint>) -> String {
-    match out {
-        Outcome::Invalid(_) => "invalid_params".into(),
-        Outcome::Panicked(_) => "internal_error".into(),
-        Outcome::Done(fp) => fp
-            .evidence
-            .and_then(|e| e.failure)
-            .or(match fp.status {
-                NewtonStatus::StepFailed(r) => Some(r),
-                _ => None,
-            })
-            .map_or(fp.status.name(), |r| r.name())
-            .to_string(),
-    }
-}
-
-fn fixed_point_row(
-    t: &mut TableBuilder,
-    pt: &Point,
-    seed: SeedKind,
-    out: &Outcome<FixedPoint>,
-    gait: usize,
-    n_gaits: usize,
-) {
-    write_prefix(t, pt);
-    let seed_name = seed.name();
-    let fp = match out {
-        Outcome::Done(fp) => fp,
+    let s = match out {
+        Outcome::Done(s) => s,
         Outcome::Invalid(msg) | Outcome::Panicked(msg) => {
             let status = if matches!(out, Outcome::Invalid(_)) { "invalid_params" } else { "internal_error" };
-            t.str(Some(status));
-            t.str(Some(seed_name));
-            t.count(Some(gait as u64));
-            t.count(Some(n_gaits as u64));
-            t.str(None);
-            write_state(t, None);
-            t.f64(None);
-            t.i64(None);
-            (0..12).for_each(|_| t.f64(None));
-            t.f64(None);
-            t.bool(false);
-            (0..table::METRICS.len()).for_each(|_| t.f64(None));
-            t.str(None);
-            t.i64(None);
-            t.f64(None);
-            t.i64(None);
-            t.i64(None);
-            t.str(Some(msg));
-            t.end_row();
+            counts.fail(status);
+            fixed_point_row(t, pt, &Row { status, error: Some(msg), ..Row::default() });
             return;
         }
     };
-    let converged = fp.status == NewtonStatus::Converged;
-    let step_failed = match fp.status {
-        NewtonStatus::StepFailed(r) => Some(r),
-        _ => None,
-    };
-    let reason = fp.evidence.and_then(|e| e.failure).or(step_failed);
-    t.str(Some(fp.status.name()));
-    t.str(Some(seed_name));
-    t.count(Some(gait as u64));
-    t.count(Some(n_gaits as u64));
-    t.str(Some(fp.formulation.name()));
-    write_state(t, Some(&fp.z));
-    t.f64(fp.residual);
-    t.count(Some(fp.iterations as u64));
-    for m in &fp.multipliers {
-        t.f64(converged.then_some(m.re));
-        t.f64(converged.then_some(m.im));
+    let gaits = row_gaits(s, branches);
+    let n_gaits = gaits.len();
+    if n_gaits == 0 {
+        counts.fail(&failure_label(s));
+        let best = s.best_attempt.as_ref();
+        fixed_point_row(
+            t,
+            pt,
+            &Row {
+                status: s.outcome.name(),
+                seed: best.map(|(src, _)| src.name()),
+                formulation: best.map(|(_, fp)| fp.formulation.name()),
+                residual: best.map(|(_, fp)| fp.residual),
+                iterations: best.map(|(_, fp)| fp.iterations as u64),
+                best_status: best.map(|(_, fp)| fp.status.name()),
+                last: best.map(|(_, fp)| fp.z),
+                failure: s.failure.map(|r| r.name()),
+                steps_survived: Some(s.walk.steps_survived as u64),
+                drift: Some(s.walk.speed_drift_per_step),
+                search: Some(s),
+                ..Row::default()
+            },
+        );
+        return;
     }
-    t.f64(fp.trivial_multiplier.filter(|_| converged).map(|m| m.re));
-    t.f64(fp.trivial_multiplier.filter(|_| converged).map(|m| m.im));
-    t.f64(converged.then_some(fp.max_nontrivial));
-    t.bool(fp.stable && converged);
-    match &fp.metrics {
+    counts.ok += 1;
+    if gaits.iter().any(|g| g.fixed_point.stable) {
+        counts.stable += 1;
+    }
+    if n_gaits > 1 {
+        counts.several_gaits += 1;
+    }
+    for (k, g) in gaits.iter().enumerate() {
+        let fp = &g.fixed_point;
+        fixed_point_row(
+            t,
+            pt,
+            &Row {
+                status: fp.status.name(),
+                seed: Some(g.source.name()),
+                gait: k,
+                n_gaits,
+                formulation: Some(fp.formulation.name()),
+                gait_state: Some(fp.z),
+                residual: Some(fp.residual),
+                iterations: Some(fp.iterations as u64),
+                fixed_point: Some(fp),
+                search: Some(s),
+                ..Row::default()
+            },
+        );
+    }
+}
+
+/// The tally label of a point without a gait: the failure reason when one
+/// is known, else the outcome (`exhausted`, `no_step`).
+fn failure_label(s: &GaitSearch) -> String {
+    s.failure.map_or(s.outcome.name(), |r| r.name()).to_string()
+}
+
+/// The cells of one fixed-point row; `None` is null.
+#[derive(Default)]
+struct Row<'a> {
+    status: &'a str,
+    seed: Option<&'a str>,
+    gait: usize,
+    n_gaits: usize,
+    formulation: Option<&'a str>,
+    gait_state: Option<SectionState>,
+    residual: Option<f64>,
+    iterations: Option<u64>,
+    /// A converged solve: multipliers, stability, metrics.
+    fixed_point: Option<&'a FixedPoint>,
+    failure: Option<&'a str>,
+    steps_survived: Option<u64>,
+    drift: Option<f64>,
+    best_status: Option<&'a str>,
+    last: Option<SectionState>,
+    search: Option<&'a GaitSearch>,
+    error: Option<&'a str>,
+}
+
+/// Writes one row of the `fixed-points` table, in the column order of
+/// [`table::fixed_point_columns`].
+fn fixed_point_row(t: &mut TableBuilder, pt: &Point, r: &Row<'_>) {
+    write_prefix(t, pt);
+    t.str(Some(r.status));
+    t.str(r.seed);
+    t.count(Some(r.gait as u64));
+    t.count(Some(r.n_gaits as u64));
+    t.str(r.formulation);
+    write_state(t, r.gait_state.as_ref());
+    t.f64(r.residual);
+    t.count(r.iterations);
+    let fp = r.fixed_point;
+    for k in 0..5 {
+        t.f64(fp.map(|f| f.multipliers[k].re));
+        t.f64(fp.map(|f| f.multipliers[k].im));
+    }
+    let trivial = fp.and_then(|f| f.trivial_multiplier);
+    t.f64(trivial.map(|m| m.re));
+    t.f64(trivial.map(|m| m.im));
+    t.f64(fp.and_then(|f| f.trivial_deviation));
+    t.bool(fp.and_then(|f| f.trivial_deviation.map(|_| f.trivial_suspect)));
+    t.f64(fp.map(|f| f.max_nontrivial));
+    t.bool(fp.map(|f| f.stable));
+    match fp.and_then(|f| f.metrics.as_ref()) {
         Some(m) => {
             for v in [
                 m.step_length,
@@ -349,13 +324,18 @@ fn fixed_point_row(
         }
         None => (0..table::METRICS.len()).for_each(|_| t.f64(None)),
     }
-    t.str(reason.map(|r| r.name()));
-    t.count(fp.evidence.map(|e| e.steps_survived as u64));
-    // NaN (no step survived) is written as null, which SQL aggregates skip.
-    t.f64(fp.evidence.map(|e| e.speed_drift_per_step).filter(|d| d.is_finite()));
-    t.count(Some(fp.map_evaluations as u64));
-    t.count(Some(fp.rhs_evaluations));
-    t.str(None);
+    t.str(r.failure);
+    t.count(r.steps_survived);
+    t.f64(r.drift);
+    t.str(r.best_status);
+    write_state(t, r.last.as_ref());
+    let e = r.search.map(|s| s.effort);
+    t.count(e.map(|e| e.seeds as u64));
+    t.count(e.map(|e| e.neighbours as u64));
+    t.count(e.map(|e| e.newton_starts as u64));
+    t.count(e.map(|e| e.map_evaluations as u64));
+    t.count(e.map(|e| e.rhs_evaluations));
+    t.str(r.error);
     t.end_row();
 }
 
@@ -426,12 +406,12 @@ fn survival_row(
 mod tests {
     use super::*;
     use arrow_array::Array;
-    use fmch_poincare::Multiplier;
+    use fmch_poincare::{Multiplier, NewtonStatus, NoFixedPointEvidence, SearchEffort, SearchOutcome};
 
-    /// A synthetic solve result at `z` (converged or not).
-    fn fp(z: SectionState, converged: bool) -> FixedPoint {
+    /// A synthetic converged solve at `z`.
+    fn fp(z: SectionState, stable: bool) -> FixedPoint {
         FixedPoint {
-            status: if converged { NewtonStatus::Converged } else { NewtonStatus::MaxIterations },
+            status: NewtonStatus::Converged,
             formulation: Formulation::Family,
             z,
             residuals: [0.0; 5],
@@ -441,92 +421,103 @@ mod tests {
             rhs_evaluations: 1,
             multipliers: [Multiplier::default(); 5],
             trivial_multiplier: None,
+            trivial_index: None,
+            trivial_deviation: None,
+            trivial_suspect: false,
             max_nontrivial: 0.5,
-            stable: converged,
+            stable,
             metrics: None,
             evidence: None,
         }
-    }
-
-    fn attempt(seed: SeedKind, z: SectionState, converged: bool) -> Attempt {
-        Attempt { seed, out: Outcome::Done(fp(z, converged)) }
     }
 
     fn gait(dphi: f64) -> SectionState {
         SectionState { y_h: 0.95, vx: 1.0, vy: 0.0, phi: std::f64::consts::FRAC_PI_2, dphi }
     }
 
-    #[test]
-    fn same_gait_is_relative_to_the_scale() {
-        let a = gait(0.1);
-        assert!(same_gait(&a, &a));
-        assert!(same_gait(&a, &SectionState { dphi: 0.1 + 5e-7, ..a }));
-        assert!(!same_gait(&a, &SectionState { dphi: 0.1 + 5e-6, ..a }));
-        // Relative to |z_i| above 1.
-        let big = SectionState { vx: 10.0, ..a };
-        assert!(same_gait(&big, &SectionState { vx: 10.0 + 5e-6, ..a }));
-        assert!(!same_gait(&big, &SectionState { vx: 10.0 + 5e-5, ..a }));
-    }
-
-    #[test]
-    fn distinct_gaits_get_a_row_each_and_duplicates_one() {
-        // Two distinct gaits and a duplicate of the first (within 1e-9).
-        let attempts = [
-            attempt(SeedKind::Neighbour, gait(0.6), true),
-            attempt(SeedKind::Paper, gait(0.8), true),
-            attempt(SeedKind::Paper, gait(0.6 + 1e-9), true),
-        ];
-        assert_eq!(select_rows(&attempts), (vec![0, 1], 2));
-        // A duplicate alone: one row, one gait.
-        assert_eq!(select_rows(&attempts[..1]), (vec![0], 1));
-        let dup = [attempt(SeedKind::Neighbour, gait(0.6), true), attempt(SeedKind::Paper, gait(0.6 + 1e-9), true)];
-        assert_eq!(select_rows(&dup), (vec![0], 1));
-    }
-
-    #[test]
-    fn failed_attempts_give_no_row_unless_nothing_converged() {
-        let warm_failed = [attempt(SeedKind::Neighbour, gait(0.6), false), attempt(SeedKind::Paper, gait(0.8), true)];
-        assert_eq!(select_rows(&warm_failed), (vec![1], 1));
-        let none = [
-            attempt(SeedKind::Neighbour, gait(0.6), false),
-            Attempt { seed: SeedKind::Paper, out: Outcome::Panicked("boom".into()) },
-        ];
-        // The followed branch's failure is the point's row.
-        assert_eq!(select_rows(&none), (vec![0], 0));
-    }
-
-    #[test]
-    fn rows_carry_gait_and_n_gaits_in_order() {
-        let pt = Point {
-            id: 7,
-            chunk: 1,
-            hip: fmch_model::HipKind::Fmch,
-            params: fmch_model::Params::default(),
+    fn search(gaits: Vec<FoundGait>) -> GaitSearch {
+        GaitSearch {
             speed: 1.0,
-        };
-        let attempts = [attempt(SeedKind::Neighbour, gait(0.6), true), attempt(SeedKind::Paper, gait(0.8), true)];
+            outcome: if gaits.is_empty() { SearchOutcome::Exhausted } else { SearchOutcome::Found },
+            gaits,
+            best_attempt: None,
+            walk: NoFixedPointEvidence { steps_survived: 3, failure: None, speed_drift_per_step: f64::NAN },
+            failure: None,
+            effort: SearchEffort {
+                seeds: 7,
+                neighbours: 1,
+                screened_out: 2,
+                newton_starts: 4,
+                map_evaluations: 9,
+                rhs_evaluations: 99,
+            },
+        }
+    }
+
+    fn pt() -> Point {
+        Point { id: 7, chunk: 1, hip: fmch_model::HipKind::Fmch, params: fmch_model::Params::default(), speed: 1.0 }
+    }
+
+    #[test]
+    fn the_followed_gait_is_the_neighbours_else_the_first() {
+        let g = |src, d, st| FoundGait { source: src, fixed_point: fp(gait(d), st) };
+        let s = search(vec![g(SeedSource::Walk, 0.6, false), g(SeedSource::Neighbour, 0.8, true)]);
+        assert_eq!(followed(&s).unwrap().fixed_point.z.dphi, 0.8);
+        assert_eq!(row_gaits(&s, Branches::Follow).len(), 1);
+        assert_eq!(row_gaits(&s, Branches::All).len(), 2);
+        let s = search(vec![g(SeedSource::Grid, 0.3, false), g(SeedSource::Walk, 0.6, false)]);
+        assert_eq!(followed(&s).unwrap().fixed_point.z.dphi, 0.3);
+        assert!(followed(&search(vec![])).is_none());
+    }
+
+    #[test]
+    fn seeds_take_the_points_speed() {
+        let user = SectionState { vx: 5.0, ..gait(0.1) };
+        let s = point_seeds(Some(&user), Some((gait(0.2), Formulation::Family)), 0.7);
+        assert_eq!(s.len(), 2);
+        assert_eq!((s[0].0, s[0].1.vx, s[0].1.dphi), (SeedSource::User, 0.7, 0.1));
+        assert_eq!((s[1].0, s[1].1.vx, s[1].1.dphi), (SeedSource::Neighbour, 0.7, 0.2));
+        // The isolated formulation keeps the neighbour's own speed.
+        let s = point_seeds(None, Some((gait(0.2), Formulation::Isolated)), 0.7);
+        assert_eq!((s.len(), s[0].1.vx), (1, 1.0));
+    }
+
+    #[test]
+    fn rows_carry_gait_seed_and_effort_and_failures_no_gait_state() {
+        let g = |src, d| FoundGait { source: src, fixed_point: fp(gait(d), true) };
         let mut t = TableBuilder::new(table::fixed_point_columns());
         let mut counts = Counts::default();
-        point_rows(&mut t, &pt, &attempts, &mut counts);
-        assert_eq!(t.rows(), 2);
+        let s = search(vec![g(SeedSource::Neighbour, 0.6), g(SeedSource::Grid, 0.8)]);
+        point_rows(&mut t, &pt(), &Outcome::Done(s), Branches::All, &mut counts);
         assert_eq!((counts.points, counts.ok, counts.stable, counts.several_gaits), (1, 1, 1, 1));
+        // A point without a gait: one row, no state in y_h.., the tally
+        // labelled by the outcome.
+        point_rows(&mut t, &pt(), &Outcome::Done(search(vec![])), Branches::All, &mut counts);
+        assert_eq!(counts.failed.get("exhausted"), Some(&1));
+        assert_eq!(t.rows(), 3);
         let b = t.finish().unwrap();
         let ints = |name: &str| {
-            b.column_by_name(name)
-                .unwrap()
-                .as_any()
-                .downcast_ref::<arrow_array::Int64Array>()
-                .unwrap()
-                .values()
-                .to_vec()
+            let a = b.column_by_name(name).unwrap().as_any().downcast_ref::<arrow_array::Int64Array>().unwrap();
+            (0..a.len()).map(|i| a.is_valid(i).then(|| a.value(i))).collect::<Vec<_>>()
         };
         let strs = |name: &str| {
             let a = b.column_by_name(name).unwrap().as_any().downcast_ref::<arrow_array::StringArray>().unwrap();
-            (0..a.len()).map(|i| a.value(i).to_string()).collect::<Vec<_>>()
+            (0..a.len()).map(|i| a.is_valid(i).then(|| a.value(i).to_string())).collect::<Vec<_>>()
         };
-        assert_eq!(ints("point_id"), vec![7, 7]);
-        assert_eq!(ints("gait"), vec![0, 1]);
-        assert_eq!(ints("n_gaits"), vec![2, 2]);
-        assert_eq!(strs("seed"), vec!["neighbour", "paper"]);
+        let floats = |name: &str| {
+            let a = b.column_by_name(name).unwrap().as_any().downcast_ref::<arrow_array::Float64Array>().unwrap();
+            (0..a.len()).map(|i| a.is_valid(i).then(|| a.value(i))).collect::<Vec<_>>()
+        };
+        assert_eq!(ints("gait"), vec![Some(0), Some(1), Some(0)]);
+        assert_eq!(ints("n_gaits"), vec![Some(2), Some(2), Some(0)]);
+        assert_eq!(strs("seed"), vec![Some("neighbour".into()), Some("grid".into()), None]);
+        assert_eq!(strs("status"), vec![Some("converged".into()), Some("converged".into()), Some("exhausted".into())]);
+        assert_eq!(floats("dphi"), vec![Some(0.6), Some(0.8), None]);
+        assert_eq!(ints("seeds_tried"), vec![Some(7); 3]);
+        assert_eq!(ints("newton_starts"), vec![Some(4); 3]);
+        // NaN drift is null, never NaN.
+        assert_eq!(floats("speed_drift_per_step")[2], None);
+        let st = b.column_by_name("stable").unwrap();
+        assert!(st.is_valid(0) && st.is_null(2));
     }
 }

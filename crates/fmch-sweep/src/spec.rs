@@ -39,7 +39,7 @@ use crate::error::SpecError;
 use crate::hash;
 use crate::sample::{self, SampleMethod};
 use fmch_model::{HipKind, LegKind, PARAM_NAMES, Params, SectionState, SimOptions};
-use fmch_poincare::{FixedPointMode, FixedPointOptions, JacobianMethod};
+use fmch_poincare::{FixedPointMode, FixedPointOptions, JacobianMethod, SearchOptions};
 use serde::Deserialize;
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
@@ -137,8 +137,13 @@ pub const DEFAULT_BRANCHES: Branches = Branches::All;
 pub enum Analysis {
     /// Periodic gaits with `fmch_poincare::find_fixed_point`.
     FixedPoints {
-        /// Solver options (`seed_steps` applies to cold starts).
+        /// Solver options (`seed_steps` applies to the walked seeds).
         options: FixedPointOptions,
+        /// The gait search (its `fixed_point` is replaced by `options`).
+        search: Box<SearchOptions>,
+        /// A user's seed (`[seed]`: `y_h`, `vy`, `phi`, `dphi`; `vx` is each
+        /// point's speed), tried first at every point.
+        seed: Option<SectionState>,
         /// Which gaits are reported where several coexist.
         branches: Branches,
     },
@@ -225,6 +230,8 @@ struct RawSpec {
     #[serde(default)]
     survival: Option<RawSurvival>,
     #[serde(default)]
+    seed: Option<RawInitial>,
+    #[serde(default)]
     layout: RawLayout,
 }
 
@@ -281,6 +288,7 @@ struct RawOptions {
     seed_steps: Option<i64>,
     stability_margin: Option<f64>,
     branches: Option<Branches>,
+    grid_starts: Option<i64>,
 }
 
 #[derive(Deserialize)]
@@ -617,7 +625,38 @@ impl Spec {
                     options.stability_margin = v;
                 }
                 check_sim(&cx, &options.sim, &base, &axes, sample.as_ref())?;
-                Analysis::FixedPoints { options, branches: o.branches.unwrap_or(DEFAULT_BRANCHES) }
+                let mut search = SearchOptions::default();
+                if let Some(v) = o.grid_starts {
+                    search.grid_starts = cx.count("options.grid_starts", v, 0)?;
+                    if search.grid_starts > 10_000 {
+                        return Err(cx.bad("options.grid_starts", "an integer in [0, 10000]", v));
+                    }
+                }
+                let seed = match &raw.seed {
+                    None => None,
+                    Some(r) => {
+                        let mut z = SectionState::default();
+                        if let Some(v) = r.y_h {
+                            z.y_h = cx.positive("seed.y_h", v)?;
+                        }
+                        if let Some(v) = r.vy {
+                            z.vy = cx.finite("seed.vy", v)?;
+                        }
+                        if let Some(v) = r.phi {
+                            z.phi = cx.finite("seed.phi", v)?;
+                        }
+                        if let Some(v) = r.dphi {
+                            z.dphi = cx.finite("seed.dphi", v)?;
+                        }
+                        Some(z)
+                    }
+                };
+                Analysis::FixedPoints {
+                    options,
+                    search: Box::new(search),
+                    seed,
+                    branches: o.branches.unwrap_or(DEFAULT_BRANCHES),
+                }
             }
             "survival" => {
                 let fp_only = [
@@ -629,10 +668,12 @@ impl Spec {
                     ("seed_steps", o.seed_steps.is_some()),
                     ("stability_margin", o.stability_margin.is_some()),
                     ("branches", o.branches.is_some()),
+                    ("grid_starts", o.grid_starts.is_some()),
+                    ("seed", raw.seed.is_some()),
                 ];
                 if let Some((k, _)) = fp_only.iter().find(|(_, set)| *set) {
                     return Err(cx.bad(
-                        format!("options.{k}"),
+                        if *k == "seed" { "seed".to_string() } else { format!("options.{k}") },
                         "a key of analysis \"fixed-points\" only (survival takes the integrator and limit keys)",
                         "it with analysis = \"survival\"",
                     ));

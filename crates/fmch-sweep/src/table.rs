@@ -158,14 +158,17 @@ pub fn fixed_point_columns() -> Vec<Column> {
         Kind::Str,
         false,
         "-",
-        "converged, max_iterations, singular, step_failed; invalid_params or internal_error (see error)",
+        "converged (a gait); exhausted (no gait: the search tried its seeds and no Newton solve converged) or \
+         no_step (no gait: no seed survived one step); invalid_params or internal_error (see error)",
     ));
     c.push(col(
         "seed",
         Kind::Str,
-        false,
+        true,
         "-",
-        "Newton start of this row's solve: paper (cold, after seed_steps) or neighbour (warm, the branch followed along the chunk)",
+        "Newton start of this gait (or of the best failed attempt): user ([seed]), neighbour (previous point of \
+         the chunk), flood (a grid neighbour's gait, after the first pass), walk (paper seed walked seed_steps), \
+         drift (a drifting walk's family continued in speed), grid (the seed grid)",
     ));
     c.push(col(
         "gait",
@@ -183,7 +186,13 @@ pub fn fixed_point_columns() -> Vec<Column> {
     ));
     c.push(col("formulation", Kind::Str, true, "-", "family (speed fixed, 4 unknowns) or isolated (5 unknowns)"));
     c.extend(state(false));
-    c.push(col("residual", Kind::F64, true, "-", "max |P(z) - z| (mixed units of z)"));
+    c.push(col(
+        "residual",
+        Kind::F64,
+        true,
+        "-",
+        "max |P(z) - z| (mixed units of z); of the best attempt when no gait",
+    ));
     c.push(col("iterations", Kind::I64, true, "-", "Newton iterations"));
     const RE: [&str; 5] = [
         "real part of multiplier 1 (by decreasing modulus; null unless converged)",
@@ -198,8 +207,16 @@ pub fn fixed_point_columns() -> Vec<Column> {
     }
     c.push(col("trivial_re", Kind::F64, true, "-", "real part of the multiplier along the speed family (about 1)"));
     c.push(col("trivial_im", Kind::F64, true, "-", "imaginary part of the trivial multiplier"));
+    c.push(col("trivial_deviation", Kind::F64, true, "-", "|trivial multiplier - 1| (family formulation)"));
+    c.push(col(
+        "trivial_suspect",
+        Kind::Bool,
+        true,
+        "-",
+        "trivial_deviation > 1e-6: the stability verdict then counts all five multipliers",
+    ));
     c.push(col("max_nontrivial", Kind::F64, true, "-", "largest modulus of the other multipliers"));
-    c.push(col("stable", Kind::Bool, false, "-", "converged and max_nontrivial < 1 - stability_margin"));
+    c.push(col("stable", Kind::Bool, true, "-", "max_nontrivial < 1 - stability_margin; null when no gait"));
     for (name, unit, doc) in METRICS {
         c.push(col(name, Kind::F64, true, unit, doc));
     }
@@ -208,11 +225,38 @@ pub fn fixed_point_columns() -> Vec<Column> {
         Kind::Str,
         true,
         "-",
-        "what ended the probe walk (or the failed step of step_failed): fmch_model FailureReason name",
+        "no gait: the model failure that best explains it (the best attempt's failed step, else what ended the \
+         paper seed's walk, else the commonest first-step failure of the seed grid): fmch_model FailureReason name",
     ));
-    c.push(col("steps_survived", Kind::I64, true, "-", "not converged: steps the probe walk survived"));
-    c.push(col("speed_drift_per_step", Kind::F64, true, "m/s", "not converged: mean change of vx per step"));
-    c.push(col("map_evaluations", Kind::I64, true, "-", "step-map evaluations, seeding included"));
+    c.push(col(
+        "steps_survived",
+        Kind::I64,
+        true,
+        "-",
+        "no gait: steps the paper seed's walk survived (up to probe_steps)",
+    ));
+    c.push(col("speed_drift_per_step", Kind::F64, true, "m/s", "no gait: mean change of vx per step of that walk"));
+    c.push(col(
+        "best_status",
+        Kind::Str,
+        true,
+        "-",
+        "no gait: how the best failed Newton solve ended: max_iterations, singular, line_search_failed, \
+         abandoned, step_failed",
+    ));
+    for (k, unit) in [("y_h", "m"), ("vx", "m/s"), ("vy", "m/s"), ("phi", "rad"), ("dphi", "rad/s")] {
+        c.push(col(format!("last_{k}"), Kind::F64, true, unit, "no gait: the best failed solve's last iterate"));
+    }
+    c.push(col("seeds_tried", Kind::I64, true, "-", "seed states the search considered at the point"));
+    c.push(col("neighbours_tried", Kind::I64, true, "-", "of them, gaits of neighbouring points (chunk and flood)"));
+    c.push(col("newton_starts", Kind::I64, true, "-", "Newton solves started at the point"));
+    c.push(col(
+        "map_evaluations",
+        Kind::I64,
+        true,
+        "-",
+        "step-map evaluations of the point's search, seeding included",
+    ));
     c.push(col("rhs_evaluations", Kind::I64, true, "-", "right-hand-side evaluations of the integrator"));
     c.push(col("error", Kind::Str, true, "-", "message for invalid_params or internal_error"));
     c
@@ -307,10 +351,12 @@ impl TableBuilder {
         }
     }
 
-    /// Next cell: a float (or null).
+    /// Next cell: a float (or null). A value that is not finite is written
+    /// as null: tables never hold NaN or infinities, so SQL aggregates skip
+    /// missing values instead of returning NaN.
     pub fn f64(&mut self, v: impl Into<Option<f64>>) {
         match self.bufs.get_mut(self.cursor) {
-            Some(Buf::F64(b)) => b.push(v.into()),
+            Some(Buf::F64(b)) => b.push(v.into().filter(|x| x.is_finite())),
             _ => self.mismatch("float"),
         }
         self.cursor += 1;

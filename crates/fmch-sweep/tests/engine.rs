@@ -297,19 +297,33 @@ max_iter = 5
     for n in ["mult1_re", "mult5_im", "trivial_re", "max_nontrivial", "step_length", "hip_work_negative"] {
         assert!(names.contains(&n), "{n}");
     }
-    let known = ["converged", "max_iterations", "singular", "step_failed", "internal_error", "invalid_params"];
+    let known = ["converged", "exhausted", "no_step", "internal_error", "invalid_params"];
     for st in strs(b, "status") {
         assert!(known.contains(&st.as_deref().unwrap()), "{st:?}");
     }
+    // `stable` is null exactly where there is no gait; a failed row shows no
+    // gait state.
     let stable = b.column_by_name("stable").unwrap().as_any().downcast_ref::<BooleanArray>().unwrap();
-    assert_eq!(stable.null_count(), 0);
     let status = strs(b, "status");
-    assert_eq!(strs(b, "seed")[0].as_deref(), Some("paper"));
+    for (i, st) in status.iter().enumerate() {
+        let converged = st.as_deref() == Some("converged");
+        assert_eq!(stable.is_valid(i), converged, "row {i}");
+        assert_eq!(f64s(b, "y_h")[i].is_finite(), converged, "row {i}");
+    }
+    // The first point has no neighbour: its gait (if any) comes from the
+    // walk, the drift or the seed grid; the search effort is recorded.
+    let seed0 = strs(b, "seed")[0].clone();
     if status[0].as_deref() == Some("converged") {
-        assert_eq!(strs(b, "seed")[1].as_deref(), Some("neighbour"));
+        assert!(matches!(seed0.as_deref(), Some("walk" | "drift" | "grid")), "{seed0:?}");
         // The converged gait has the prescribed speed (family formulation).
         assert_eq!(f64s(b, "vx")[0], 1.0);
-        assert!(f64s(b, "mult1_re").iter().all(|v| v.is_finite()));
+        assert!(f64s(b, "mult1_re")[0].is_finite());
+    }
+    // A point without a gait tried the whole seed grid (63 states); one with
+    // a stable gait may stop early.
+    for (i, st) in status.iter().enumerate() {
+        let n = i64s(b, "seeds_tried")[i];
+        assert!(if st.as_deref() == Some("converged") { n >= 1 } else { n > 63 }, "row {i}: {n}");
     }
 }
 
@@ -340,8 +354,8 @@ fn all_branches_reports_each_distinct_gait_of_a_point() {
     let spec = Spec::parse("two.toml", TWO_GAITS).unwrap();
     let s = run(&spec, &opts(&out, 1), &NoProgress).unwrap();
     assert_eq!(s.counts.points, 9);
-    assert_eq!(s.counts.several_gaits, 1);
-    assert!(s.to_string().contains("1 with several gaits"), "{s}");
+    assert!(s.counts.several_gaits >= 1, "{s}");
+    assert!(s.to_string().contains(&format!("{} with several gaits", s.counts.several_gaits)), "{s}");
     let (batches, _) = read(&out.join("two-gaits/part-000000-000000.parquet"));
     let b = &batches[0];
     let (ids, gait, n) = (i64s(b, "point_id"), i64s(b, "gait"), i64s(b, "n_gaits"));
@@ -352,7 +366,10 @@ fn all_branches_reports_each_distinct_gait_of_a_point() {
     sorted.dedup();
     assert_eq!(keys, sorted);
     assert_eq!(ids.iter().copied().collect::<std::collections::BTreeSet<_>>(), (0..9).collect());
-    // Point 7: two rows, the followed branch first, then the cold one.
+    // Point 7 (1.2 m/s): two gaits, the two branches either side of the fold
+    // of this family at 1.2034 m/s (found independently by `fmch continue
+    // --k-n 10 --mu 0.2 --c 0.4`, pseudo-arclength), with phi' about 0.61
+    // and 0.83 rad/s.
     let rows: Vec<usize> = (0..ids.len()).filter(|&i| ids[i] == 7).collect();
     assert_eq!(rows.len(), 2);
     let (r0, r1) = (rows[0], rows[1]);
@@ -360,18 +377,34 @@ fn all_branches_reports_each_distinct_gait_of_a_point() {
     assert_eq!((n[r0], n[r1]), (2, 2));
     let seed = strs(b, "seed");
     assert_eq!(seed[r0].as_deref(), Some("neighbour"));
-    assert_eq!(seed[r1].as_deref(), Some("paper"));
     let status = strs(b, "status");
     assert!(rows.iter().all(|&r| status[r].as_deref() == Some("converged")));
     let (dphi, vx) = (f64s(b, "dphi"), f64s(b, "vx"));
-    assert!((dphi[r0] - dphi[r1]).abs() > 0.1, "{} {}", dphi[r0], dphi[r1]);
-    assert_eq!((vx[r0], vx[r1]), (vx[r0], vx[r0]));
-    // Every other point has one row whose n_gaits says 0 or 1 (a cold
-    // solve that finds the followed gait again is not a second row).
-    for i in (0..ids.len()).filter(|&i| ids[i] != 7) {
-        assert_eq!(gait[i], 0);
-        assert!(n[i] <= 1, "point {}: {}", ids[i], n[i]);
-        assert_eq!(n[i] == 1, status[i].as_deref() == Some("converged"));
+    let mut rates = [dphi[r0], dphi[r1]];
+    rates.sort_by(f64::total_cmp);
+    assert!((rates[0] - 0.61).abs() < 0.03 && (rates[1] - 0.83).abs() < 0.03, "{rates:?}");
+    let speed = f64s(b, "speed");
+    assert_eq!((vx[r0], vx[r1]), (speed[r0], speed[r0]));
+    assert!((speed[r0] - 1.2).abs() < 1e-12);
+    // Each row is a gait: an independent evaluation of the step map.
+    let p = fmch_model::Params { k_n: 10.0, mu: 0.2, c: 0.4, ..fmch_model::Params::default() };
+    let mut sim = fmch_model::SimOptions::default();
+    sim.integrator.rtol = 1e-10;
+    sim.integrator.atol = 1e-10;
+    let mut map = fmch_poincare::StepMap::new(&p, &sim).unwrap();
+    for &r in &rows {
+        let z = ["y_h", "vx", "vy", "phi", "dphi"].map(|c| f64s(b, c)[r]);
+        let next = map.eval(&z).unwrap();
+        let res = next.iter().zip(z).map(|(a, b)| (a - b).abs()).fold(0.0, f64::max);
+        assert!(res < 1e-9, "row {r}: {res}");
+    }
+    // Every point's rows agree with its n_gaits; a point without a gait
+    // has one row.
+    for &id in &ids {
+        let rows: Vec<usize> = (0..ids.len()).filter(|&i| ids[i] == id).collect();
+        let n_id = n[rows[0]];
+        assert_eq!(rows.len() as i64, n_id.max(1), "point {id}");
+        assert!(rows.iter().all(|&r| (status[r].as_deref() == Some("converged")) == (n_id > 0)));
     }
     // The same line followed: one row per point, gait 0 identical to the
     // followed-branch row of "all".

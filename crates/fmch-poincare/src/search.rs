@@ -1,0 +1,627 @@
+//! The gait search: every periodic gait of one parameter point at one speed
+//! that a deterministic multi-start search finds, and, when it finds none,
+//! what it tried.
+//!
+//! A single Newton solve from one seed (the walk from the paper's initial
+//! condition) misses gaits that exist: its basin in the section coordinates
+//! is small for some parameters, and a walk that survives may settle on the
+//! family at another speed. The search therefore tries, in this fixed order:
+//!
+//! 1. **given seeds** ([`SeedSource::User`], [`SeedSource::Neighbour`],
+//!    [`SeedSource::Flood`]): a user's seed (walked `seed_steps` steps
+//!    first, falling back to the seed itself when that walk fails) and the
+//!    gaits of neighbouring parameter points (used as they are);
+//! 2. **the walk** ([`SeedSource::Walk`]): the paper's initial condition at
+//!    the requested speed, walked `seed_steps` steps;
+//! 3. **drift** ([`SeedSource::Drift`], family formulation only): a walk
+//!    that survives `probe_steps` steps but ends at another speed `v_w` has
+//!    found the family there; solve at `v_w` from its end, then follow the
+//!    family in speed (natural-parameter steps with halving) to the
+//!    requested speed;
+//! 4. **the seed grid** ([`SeedSource::Grid`]): `n_y_h x n_dphi` section
+//!    states `(y_h, v, 0, pi/2, phi')` over [`SeedGrid`] (hip height
+//!    0.9–0.99 `l0`, trunk rate ±1 rad/s by default). Each is screened by
+//!    one step of the walker; those that survive are solved in order of
+//!    their one-step residual `|P(z) - z|_inf` (ties by grid index), at most
+//!    [`SearchOptions::grid_starts`] of them, each Newton limited to
+//!    [`SearchOptions::grid_max_iter`] iterations and abandoned when it has
+//!    not reached [`SearchOptions::grid_abandon`] after half of them.
+//!
+//! Every converged solve whose gait differs from those already found
+//! ([`same_gait`]) is a gait of the point. When none converges the outcome
+//! says whether any seed took a step at all ([`SearchOutcome::Exhausted`])
+//! or none did ([`SearchOutcome::NoStep`]: the model does not walk from any
+//! state tried), with the counts of what was tried and the best failed
+//! attempt (smallest final residual).
+//!
+//! Everything is deterministic: the same inputs give the same gaits in the
+//! same order.
+
+use crate::fixed_point::{Solver, max_abs, validate_speed};
+use crate::types::*;
+use fmch_model::{FailureReason, ParamError, Params, SectionState};
+use serde::{Deserialize, Serialize};
+use std::f64::consts::FRAC_PI_2;
+
+/// Where the Newton start of a gait came from (column `seed`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum SeedSource {
+    /// A seed the user gave (`--y-h`, ..., `[initial]`, a spec's `[seed]`).
+    User,
+    /// The gait of the previous point of a sweep's chunk.
+    Neighbour,
+    /// The gait of a grid neighbour along any sweep axis (the flood fill
+    /// after a sweep's first pass).
+    Flood,
+    /// The paper's initial condition walked `seed_steps` steps.
+    Walk,
+    /// The family found by a drifting walk at another speed, continued to
+    /// the requested one.
+    Drift,
+    /// A state of the seed grid.
+    Grid,
+}
+
+impl SeedSource {
+    /// Name in output tables.
+    pub fn name(self) -> &'static str {
+        match self {
+            SeedSource::User => "user",
+            SeedSource::Neighbour => "neighbour",
+            SeedSource::Flood => "flood",
+            SeedSource::Walk => "walk",
+            SeedSource::Drift => "drift",
+            SeedSource::Grid => "grid",
+        }
+    }
+}
+
+/// The grid of seed states `(y_h, v, 0, pi/2, phi')`: symmetric gaits have
+/// `y' = 0` and `phi = pi/2` at mid-stance (`MODEL.md`), so the seeds span
+/// the two remaining coordinates.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct SeedGrid {
+    /// Hip heights from `y_h[0] l0` to `y_h[1] l0`; default `[0.9, 0.99]`.
+    pub y_h: [f64; 2],
+    /// Number of hip heights (1 to 100; one means `y_h[0]`); default 7.
+    pub n_y_h: usize,
+    /// Trunk rates from `dphi[0]` to `dphi[1]`, rad/s; default `[-1, 1]`.
+    pub dphi: [f64; 2],
+    /// Number of trunk rates (1 to 100); default 9.
+    pub n_dphi: usize,
+}
+
+impl Default for SeedGrid {
+    fn default() -> Self {
+        Self { y_h: [0.9, 0.99], n_y_h: 7, dphi: [-1.0, 1.0], n_dphi: 9 }
+    }
+}
+
+fn lin(r: [f64; 2], n: usize, i: usize) -> f64 {
+    if n <= 1 { r[0] } else { r[0] + (r[1] - r[0]) * i as f64 / (n - 1) as f64 }
+}
+
+impl SeedGrid {
+    /// The seed states at speed `v`, hip height slowest.
+    pub fn states(&self, l0: f64, v: f64) -> Vec<SectionState> {
+        let mut out = Vec::with_capacity(self.n_y_h * self.n_dphi);
+        for i in 0..self.n_y_h {
+            for j in 0..self.n_dphi {
+                out.push(SectionState {
+                    y_h: lin(self.y_h, self.n_y_h, i) * l0,
+                    vx: v,
+                    vy: 0.0,
+                    phi: FRAC_PI_2,
+                    dphi: lin(self.dphi, self.n_dphi, j),
+                });
+            }
+        }
+        out
+    }
+}
+
+/// Options of [`search_gaits`].
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct SearchOptions {
+    /// The Newton solves (`seed_steps`: the walk of user seeds and of the
+    /// paper's seed; `probe_steps`: the length of the walk that decides
+    /// drift and documents a failure).
+    pub fixed_point: FixedPointOptions,
+    /// The seed grid.
+    pub grid: SeedGrid,
+    /// Newton solves from grid seeds at most, best one-step residual first
+    /// (0 turns the grid off); default 6.
+    pub grid_starts: usize,
+    /// Newton solves from grid seeds at most in the isolated formulation
+    /// (`psi0 != 0`), where the symmetry is broken and gaits are rare
+    /// (`MODEL.md`); default 2.
+    pub grid_starts_isolated: usize,
+    /// Newton iterations of a grid start at most; default 12.
+    pub grid_max_iter: usize,
+    /// A grid start whose residual has not fallen below this after half of
+    /// `grid_max_iter` iterations is abandoned; default 1e-4.
+    pub grid_abandon: f64,
+    /// Follow a drifting walk's family back to the requested speed; default
+    /// true.
+    pub drift: bool,
+    /// Keep searching the grid after a stable gait has been found; default
+    /// false: the grid is searched while no stable gait is known (an
+    /// unstable gait found first does not end the search, so a stable one
+    /// elsewhere is still found), which halves the cost of points that walk.
+    pub after_stable: bool,
+}
+
+impl Default for SearchOptions {
+    fn default() -> Self {
+        Self {
+            fixed_point: FixedPointOptions { seed_steps: 10, ..FixedPointOptions::default() },
+            grid: SeedGrid::default(),
+            grid_starts: 6,
+            grid_starts_isolated: 2,
+            grid_max_iter: 12,
+            grid_abandon: 1e-4,
+            drift: true,
+            after_stable: false,
+        }
+    }
+}
+
+impl SearchOptions {
+    /// Checks the options; errors name the field and the allowed range.
+    pub fn validate(&self, l0: f64) -> Result<(), ParamError> {
+        let bad = |field: &str, value: f64, expected: &str| {
+            Err(ParamError { field: field.into(), value, expected: expected.into() })
+        };
+        let g = &self.grid;
+        for (k, v) in [("seed_grid.y_h[0]", g.y_h[0]), ("seed_grid.y_h[1]", g.y_h[1])] {
+            if !(v > 0.5 && v <= 1.0) {
+                return bad(k, v, "in (0.5, 1] (a fraction of l0)");
+            }
+        }
+        for (k, v) in [("seed_grid.dphi[0]", g.dphi[0]), ("seed_grid.dphi[1]", g.dphi[1])] {
+            if !(v.is_finite() && v.abs() <= 10.0) {
+                return bad(k, v, "in [-10, 10] rad/s");
+            }
+        }
+        for (k, n) in [("seed_grid.n_y_h", g.n_y_h), ("seed_grid.n_dphi", g.n_dphi)] {
+            if !(1..=100).contains(&n) {
+                return bad(k, n as f64, "in [1, 100]");
+            }
+        }
+        if self.grid_starts > 10_000 {
+            return bad("grid_starts", self.grid_starts as f64, "in [0, 10000]");
+        }
+        if self.grid_starts_isolated > 10_000 {
+            return bad("grid_starts_isolated", self.grid_starts_isolated as f64, "in [0, 10000]");
+        }
+        if !(1..=1000).contains(&self.grid_max_iter) {
+            return bad("grid_max_iter", self.grid_max_iter as f64, "in [1, 1000]");
+        }
+        if !(self.grid_abandon > 0.0 && self.grid_abandon.is_finite()) {
+            return bad("grid_abandon", self.grid_abandon, "> 0 and finite");
+        }
+        self.fixed_point.validate(l0)
+    }
+}
+
+/// Two converged gaits of a point are the same gait when every component
+/// of their section states agrees to within this, relative to
+/// `max(1, |z_i|)` of the larger of the two.
+pub const SAME_GAIT_TOL: f64 = 1e-6;
+
+/// Whether two section states are the same gait ([`SAME_GAIT_TOL`]).
+pub fn same_gait(a: &SectionState, b: &SectionState) -> bool {
+    let (a, b) = (a.to_array(), b.to_array());
+    a.iter().zip(&b).all(|(x, y)| {
+        let scale = x.abs().max(y.abs()).max(1.0);
+        (x - y).abs() <= SAME_GAIT_TOL * scale
+    })
+}
+
+/// A gait found by the search.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct FoundGait {
+    /// Where its Newton start came from.
+    pub source: SeedSource,
+    /// The converged solve.
+    pub fixed_point: FixedPoint,
+}
+
+/// How a search ended.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum SearchOutcome {
+    /// At least one gait.
+    Found,
+    /// No gait: some seed survived at least one step, but no Newton solve
+    /// converged ("search exhausted").
+    Exhausted,
+    /// No gait: no seed survived its first step (a model failure: the model
+    /// does not walk from any state tried).
+    NoStep,
+}
+
+impl SearchOutcome {
+    /// Name in output tables: `found`, `exhausted`, `no_step`.
+    pub fn name(self) -> &'static str {
+        match self {
+            SearchOutcome::Found => "found",
+            SearchOutcome::Exhausted => "exhausted",
+            SearchOutcome::NoStep => "no_step",
+        }
+    }
+}
+
+/// What a search tried.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+pub struct SearchEffort {
+    /// Seed states considered: given seeds, the walk, the drift start and
+    /// the grid.
+    pub seeds: usize,
+    /// Of them, given neighbour and flood seeds.
+    pub neighbours: usize,
+    /// Grid seeds whose first step failed (not solved).
+    pub screened_out: usize,
+    /// Newton solves started.
+    pub newton_starts: usize,
+    /// Step-map evaluations (plain, augmented and walks), all included.
+    pub map_evaluations: usize,
+    /// Right-hand-side evaluations of the integrator.
+    pub rhs_evaluations: u64,
+}
+
+/// The result of [`search_gaits`].
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct GaitSearch {
+    /// Requested section speed, m/s.
+    pub speed: f64,
+    /// The distinct gaits, in the order found.
+    pub gaits: Vec<FoundGait>,
+    /// How it ended.
+    pub outcome: SearchOutcome,
+    /// When no gait: the failed solve with the smallest final residual, and
+    /// where it started.
+    pub best_attempt: Option<(SeedSource, FixedPoint)>,
+    /// The walk from the paper's seed (`probe_steps` steps): steps
+    /// survived, its failure, the speed drift per step.
+    pub walk: NoFixedPointEvidence,
+    /// When no gait: the failure reason that best explains it (that of the
+    /// best attempt's step failure, else the walk's, else the most frequent
+    /// first-step failure of the grid seeds).
+    pub failure: Option<FailureReason>,
+    /// What was tried.
+    pub effort: SearchEffort,
+}
+
+impl GaitSearch {
+    /// The gaits, stable ones first, then by increasing largest nontrivial
+    /// multiplier (the order in which `fmch fixed-point` prints them).
+    pub fn gaits_stable_first(&self) -> Vec<&FoundGait> {
+        let mut g: Vec<&FoundGait> = self.gaits.iter().collect();
+        g.sort_by(|a, b| {
+            let (fa, fb) = (&a.fixed_point, &b.fixed_point);
+            fb.stable.cmp(&fa.stable).then(fa.max_nontrivial.total_cmp(&fb.max_nontrivial))
+        });
+        g
+    }
+
+    /// A one-line description of a search that found nothing: what was
+    /// tried and why it failed.
+    pub fn describe_failure(&self) -> String {
+        let e = &self.effort;
+        let mut s = match self.outcome {
+            SearchOutcome::Found => return format!("{} gait(s) found", self.gaits.len()),
+            SearchOutcome::Exhausted => format!(
+                "search exhausted: {} seeds ({} neighbours, {} failed their first step), {} Newton solves, {} map \
+                 evaluations",
+                e.seeds, e.neighbours, e.screened_out, e.newton_starts, e.map_evaluations
+            ),
+            SearchOutcome::NoStep => format!(
+                "no seed survived one step: {} seeds ({} neighbours), {} map evaluations",
+                e.seeds, e.neighbours, e.map_evaluations
+            ),
+        };
+        if let Some(r) = self.failure {
+            s.push_str(&format!("; reason {}", r.name()));
+        }
+        s
+    }
+}
+
+/// Follows the family from the converged `fp` (at speed `from`) to speed
+/// `to` by natural-parameter steps (secant predictor, at most 0.05 m/s,
+/// halved on failure down to 1e-3 m/s); the gait at `to`, or `None`.
+fn follow_family(solver: &mut Solver, fp: &FixedPoint, from: f64, to: f64, starts: &mut usize) -> Option<FixedPoint> {
+    let dir = (to - from).signum();
+    let (mut last, mut v_last) = (*fp, from);
+    let mut prev: Option<(SectionState, f64)> = None;
+    let mut ds = 0.02_f64;
+    for _ in 0..200 {
+        if (to - v_last) * dir <= 1e-12 {
+            return Some(last);
+        }
+        let v = if (to - v_last) * dir <= ds { to } else { v_last + dir * ds };
+        let z1 = last.z.to_array();
+        let pred = match prev {
+            Some((z0, v0)) => {
+                let z0 = z0.to_array();
+                let s = (v - v_last) / (v_last - v0);
+                SectionState::from_array(std::array::from_fn(|i| z1[i] + s * (z1[i] - z0[i])))
+            }
+            None => last.z,
+        };
+        *starts += 1;
+        let next = solver.solve(pred, v);
+        if next.status == NewtonStatus::Converged {
+            prev = Some((last.z, v_last));
+            if next.iterations <= 3 {
+                ds = (ds * 1.5).min(0.05);
+            }
+            last = next;
+            v_last = v;
+        } else {
+            ds *= 0.5;
+            if ds < 1e-3 {
+                return None;
+            }
+        }
+    }
+    None
+}
+
+/// The search state of one point.
+struct Search {
+    solver: Solver,
+    speed: f64,
+    out: GaitSearch,
+    any_step: bool,
+}
+
+impl Search {
+    /// Records a solve: a new gait, or a candidate for the best attempt.
+    fn record(&mut self, source: SeedSource, fp: FixedPoint) {
+        if fp.status == NewtonStatus::Converged {
+            if !self.out.gaits.iter().any(|g| same_gait(&g.fixed_point.z, &fp.z)) {
+                self.out.gaits.push(FoundGait { source, fixed_point: fp });
+            }
+            return;
+        }
+        let better = match &self.out.best_attempt {
+            None => true,
+            Some((_, b)) => fp.residual.is_finite() && (b.residual.is_nan() || fp.residual < b.residual),
+        };
+        if better {
+            self.out.best_attempt = Some((source, fp));
+        }
+    }
+
+    fn solve(&mut self, source: SeedSource, z: SectionState) {
+        self.out.effort.newton_starts += 1;
+        let fp = self.solver.solve(z, self.speed);
+        // A finite residual at the first iterate means the map took a step.
+        if fp.residuals.iter().all(|r| r.is_finite()) {
+            self.any_step = true;
+        }
+        self.record(source, fp);
+    }
+}
+
+/// Searches the gaits of `params` at section speed `speed` (m/s): the given
+/// seeds first, in their order, then the walk, the drift and the seed grid
+/// (see the module docs). Parameters and options are validated first (an
+/// invalid value is an error); everything else is a [`GaitSearch`].
+pub fn search_gaits(
+    params: &Params,
+    speed: f64,
+    seeds: &[(SeedSource, SectionState)],
+    opts: &SearchOptions,
+) -> Result<GaitSearch, ParamError> {
+    validate_speed(speed)?;
+    opts.validate(params.l0)?;
+    for (_, z) in seeds {
+        for (name, v) in SectionState::NAMES.iter().zip(z.to_array()) {
+            if !v.is_finite() {
+                return Err(ParamError { field: (*name).into(), value: v, expected: "finite (a seed state)".into() });
+            }
+        }
+    }
+    let fopts = &opts.fixed_point;
+    let solver = Solver::new(params, fopts)?;
+    let family = solver.formulation == Formulation::Family;
+    let mut s = Search {
+        solver,
+        speed,
+        out: GaitSearch {
+            speed,
+            gaits: vec![],
+            outcome: SearchOutcome::NoStep,
+            best_attempt: None,
+            walk: NoFixedPointEvidence { steps_survived: 0, failure: None, speed_drift_per_step: f64::NAN },
+            failure: None,
+            effort: SearchEffort::default(),
+        },
+        any_step: false,
+    };
+    // 1. Given seeds.
+    for &(source, z) in seeds {
+        s.out.effort.seeds += 1;
+        let start = match source {
+            SeedSource::User => {
+                let mut z0 = z;
+                if family {
+                    z0.vx = speed;
+                }
+                let w = walk_to(&mut s.solver, z0, fopts.seed_steps);
+                if w.1 > 0 {
+                    s.any_step = true;
+                }
+                w.0.unwrap_or(z0)
+            }
+            _ => {
+                s.out.effort.neighbours += 1;
+                z
+            }
+        };
+        s.solve(source, start);
+    }
+    // 2. The walk from the paper's seed; its extension to `probe_steps` is
+    // the evidence and the drift probe.
+    let paper = SectionState { vx: speed, ..SectionState::default() };
+    s.out.effort.seeds += 1;
+    let (walked, n_walked) = walk_to(&mut s.solver, paper, fopts.seed_steps);
+    let start = walked.unwrap_or(paper);
+    let mut probe_end = walked;
+    let mut probe_steps = n_walked;
+    let mut probe_failure = None;
+    if walked.is_some() {
+        let mut z = start;
+        while probe_steps < fopts.probe_steps {
+            match s.solver.walk_step(&z) {
+                Ok(n) => {
+                    z = n;
+                    probe_steps += 1;
+                }
+                Err(f) => {
+                    probe_failure = Some(f.reason);
+                    break;
+                }
+            }
+        }
+        probe_end = Some(z);
+    } else if let Err(f) = s.solver.walk_step(&paper) {
+        probe_failure = Some(f.reason);
+    } else {
+        // Unreachable in practice (walk_to failed at some step > 0): redo
+        // the walk for its failure.
+        probe_failure = s.solver.walk(paper, fopts.seed_steps).failure;
+    }
+    if let Some(e) = probe_end {
+        let drift = if probe_steps > 0 { (e.vx - paper.vx) / probe_steps as f64 } else { f64::NAN };
+        s.out.walk =
+            NoFixedPointEvidence { steps_survived: probe_steps, failure: probe_failure, speed_drift_per_step: drift };
+    } else {
+        s.out.walk =
+            NoFixedPointEvidence { steps_survived: n_walked, failure: probe_failure, speed_drift_per_step: f64::NAN };
+    }
+    if probe_steps > 0 {
+        s.any_step = true;
+    }
+    s.solve(SeedSource::Walk, start);
+    // 3. Drift: the walk survived the probe but settled at another speed.
+    if opts.drift
+        && family
+        && probe_failure.is_none()
+        && s.out.gaits.is_empty()
+        && let Some(end) = probe_end
+    {
+        {
+            let v_w = end.vx;
+            if (v_w - speed).abs() > 1e-3 && v_w > 0.05 && v_w < 20.0 {
+                s.out.effort.seeds += 1;
+                s.out.effort.newton_starts += 1;
+                let at_vw = s.solver.solve(end, v_w);
+                if at_vw.status == NewtonStatus::Converged {
+                    let mut starts = 0;
+                    let res = follow_family(&mut s.solver, &at_vw, v_w, speed, &mut starts);
+                    s.out.effort.newton_starts += starts;
+                    if let Some(fp) = res {
+                        s.record(SeedSource::Drift, fp);
+                    }
+                }
+            }
+        }
+    }
+    // 4. The seed grid, screened by one walker step.
+    let has_stable = |s: &Search| s.out.gaits.iter().any(|g| g.fixed_point.stable);
+    let grid_starts = if family { opts.grid_starts } else { opts.grid_starts_isolated };
+    if grid_starts > 0 && (opts.after_stable || !has_stable(&s)) {
+        let states = opts.grid.states(params.l0, speed);
+        let mut screened: Vec<(f64, usize, SectionState)> = Vec::with_capacity(states.len());
+        let mut first_failures: Vec<FailureReason> = Vec::new();
+        for (k, z) in states.iter().enumerate() {
+            s.out.effort.seeds += 1;
+            match s.solver.walk_step(z) {
+                Ok(p) => {
+                    s.any_step = true;
+                    let mut r = max_abs(&std::array::from_fn(|i| p.to_array()[i] - z.to_array()[i]));
+                    if !r.is_finite() {
+                        r = f64::INFINITY;
+                    }
+                    screened.push((r, k, *z));
+                }
+                Err(f) => {
+                    s.out.effort.screened_out += 1;
+                    first_failures.push(f.reason);
+                }
+            }
+        }
+        screened.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
+        let mut gopts = s.solver.opts;
+        gopts.max_iter = opts.grid_max_iter;
+        let saved = std::mem::replace(&mut s.solver.opts, gopts);
+        for &(_, _, z) in screened.iter().take(grid_starts) {
+            if !opts.after_stable && has_stable(&s) {
+                break;
+            }
+            s.out.effort.newton_starts += 1;
+            let known: Vec<[f64; 5]> = s.out.gaits.iter().map(|g| g.fixed_point.z.to_array()).collect();
+            let fp = s.solver.solve_screened(z, speed, opts.grid_abandon, &known);
+            s.record(SeedSource::Grid, fp);
+        }
+        s.solver.opts = saved;
+        if s.out.gaits.is_empty() && s.out.failure.is_none() && s.out.best_attempt.is_none() {
+            s.out.failure = most_frequent(&first_failures);
+        }
+    }
+    // The verdict.
+    let e = &mut s.out.effort;
+    e.map_evaluations = s.solver.map_evaluations();
+    e.rhs_evaluations = s.solver.rhs_evaluations();
+    s.out.outcome = if !s.out.gaits.is_empty() {
+        s.out.best_attempt = None;
+        s.out.failure = None;
+        SearchOutcome::Found
+    } else if s.any_step {
+        SearchOutcome::Exhausted
+    } else {
+        SearchOutcome::NoStep
+    };
+    if s.out.outcome != SearchOutcome::Found {
+        let from_best = s.out.best_attempt.as_ref().and_then(|(_, b)| match b.status {
+            NewtonStatus::StepFailed(r) => Some(r),
+            _ => None,
+        });
+        s.out.failure = from_best.or(s.out.walk.failure).or(s.out.failure);
+        if let Some((_, b)) = &mut s.out.best_attempt {
+            b.evidence = Some(s.out.walk);
+        }
+    }
+    Ok(s.out)
+}
+
+/// Walks `n` steps from `z`: the end state (or `None` when a step failed)
+/// and the steps survived.
+fn walk_to(solver: &mut Solver, z: SectionState, n: usize) -> (Option<SectionState>, usize) {
+    let mut z = z;
+    for k in 0..n {
+        match solver.walk_step(&z) {
+            Ok(next) => z = next,
+            Err(_) => return (None, k),
+        }
+    }
+    (Some(z), n)
+}
+
+fn most_frequent(v: &[FailureReason]) -> Option<FailureReason> {
+    let mut best: Option<(FailureReason, usize)> = None;
+    for r in v {
+        let n = v.iter().filter(|x| *x == r).count();
+        if best.is_none_or(|(_, m)| n > m) {
+            best = Some((*r, n));
+        }
+    }
+    best.map(|(r, _)| r)
+}
