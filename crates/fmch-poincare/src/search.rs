@@ -147,6 +147,10 @@ pub struct SearchOptions {
     /// Follow a drifting walk's family back to the requested speed; default
     /// true.
     pub drift: bool,
+    /// Walk from the paper's seed (strategies 2 and 3); default true. Off,
+    /// only the given seeds and the grid are tried (the sweep's flood fill
+    /// retries a point from its neighbours' gaits alone).
+    pub walk: bool,
     /// Keep searching the grid after a stable gait has been found; default
     /// false: the grid is searched while no stable gait is known (an
     /// unstable gait found first does not end the search, so a stable one
@@ -164,6 +168,7 @@ impl Default for SearchOptions {
             grid_max_iter: 12,
             grid_abandon: 1e-4,
             drift: true,
+            walk: true,
             after_stable: false,
         }
     }
@@ -467,72 +472,8 @@ pub fn search_gaits(
         };
         s.solve(source, start);
     }
-    // 2. The walk from the paper's seed; its extension to `probe_steps` is
-    // the evidence and the drift probe.
-    let paper = SectionState { vx: speed, ..SectionState::default() };
-    s.out.effort.seeds += 1;
-    let (walked, n_walked) = walk_to(&mut s.solver, paper, fopts.seed_steps);
-    let start = walked.unwrap_or(paper);
-    let mut probe_end = walked;
-    let mut probe_steps = n_walked;
-    let mut probe_failure = None;
-    if walked.is_some() {
-        let mut z = start;
-        while probe_steps < fopts.probe_steps {
-            match s.solver.walk_step(&z) {
-                Ok(n) => {
-                    z = n;
-                    probe_steps += 1;
-                }
-                Err(f) => {
-                    probe_failure = Some(f.reason);
-                    break;
-                }
-            }
-        }
-        probe_end = Some(z);
-    } else if let Err(f) = s.solver.walk_step(&paper) {
-        probe_failure = Some(f.reason);
-    } else {
-        // Unreachable in practice (walk_to failed at some step > 0): redo
-        // the walk for its failure.
-        probe_failure = s.solver.walk(paper, fopts.seed_steps).failure;
-    }
-    if let Some(e) = probe_end {
-        let drift = if probe_steps > 0 { (e.vx - paper.vx) / probe_steps as f64 } else { f64::NAN };
-        s.out.walk =
-            NoFixedPointEvidence { steps_survived: probe_steps, failure: probe_failure, speed_drift_per_step: drift };
-    } else {
-        s.out.walk =
-            NoFixedPointEvidence { steps_survived: n_walked, failure: probe_failure, speed_drift_per_step: f64::NAN };
-    }
-    if probe_steps > 0 {
-        s.any_step = true;
-    }
-    s.solve(SeedSource::Walk, start);
-    // 3. Drift: the walk survived the probe but settled at another speed.
-    if opts.drift
-        && family
-        && probe_failure.is_none()
-        && s.out.gaits.is_empty()
-        && let Some(end) = probe_end
-    {
-        {
-            let v_w = end.vx;
-            if (v_w - speed).abs() > 1e-3 && v_w > 0.05 && v_w < 20.0 {
-                s.out.effort.seeds += 1;
-                s.out.effort.newton_starts += 1;
-                let at_vw = s.solver.solve(end, v_w);
-                if at_vw.status == NewtonStatus::Converged {
-                    let mut starts = 0;
-                    let res = follow_family(&mut s.solver, &at_vw, v_w, speed, &mut starts);
-                    s.out.effort.newton_starts += starts;
-                    if let Some(fp) = res {
-                        s.record(SeedSource::Drift, fp);
-                    }
-                }
-            }
-        }
+    if opts.walk {
+        walk_and_drift(&mut s, speed, family, opts);
     }
     // 4. The seed grid, screened by one walker step.
     let has_stable = |s: &Search| s.out.gaits.iter().any(|g| g.fixed_point.stable);
@@ -600,6 +541,77 @@ pub fn search_gaits(
         }
     }
     Ok(s.out)
+}
+
+/// Strategies 2 and 3: the walk from the paper's seed (its extension to
+/// `probe_steps` is the evidence and the drift probe), and the drift.
+fn walk_and_drift(s: &mut Search, speed: f64, family: bool, opts: &SearchOptions) {
+    let fopts = &opts.fixed_point;
+    let paper = SectionState { vx: speed, ..SectionState::default() };
+    s.out.effort.seeds += 1;
+    let (walked, n_walked) = walk_to(&mut s.solver, paper, fopts.seed_steps);
+    let start = walked.unwrap_or(paper);
+    let mut probe_end = walked;
+    let mut probe_steps = n_walked;
+    let mut probe_failure = None;
+    if walked.is_some() {
+        let mut z = start;
+        while probe_steps < fopts.probe_steps {
+            match s.solver.walk_step(&z) {
+                Ok(n) => {
+                    z = n;
+                    probe_steps += 1;
+                }
+                Err(f) => {
+                    probe_failure = Some(f.reason);
+                    break;
+                }
+            }
+        }
+        probe_end = Some(z);
+    } else if let Err(f) = s.solver.walk_step(&paper) {
+        probe_failure = Some(f.reason);
+    } else {
+        // Unreachable in practice (walk_to failed at some step > 0): redo
+        // the walk for its failure.
+        probe_failure = s.solver.walk(paper, fopts.seed_steps).failure;
+    }
+    if let Some(e) = probe_end {
+        let drift = if probe_steps > 0 { (e.vx - paper.vx) / probe_steps as f64 } else { f64::NAN };
+        s.out.walk =
+            NoFixedPointEvidence { steps_survived: probe_steps, failure: probe_failure, speed_drift_per_step: drift };
+    } else {
+        s.out.walk =
+            NoFixedPointEvidence { steps_survived: n_walked, failure: probe_failure, speed_drift_per_step: f64::NAN };
+    }
+    if probe_steps > 0 {
+        s.any_step = true;
+    }
+    s.solve(SeedSource::Walk, start);
+    // 3. Drift: the walk survived the probe but settled at another speed.
+    if opts.drift
+        && family
+        && probe_failure.is_none()
+        && s.out.gaits.is_empty()
+        && let Some(end) = probe_end
+    {
+        {
+            let v_w = end.vx;
+            if (v_w - speed).abs() > 1e-3 && v_w > 0.05 && v_w < 20.0 {
+                s.out.effort.seeds += 1;
+                s.out.effort.newton_starts += 1;
+                let at_vw = s.solver.solve(end, v_w);
+                if at_vw.status == NewtonStatus::Converged {
+                    let mut starts = 0;
+                    let res = follow_family(&mut s.solver, &at_vw, v_w, speed, &mut starts);
+                    s.out.effort.newton_starts += starts;
+                    if let Some(fp) = res {
+                        s.record(SeedSource::Drift, fp);
+                    }
+                }
+            }
+        }
+    }
 }
 
 /// Walks `n` steps from `z`: the end state (or `None` when a step failed)

@@ -141,7 +141,7 @@ fn followed(search: &GaitSearch) -> Option<&FoundGait> {
 pub fn run_chunk(plan: &Plan<'_>, c: u64, t: &mut TableBuilder, counts: &mut Counts, on_point: &dyn Fn()) {
     let spec = plan.spec();
     match &spec.analysis {
-        Analysis::FixedPoints { options, search, seed, branches } => {
+        Analysis::FixedPoints { options, search, seed, branches, .. } => {
             let sopts = SearchOptions { fixed_point: *options, ..**search };
             let mut last: Option<(SectionState, Formulation)> = None;
             for id in plan.chunk_points(c) {
@@ -243,6 +243,11 @@ fn point_rows(t: &mut TableBuilder, pt: &Point, out: &Outcome<GaitSearch>, branc
             },
         );
     }
+}
+
+/// The rows of a point from a finished search (the flood fill's rows).
+pub(crate) fn gait_rows(t: &mut TableBuilder, pt: &Point, s: &GaitSearch, branches: Branches, counts: &mut Counts) {
+    point_rows(t, pt, &Outcome::Done(s.clone()), branches, counts);
 }
 
 /// The tally label of a point without a gait: the failure reason when one

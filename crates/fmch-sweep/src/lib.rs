@@ -44,6 +44,7 @@
 
 pub mod analysis;
 pub mod error;
+pub mod flood;
 pub mod hash;
 pub mod output;
 pub mod plan;

@@ -107,6 +107,16 @@ pub fn write_part_atomic(dir: &Path, name: &str, batches: &[RecordBatch], kv: Ve
     })
 }
 
+/// Reads the record batches of a part file.
+pub fn read_part(path: &Path) -> Result<Vec<RecordBatch>, SweepError> {
+    let pq = |e: parquet::errors::ParquetError| SweepError::Parquet { path: path.to_path_buf(), message: e.to_string() };
+    let f = fs::File::open(path).map_err(io("open", path))?;
+    let reader = parquet::arrow::arrow_reader::ParquetRecordBatchReaderBuilder::try_new(f).map_err(pq)?.build().map_err(pq)?;
+    reader
+        .map(|b| b.map_err(|e| SweepError::Parquet { path: path.to_path_buf(), message: e.to_string() }))
+        .collect()
+}
+
 /// A shard: part `p` belongs to shard `index` when `p % count == index`.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct Shard {
@@ -198,6 +208,10 @@ pub struct Manifest {
     pub n_points: u64,
     /// Finished parts, by part index.
     pub parts: Vec<PartRecord>,
+    /// The flood fill, once it has run over the finished parts (unsharded
+    /// `fixed-points` sweeps).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub flood: Option<crate::flood::FloodStats>,
 }
 
 impl Manifest {

@@ -157,6 +157,34 @@ impl<'a> Plan<'a> {
         format!("part-{:0w$}-{:0w$}.parquet", c.start, c.end.saturating_sub(1), w = width)
     }
 
+    /// The part holding chunk `c`.
+    pub fn part_of_chunk(&self, c: u64) -> u64 {
+        c / self.chunks_per_part
+    }
+
+    /// The grid neighbours of point `id`: along every grid axis that applies
+    /// to its controller (slowest first), the point one index lower, then
+    /// the one one index higher, where they exist. Sample points differ only
+    /// in their grid indices (a sample has no neighbours of its own).
+    pub fn grid_neighbours(&self, id: u64) -> Vec<u64> {
+        let seg = self.segment_of_point(id);
+        let g = (id - seg.first_point) % seg.grid;
+        let mut out = Vec::with_capacity(2 * seg.axes.len());
+        let mut stride = seg.grid;
+        for &i in &seg.axes {
+            let n = self.spec.axes[i].values.len() as u64;
+            stride /= n;
+            let k = (g / stride) % n;
+            if k > 0 {
+                out.push(id - stride);
+            }
+            if k + 1 < n {
+                out.push(id + stride);
+            }
+        }
+        out
+    }
+
     /// Point `id` (`id < n_points()`), with its parameters.
     pub fn point(&self, id: u64) -> Point {
         let spec = self.spec;
@@ -239,6 +267,30 @@ mod tests {
         assert_eq!(plan.part_chunks(2), 8..12);
         assert_eq!((0..3).map(|p| plan.part_len(p)).sum::<u64>(), 20);
         assert_eq!(plan.part_file_name(1), "part-000004-000007.parquet");
+    }
+
+    #[test]
+    fn grid_neighbours_along_every_axis() {
+        // Per controller: mu (2) x speed (5), speed fastest; ids 0..10 for
+        // fmch, 10..20 for none.
+        let s = spec("");
+        let plan = Plan::new(&s);
+        // fmch, mu = 0.2, speed index 0: only the upper neighbours.
+        assert_eq!(plan.grid_neighbours(0), vec![5, 1]);
+        // fmch, mu = 0.3, speed index 2: mu lower, speed both.
+        assert_eq!(plan.grid_neighbours(7), vec![2, 6, 8]);
+        // The other controller's points are never neighbours.
+        assert_eq!(plan.grid_neighbours(10), vec![15, 11]);
+        assert_eq!(plan.grid_neighbours(19), vec![14, 18]);
+        // Each neighbour differs from the point in exactly one parameter.
+        for id in 0..20 {
+            let p = plan.point(id);
+            for nb in plan.grid_neighbours(id) {
+                let q = plan.point(nb);
+                assert_eq!(p.hip, q.hip);
+                assert_eq!(u8::from(p.params.mu != q.params.mu) + u8::from(p.speed != q.speed), 1, "{id} {nb}");
+            }
+        }
     }
 
     #[test]

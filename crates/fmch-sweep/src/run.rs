@@ -71,6 +71,8 @@ pub struct Summary {
     pub parts_written: u64,
     /// Wall time of this run.
     pub wall: Duration,
+    /// The flood fill (unsharded `fixed-points` sweeps).
+    pub flood: Option<crate::flood::FloodStats>,
 }
 
 impl std::fmt::Display for Summary {
@@ -98,6 +100,9 @@ impl std::fmt::Display for Summary {
             v.sort_by(|a, b| b.1.cmp(a.1).then(a.0.cmp(b.0)));
             let parts: Vec<String> = v.iter().map(|(k, n)| format!("{k} {n}")).collect();
             write!(f, " ({})", parts.join(", "))?;
+        }
+        if let Some(fl) = &self.flood {
+            write!(f, "; flood fill {} passes, {} retries, {} points gained a gait", fl.passes, fl.retried, fl.gained)?;
         }
         write!(f, "; wall {:.1} s; {}", self.wall.as_secs_f64(), self.folder.display())
     }
@@ -256,8 +261,17 @@ pub fn run(spec: &Spec, opts: &RunOptions, progress: &dyn Progress) -> Result<Su
         n_parts: plan.n_parts(),
         n_points: plan.n_points(),
         parts: mine.iter().filter_map(|p| done.get(p).cloned()).collect(),
+        flood: None,
     };
     let todo: Vec<u64> = mine.iter().copied().filter(|p| !done.contains_key(p)).collect();
+    let mut manifest = manifest;
+    if todo.is_empty() {
+        // A finished sweep keeps the record of its flood fill.
+        let path = dir.join(shard.manifest_name());
+        if let Ok(old) = Manifest::read(&path) {
+            manifest.flood = old.flood;
+        }
+    }
     let total: u64 = mine.iter().map(|p| plan.part_len(*p)).sum();
     let resumed: u64 = manifest.parts.iter().map(|r| r.counts.points).sum();
     let manifest_name = shard.manifest_name();
@@ -272,7 +286,16 @@ pub fn run(spec: &Spec, opts: &RunOptions, progress: &dyn Progress) -> Result<Su
             let at = m.parts.partition_point(|r| r.part < p);
             m.parts.insert(at, rec);
             m.write(&dir, &manifest_name)
-        })
+        })?;
+        // The flood fill needs every part: unsharded runs only.
+        let mut m = manifest.lock().map_err(|_| SweepError::Internal("manifest lock poisoned".into()))?;
+        if shard.count == 1 && m.flood.is_none() && m.parts.len() as u64 == plan.n_parts() {
+            let meta = |p: u64| part_metadata(&plan, p);
+            if crate::flood::flood_fill(&plan, &dir, &mut m, &meta)?.is_some() {
+                m.write(&dir, &manifest_name)?;
+            }
+        }
+        Ok::<(), SweepError>(())
     };
     let result = match opts.threads {
         Some(n) => rayon::ThreadPoolBuilder::new()
@@ -299,6 +322,7 @@ pub fn run(spec: &Spec, opts: &RunOptions, progress: &dyn Progress) -> Result<Su
         resumed,
         counts,
         parts_written: todo.len() as u64,
+        flood: manifest.flood,
         wall: started.elapsed(),
     })
 }

@@ -146,6 +146,9 @@ pub enum Analysis {
         seed: Option<SectionState>,
         /// Which gaits are reported where several coexist.
         branches: Branches,
+        /// Run the flood fill after the first pass (option `flood`, default
+        /// true; unsharded runs only).
+        flood: bool,
     },
     /// A walk of up to `steps` steps from `initial` (with `vx` = the
     /// point's speed).
@@ -289,6 +292,7 @@ struct RawOptions {
     stability_margin: Option<f64>,
     branches: Option<Branches>,
     grid_starts: Option<i64>,
+    flood: Option<bool>,
 }
 
 #[derive(Deserialize)]
@@ -656,6 +660,7 @@ impl Spec {
                     search: Box::new(search),
                     seed,
                     branches: o.branches.unwrap_or(DEFAULT_BRANCHES),
+                    flood: o.flood.unwrap_or(true),
                 }
             }
             "survival" => {
@@ -669,6 +674,7 @@ impl Spec {
                     ("stability_margin", o.stability_margin.is_some()),
                     ("branches", o.branches.is_some()),
                     ("grid_starts", o.grid_starts.is_some()),
+                    ("flood", o.flood.is_some()),
                     ("seed", raw.seed.is_some()),
                 ];
                 if let Some((k, _)) = fp_only.iter().find(|(_, set)| *set) {
