@@ -450,3 +450,100 @@ fn folder_of_another_table_format_is_refused() {
     assert!(matches!(e, SweepError::SpecChanged { .. }), "{e}");
     assert!(e.to_string().contains("table format"), "{e}");
 }
+
+/// Four slow axes at one speed, with the seed grid off so that the first
+/// pass relies on the walk and the chunk neighbour alone: some points
+/// without a gait after it sit next to points with one along k_n, mu or c.
+const FLOOD: &str = r#"
+name = "flood"
+analysis = "fixed-points"
+hips = ["fmch"]
+[[axis]]
+name = "k_n"
+values = [8, 10, 12, 15]
+[[axis]]
+name = "mu"
+values = [0.1, 0.15, 0.2, 0.25]
+[[axis]]
+name = "c"
+values = [0.2, 0.3]
+[[axis]]
+name = "speed"
+values = [0.9]
+[options]
+seed_steps = 10
+grid_starts = 0
+[layout]
+chunks_per_part = 5
+"#;
+
+fn all_rows(dir: &Path) -> Vec<RecordBatch> {
+    let mut names: Vec<PathBuf> = std::fs::read_dir(dir)
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .filter(|p| p.extension().is_some_and(|x| x == "parquet"))
+        .collect();
+    names.sort();
+    names.iter().flat_map(|p| read(p).0).collect()
+}
+
+#[test]
+fn the_flood_fill_finds_gaits_from_neighbours_along_every_axis() {
+    let spec = Spec::parse("flood.toml", FLOOD).unwrap();
+    let off = Spec::parse("flood.toml", &FLOOD.replace("grid_starts = 0", "grid_starts = 0\nflood = false")).unwrap();
+    let (a, b, c) = (scratch("flood-1"), scratch("flood-2"), scratch("flood-off"));
+    let s1 = run(&spec, &opts(&a, 1), &NoProgress).unwrap();
+    let s2 = run(&spec, &opts(&b, 2), &NoProgress).unwrap();
+    let s0 = run(&off, &opts(&c, 2), &NoProgress).unwrap();
+    let fl = s1.flood.expect("the fill ran");
+    assert!(fl.gained >= 1 && fl.passes >= 1, "{s1}");
+    assert_eq!(s1.counts.ok, s0.counts.ok + fl.gained, "{s1} / {s0}");
+    assert!(s0.flood.is_none());
+    // Byte-identical for 1 and 2 threads.
+    assert_eq!(parts(&a.join("flood")), parts(&b.join("flood")));
+    assert_eq!(s1.counts, s2.counts);
+    // Every flood row is a gait: an independent evaluation of the step map
+    // at its parameters; the point had no gait without the fill, and one of
+    // its grid neighbours had one.
+    let rows = all_rows(&a.join("flood"));
+    let rows_off = all_rows(&c.join("flood"));
+    let converged_off: std::collections::BTreeSet<i64> = rows_off
+        .iter()
+        .flat_map(|b| {
+            let (ids, st) = (i64s(b, "point_id"), strs(b, "status"));
+            (0..ids.len()).filter(move |&i| st[i].as_deref() == Some("converged")).map(move |i| ids[i])
+        })
+        .collect();
+    let mut n_flood = 0;
+    for b in &rows {
+        let (ids, seed) = (i64s(b, "point_id"), strs(b, "seed"));
+        let (kn, mu, cc, v) = (f64s(b, "k_n"), f64s(b, "mu"), f64s(b, "c"), f64s(b, "speed"));
+        for i in (0..ids.len()).filter(|&i| seed[i].as_deref() == Some("flood")) {
+            n_flood += 1;
+            assert!(!converged_off.contains(&ids[i]), "point {}", ids[i]);
+            assert!(i64s(b, "neighbours_tried")[i] >= 1);
+            let p = Params { k_n: kn[i], mu: mu[i], c: cc[i], ..Params::default() };
+            let mut sim = SimOptions::default();
+            sim.integrator.rtol = 1e-10;
+            sim.integrator.atol = 1e-10;
+            let mut map = fmch_poincare::StepMap::new(&p, &sim).unwrap();
+            let z = ["y_h", "vx", "vy", "phi", "dphi"].map(|c| f64s(b, c)[i]);
+            assert_eq!(z[1], v[i]);
+            let next = map.eval(&z).unwrap();
+            let res = next.iter().zip(z).map(|(x, y)| (x - y).abs()).fold(0.0, f64::max);
+            assert!(res < 1e-9, "point {}: {res}", ids[i]);
+        }
+    }
+    assert!(n_flood as u64 >= fl.gained);
+    // An interrupted fill (the manifest not yet updated) run again gives the
+    // same files: the fill depends on the first pass's gaits only.
+    let m = a.join("flood/_manifest.json");
+    let mut json: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&m).unwrap()).unwrap();
+    json.as_object_mut().unwrap().remove("flood");
+    std::fs::write(&m, serde_json::to_string_pretty(&json).unwrap()).unwrap();
+    let before = parts(&a.join("flood"));
+    let again = run(&spec, &opts(&a, 2), &NoProgress).unwrap();
+    assert_eq!(again.flood, Some(fl));
+    assert_eq!(parts(&a.join("flood")), before);
+    assert_eq!(again.counts, s1.counts);
+}
