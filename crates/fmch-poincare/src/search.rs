@@ -412,6 +412,29 @@ impl Search {
         }
         self.record(source, fp);
     }
+
+    /// A multi-start solve (grid and flood seeds), at the walk tolerance
+    /// first; a grid start has at most `grid_max_iter` iterations and is
+    /// abandoned when not converging; both stop when heading for a gait
+    /// already found.
+    fn solve_multistart(&mut self, source: SeedSource, z: SectionState, opts: &SearchOptions) {
+        self.out.effort.newton_starts += 1;
+        let known: Vec<[f64; 5]> = self.out.gaits.iter().map(|g| g.fixed_point.z.to_array()).collect();
+        let mut gopts = self.solver.opts;
+        // Flood seeds are gaits (of a neighbouring point): they get the
+        // solve's full iterations, never abandoned.
+        let abandon = if source == SeedSource::Flood { f64::INFINITY } else { opts.grid_abandon };
+        if source != SeedSource::Flood {
+            gopts.max_iter = opts.grid_max_iter;
+        }
+        let saved = std::mem::replace(&mut self.solver.opts, gopts);
+        let fp = self.solver.solve_screened(z, self.speed, abandon, &known);
+        self.solver.opts = saved;
+        if fp.residuals.iter().all(|r| r.is_finite()) {
+            self.any_step = true;
+        }
+        self.record(source, fp);
+    }
 }
 
 /// Searches the gaits of `params` at section speed `speed` (m/s): the given
@@ -470,7 +493,13 @@ pub fn search_gaits(
                 z
             }
         };
-        s.solve(source, start);
+        if source == SeedSource::Flood {
+            // A neighbour's gait of another parameter point is a multi-start
+            // seed like a grid state: solved as one.
+            s.solve_multistart(source, start, opts);
+        } else {
+            s.solve(source, start);
+        }
     }
     if opts.walk {
         walk_and_drift(&mut s, speed, family, opts);
@@ -500,19 +529,12 @@ pub fn search_gaits(
             }
         }
         screened.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
-        let mut gopts = s.solver.opts;
-        gopts.max_iter = opts.grid_max_iter;
-        let saved = std::mem::replace(&mut s.solver.opts, gopts);
         for &(_, _, z) in screened.iter().take(grid_starts) {
             if !opts.after_stable && has_stable(&s) {
                 break;
             }
-            s.out.effort.newton_starts += 1;
-            let known: Vec<[f64; 5]> = s.out.gaits.iter().map(|g| g.fixed_point.z.to_array()).collect();
-            let fp = s.solver.solve_screened(z, speed, opts.grid_abandon, &known);
-            s.record(SeedSource::Grid, fp);
+            s.solve_multistart(SeedSource::Grid, z, opts);
         }
-        s.solver.opts = saved;
         if s.out.gaits.is_empty() && s.out.failure.is_none() && s.out.best_attempt.is_none() {
             s.out.failure = most_frequent(&first_failures);
         }

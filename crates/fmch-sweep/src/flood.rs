@@ -53,6 +53,10 @@ pub struct FloodStats {
 /// A gait of the base or of a retry: its section state and formulation.
 type Gait = (SectionState, Formulation);
 
+/// The columns the base is read from (the parts are read whole only when
+/// rewritten, so memory stays at one part per thread).
+const BASE_COLUMNS: [&str; 9] = ["point_id", "status", "seed", "formulation", "y_h", "vx", "vy", "phi", "dphi"];
+
 /// The rows of one part file, read back.
 struct PartRows {
     batches: Vec<RecordBatch>,
@@ -163,7 +167,7 @@ pub fn flood_fill(
     let parts: Vec<(u64, String)> = manifest.parts.iter().map(|r| (r.part, r.file.clone())).collect();
     let read: Vec<PartRows> = parts
         .par_iter()
-        .map(|(_, f)| output::read_part(&dir.join(f)).map(|batches| PartRows { batches }))
+        .map(|(_, f)| output::read_part(&dir.join(f), Some(&BASE_COLUMNS)).map(|batches| PartRows { batches }))
         .collect::<Result<_, _>>()?;
     let mut gaits: BTreeMap<u64, Vec<Gait>> = BTreeMap::new();
     let mut all = BTreeSet::new();
@@ -240,7 +244,8 @@ pub fn flood_fill(
     let records: Vec<(usize, Counts)> = rewrites
         .par_iter()
         .map(|(k, ids)| {
-            let batches = replace_rows(plan, &read[*k].batches, ids, &gained, *branches)?;
+            let whole = output::read_part(&dir.join(&parts[*k].1), None)?;
+            let batches = replace_rows(plan, &whole, ids, &gained, *branches)?;
             let counts = counts_of(&batches)?;
             let (p, file) = &parts[*k];
             let mut kv = metadata(*p);
