@@ -496,8 +496,9 @@ impl Solver {
             let mut full = self.opts;
             full.max_iter = self.opts.max_iter.max(6);
             let saved = std::mem::replace(&mut self.opts, full);
-            let fp = self.solve(SectionState::from_array(run.z), speed);
+            let mut fp = self.solve(SectionState::from_array(run.z), speed);
             self.opts = saved;
+            fp.iterations += run.iterations;
             fp
         } else {
             FixedPoint::from_run(&run, self.formulation)

@@ -90,8 +90,11 @@ impl PartRows {
                     continue;
                 }
                 let z = SectionState::from_array(std::array::from_fn(|k| st[k].value(i)));
-                let f =
-                    if form.is_valid(i) && form.value(i) == "isolated" { Formulation::Isolated } else { Formulation::Family };
+                let f = if form.is_valid(i) && form.value(i) == "isolated" {
+                    Formulation::Isolated
+                } else {
+                    Formulation::Family
+                };
                 out.entry(id).or_default().push((z, f));
             }
         }

@@ -110,7 +110,8 @@ pub fn write_part_atomic(dir: &Path, name: &str, batches: &[RecordBatch], kv: Ve
 /// Reads the record batches of a part file: all columns, or only those
 /// named.
 pub fn read_part(path: &Path, only: Option<&[&str]>) -> Result<Vec<RecordBatch>, SweepError> {
-    let pq = |e: parquet::errors::ParquetError| SweepError::Parquet { path: path.to_path_buf(), message: e.to_string() };
+    let pq =
+        |e: parquet::errors::ParquetError| SweepError::Parquet { path: path.to_path_buf(), message: e.to_string() };
     let f = fs::File::open(path).map_err(io("open", path))?;
     let mut b = parquet::arrow::arrow_reader::ParquetRecordBatchReaderBuilder::try_new(f).map_err(pq)?;
     if let Some(names) = only {
@@ -118,9 +119,7 @@ pub fn read_part(path: &Path, only: Option<&[&str]>) -> Result<Vec<RecordBatch>,
         b = b.with_projection(mask);
     }
     let reader = b.build().map_err(pq)?;
-    reader
-        .map(|b| b.map_err(|e| SweepError::Parquet { path: path.to_path_buf(), message: e.to_string() }))
-        .collect()
+    reader.map(|b| b.map_err(|e| SweepError::Parquet { path: path.to_path_buf(), message: e.to_string() })).collect()
 }
 
 /// A shard: part `p` belongs to shard `index` when `p % count == index`.
