@@ -114,14 +114,14 @@ pub fn run(args: ContinueArgs) -> anyhow::Result<()> {
 fn summary(c: &Continuation, wall: f64) -> String {
     let mut s = String::new();
     if let Some(why) = &c.seed_failure {
-        let _ = writeln!(s, "{why}; trying the paper's initial condition");
+        let _ = writeln!(s, "{why}; using the gait search's other seeds");
     }
     match c.start_seed {
         Some(fmch_poincare::continuation::StartSeed::Given) => {
             let _ = writeln!(s, "first point from the given initial state");
         }
-        Some(fmch_poincare::continuation::StartSeed::Paper) => {
-            let _ = writeln!(s, "first point from the paper's initial condition");
+        Some(fmch_poincare::continuation::StartSeed::Search(src)) => {
+            let _ = writeln!(s, "first point from the gait search ({} seed)", src.name());
         }
         None => {}
     }

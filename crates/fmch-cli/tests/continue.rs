@@ -53,7 +53,7 @@ fn the_table_ii_family_is_followed_through_its_fold() {
     let r = rows(&out);
     assert!(r.iter().any(|p| p.1 == 1 && p.0 < v), "{out}");
     assert!(r.windows(2).all(|w| w[1].1 >= w[0].1), "{out}");
-    assert!(out.contains("first point from the paper's initial condition"), "{out}");
+    assert!(out.contains("first point from the gait search (walk seed)"), "{out}");
 }
 
 #[test]
@@ -94,6 +94,6 @@ fn the_initial_table_of_the_config_seeds_the_first_point() {
     assert!(out.contains("first point from the given initial state"), "{out}");
     assert!((seeded.3 - 0.61).abs() < 0.03, "{out}");
     let (plain, out) = start("plain.toml");
-    assert!(out.contains("first point from the paper's initial condition"), "{out}");
+    assert!(out.contains("first point from the gait search (walk seed)"), "{out}");
     assert!((plain.3 - 0.83).abs() < 0.03, "{out}");
 }

@@ -53,6 +53,7 @@ use crate::fixed_point::{
 };
 use crate::linalg::{eigen, solve_least_squares};
 use crate::map::StepMap;
+use crate::search::{SearchOptions, SeedSource, search_gaits};
 use crate::types::*;
 use fmch_model::{NoObserver, ParamError, Params, SectionState, StepFailure, walk};
 use serde::{Deserialize, Serialize};
@@ -179,16 +180,17 @@ pub struct Fold {
 pub enum StartSeed {
     /// The seed state given by the caller.
     Given,
-    /// The paper's initial condition at the start speed.
-    Paper,
+    /// The gait search ([`crate::search::search_gaits`]) at the start
+    /// speed, with the seed it came from (walk, drift, grid).
+    Search(crate::search::SeedSource),
 }
 
 impl StartSeed {
-    /// Name in output: `given` or `paper`.
+    /// Name in output: `given`, or the search's seed source (`walk`, ...).
     pub fn name(self) -> &'static str {
         match self {
             StartSeed::Given => "given",
-            StartSeed::Paper => "paper",
+            StartSeed::Search(s) => s.name(),
         }
     }
 }
@@ -608,8 +610,9 @@ pub fn continue_in_speed(
 
 /// [`continue_in_speed`] with the first point's Newton started from `seed`
 /// (walked [`ContinuationOptions::seed_steps`] steps, its speed replaced by
-/// `start`) when given; the paper's initial condition is tried when that
-/// solve does not converge.
+/// `start`) when given, then the rest of the gait search
+/// ([`crate::search::search_gaits`]: the walked paper seed, the drift, the
+/// seed grid).
 pub fn continue_from(
     params: &Params,
     start: f64,
@@ -649,24 +652,29 @@ pub fn continue_from(
         start_seed: None,
         seed_failure: None,
     };
-    let mut first = None;
-    if let Some(z) = seed {
-        let fp = find_fixed_point(params, start, &Seed::State(z), &seed_opts)?;
-        if fp.status == NewtonStatus::Converged {
-            first = Some((fp, StartSeed::Given));
-        } else {
-            out.seed_failure = Some(format!("the given seed did not converge: {}", fp.status.name()));
-        }
+    // The first point: the gait search at the start speed, the given seed
+    // tried first; the given seed's gait when it converged, else the first
+    // stable gait found, else the first gait found.
+    let seeds: Vec<(SeedSource, SectionState)> = seed.map(|z| vec![(SeedSource::User, z)]).unwrap_or_default();
+    let sopts = SearchOptions { fixed_point: seed_opts, ..SearchOptions::default() };
+    let found = search_gaits(params, start, &seeds, &sopts)?;
+    if seed.is_some() && !found.gaits.iter().any(|g| g.source == SeedSource::User) {
+        out.seed_failure = Some("the given seed did not converge".to_string());
     }
-    if first.is_none() {
-        let fp = find_fixed_point(params, start, &Seed::Paper, &seed_opts)?;
-        if fp.status == NewtonStatus::Converged {
-            first = Some((fp, StartSeed::Paper));
-        } else {
-            out.ends.push((start, format!("no gait at the start speed {start} m/s: {}", fp.status.name())));
+    let pick = found
+        .gaits
+        .iter()
+        .find(|g| g.source == SeedSource::User)
+        .or_else(|| found.gaits.iter().find(|g| g.fixed_point.stable))
+        .or(found.gaits.first());
+    let first = match pick {
+        Some(g) if g.source == SeedSource::User => Some((g.fixed_point, StartSeed::Given)),
+        Some(g) => Some((g.fixed_point, StartSeed::Search(g.source))),
+        None => {
+            out.ends.push((start, format!("no gait at the start speed {start} m/s: {}", found.describe_failure())));
             return Ok(out);
         }
-    }
+    };
     let (first, start_seed) = first.expect("set above");
     out.start_seed = Some(start_seed);
     let mut ctx = Ctx { params, opts, fopts, map: StepMap::new(params, &fopts.sim)?, template: first };

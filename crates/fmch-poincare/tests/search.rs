@@ -95,9 +95,11 @@ fn the_default_search_finds_what_an_exhaustive_multi_start_finds() {
         "exhaustive: gait at {n_exh}, stable at {s_exh}; default: gait at {n_def} ({n_both} shared), stable at {s_both}"
     );
     assert!(n_exh > 20 && s_exh > 10, "the grid must hold gaits to measure recall: {n_exh} {s_exh}");
-    // Measured (this grid): 97-98% of the points with a gait; the misses
-    // are unstable gaits with trunk rates of 1.4-2.3 rad/s, outside the
-    // default seed grid.
+    // Measured on this grid: a gait at 31 of the 32 points where the
+    // exhaustive search finds one (on a 360-point grid of the same box, 100
+    // of 103); the misses are unstable gaits with trunk rates of 1.4-2.3
+    // rad/s, outside the default seed grid (widening it to +-2.5 rad/s
+    // did not recover them). A stable gait at every point that has one.
     assert!(n_both as f64 >= 0.95 * n_exh as f64, "gait recall {n_both}/{n_exh}");
     assert!(s_both as f64 >= 0.99 * s_exh as f64, "stable recall {s_both}/{s_exh}");
 }

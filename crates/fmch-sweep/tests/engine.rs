@@ -547,3 +547,47 @@ fn the_flood_fill_finds_gaits_from_neighbours_along_every_axis() {
     assert_eq!(parts(&a.join("flood")), before);
     assert_eq!(again.counts, s1.counts);
 }
+
+#[test]
+fn a_specs_seed_is_tried_first() {
+    // Issue 7's point: mu = 0.2, c = 0.3, k_n = 10 at 0.9 m/s has a stable
+    // gait at y_h about 0.945 that the walked paper seed misses; with the
+    // grid off, the spec's [seed] there finds it.
+    let t = r#"
+name = "seeded"
+analysis = "fixed-points"
+hips = ["fmch"]
+[params]
+mu = 0.2
+c = 0.3
+k_n = 10
+[[axis]]
+name = "speed"
+values = [0.9]
+[options]
+seed_steps = 0
+grid_starts = 0
+[seed]
+y_h = 0.945
+"#;
+    let out = scratch("seeded");
+    let s = run(&Spec::parse("seeded.toml", t).unwrap(), &opts(&out, 1), &NoProgress).unwrap();
+    assert_eq!((s.counts.ok, s.counts.stable), (1, 1), "{s}");
+    let (b, _) = read(&out.join("seeded/part-000000-000000.parquet"));
+    assert_eq!(strs(&b[0], "seed")[0].as_deref(), Some("user"));
+    assert!((f64s(&b[0], "y_h")[0] - 0.945).abs() < 0.01);
+    // Without it, the row's gait comes from another seed.
+    let out = scratch("unseeded");
+    let s =
+        run(&Spec::parse("seeded.toml", &t.replace("[seed]\ny_h = 0.945\n", "")).unwrap(), &opts(&out, 1), &NoProgress)
+            .unwrap();
+    let (b, _) = read(&out.join("seeded/part-000000-000000.parquet"));
+    assert_ne!(strs(&b[0], "seed")[0].as_deref(), Some("user"), "{s}");
+    // A seed of a survival spec is refused, naming the key.
+    let e = Spec::parse(
+        "s.toml",
+        "name = \"s\"\nanalysis = \"survival\"\nhips = [\"fmch\"]\n[survival]\nsteps = 1\n[seed]\ny_h = 0.9\n",
+    )
+    .unwrap_err();
+    assert_eq!(e.key(), Some("seed"), "{e}");
+}
