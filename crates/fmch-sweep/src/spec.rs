@@ -636,25 +636,7 @@ impl Spec {
                         return Err(cx.bad("options.grid_starts", "an integer in [0, 10000]", v));
                     }
                 }
-                let seed = match &raw.seed {
-                    None => None,
-                    Some(r) => {
-                        let mut z = SectionState::default();
-                        if let Some(v) = r.y_h {
-                            z.y_h = cx.positive("seed.y_h", v)?;
-                        }
-                        if let Some(v) = r.vy {
-                            z.vy = cx.finite("seed.vy", v)?;
-                        }
-                        if let Some(v) = r.phi {
-                            z.phi = cx.finite("seed.phi", v)?;
-                        }
-                        if let Some(v) = r.dphi {
-                            z.dphi = cx.finite("seed.dphi", v)?;
-                        }
-                        Some(z)
-                    }
-                };
+                let seed = raw.seed.as_ref().map(|r| section_state(&cx, r, "seed")).transpose()?;
                 Analysis::FixedPoints {
                     options,
                     search: Box::new(search),
@@ -695,19 +677,7 @@ impl Spec {
                 if steps > 10_000_000 {
                     return Err(cx.bad("survival.steps", "at most 10000000", steps));
                 }
-                let mut initial = SectionState::default();
-                if let Some(v) = s.initial.y_h {
-                    initial.y_h = cx.positive("survival.initial.y_h", v)?;
-                }
-                if let Some(v) = s.initial.vy {
-                    initial.vy = cx.finite("survival.initial.vy", v)?;
-                }
-                if let Some(v) = s.initial.phi {
-                    initial.phi = cx.finite("survival.initial.phi", v)?;
-                }
-                if let Some(v) = s.initial.dphi {
-                    initial.dphi = cx.finite("survival.initial.dphi", v)?;
-                }
+                let initial = section_state(&cx, &s.initial, "survival.initial")?;
                 let mut sim = SimOptions::default();
                 apply_sim(&cx, o, &mut sim)?;
                 check_sim(&cx, &sim, &base, &axes, sample.as_ref())?;
@@ -835,6 +805,22 @@ fn validate_ranges(
         }
     }
     Ok(())
+}
+
+/// A section state from a table of `y_h`, `vy`, `phi`, `dphi` (the paper's
+/// values where absent; `vx` is each point's speed), keys named
+/// `<table>.<name>` in errors.
+fn section_state(cx: &Ctx<'_>, r: &RawInitial, table: &str) -> Result<SectionState, SpecError> {
+    let mut z = SectionState::default();
+    if let Some(v) = r.y_h {
+        z.y_h = cx.positive(&format!("{table}.y_h"), v)?;
+    }
+    for (name, given, slot) in [("vy", r.vy, &mut z.vy), ("phi", r.phi, &mut z.phi), ("dphi", r.dphi, &mut z.dphi)] {
+        if let Some(v) = given {
+            *slot = cx.finite(&format!("{table}.{name}"), v)?;
+        }
+    }
+    Ok(z)
 }
 
 fn apply_sim(cx: &Ctx<'_>, o: &RawOptions, sim: &mut SimOptions) -> Result<(), SpecError> {
