@@ -128,6 +128,11 @@ pub fn run(args: FixedPointArgs) -> anyhow::Result<()> {
     Ok(())
 }
 
+/// A JSON number, or null when not finite (JSON has no NaN).
+fn num(x: f64) -> serde_json::Value {
+    if x.is_finite() { serde_json::json!(x) } else { serde_json::Value::Null }
+}
+
 /// The JSON object of a search: the top-level fields are those of the
 /// first gait (stable first), or of the best failed attempt when there is
 /// none; `gaits` lists every gait, `search` what was tried.
@@ -139,7 +144,6 @@ pub fn search_json(s: &GaitSearch, wall: f64) -> serde_json::Value {
         (None, None) => serde_json::json!({ "speed": s.speed, "wall_time_s": wall }),
     };
     let e = &s.effort;
-    let num = |x: f64| if x.is_finite() { serde_json::json!(x) } else { serde_json::Value::Null };
     top["status"] = serde_json::json!(if gaits.is_empty() { s.outcome.name() } else { "converged" });
     top["seed"] = serde_json::json!(
         gaits.first().map(|g| g.source.name()).or(s.best_attempt.as_ref().map(|(src, _)| src.name()))
@@ -188,7 +192,7 @@ fn search_text(s: &GaitSearch, wall: f64) -> String {
         let _ = writeln!(out, "no gait at section speed {} m/s", s.speed);
         if let Some((src, fp)) = &s.best_attempt {
             let _ = writeln!(out, "best failed attempt (from the {} seed):", src.name());
-            out.push_str(&text(fp, s.speed, wall));
+            out.push_str(&text(fp, s.speed));
         }
         let e = s.walk;
         let _ = writeln!(
@@ -201,7 +205,7 @@ fn search_text(s: &GaitSearch, wall: f64) -> String {
     }
     for (k, g) in gaits.iter().enumerate() {
         let _ = writeln!(out, "gait {} of {} (found from the {} seed):", k + 1, gaits.len(), g.source.name());
-        out.push_str(&text(&g.fixed_point, s.speed, wall));
+        out.push_str(&text(&g.fixed_point, s.speed));
     }
     let e = &s.effort;
     let _ = writeln!(
@@ -225,9 +229,6 @@ fn search_text(s: &GaitSearch, wall: f64) -> String {
 /// The JSON object of a result.
 pub fn json(fp: &FixedPoint, speed: f64, wall: f64) -> serde_json::Value {
     let pair = |m: &fmch_poincare::Multiplier| serde_json::json!([m.re, m.im]);
-    let num = |x: f64| {
-        if x.is_finite() { serde_json::json!(x) } else { serde_json::Value::Null }
-    };
     let failure = match fp.status {
         NewtonStatus::StepFailed(r) => Some(r.name()),
         _ => None,
@@ -265,7 +266,7 @@ pub fn json(fp: &FixedPoint, speed: f64, wall: f64) -> serde_json::Value {
     })
 }
 
-fn text(fp: &FixedPoint, speed: f64, wall: f64) -> String {
+fn text(fp: &FixedPoint, speed: f64) -> String {
     let mut s = String::new();
     let _ = writeln!(s, "fixed point at section speed {speed} m/s ({} formulation)", fp.formulation.name());
     let status = match fp.status {
@@ -313,7 +314,6 @@ fn text(fp: &FixedPoint, speed: f64, wall: f64) -> String {
             e.speed_drift_per_step
         );
     }
-    let _ = wall;
     let _ = writeln!(
         s,
         "  work        {} map evaluations, {} right-hand-side evaluations (this solve)",

@@ -48,10 +48,10 @@
 //! [`floquet_multipliers`] exactly as in [`find_fixed_point`].
 
 use crate::fixed_point::{
-    LINE_SEARCH_HALVINGS, Multipliers, Seed, family_tangent, find_fixed_point, floquet_multipliers, has_gait_family,
-    max_abs, max_modulus,
+    LINE_SEARCH_HALVINGS, Seed, family_tangent, find_fixed_point, floquet_multipliers, has_gait_family, max_abs,
+    multipliers_along, residual,
 };
-use crate::linalg::{eigen, solve_least_squares};
+use crate::linalg::solve_least_squares;
 use crate::map::StepMap;
 use crate::search::{SearchOptions, SeedSource, search_gaits};
 use crate::types::*;
@@ -313,7 +313,7 @@ impl Ctx<'_> {
     fn residual(&mut self, w: &W) -> Result<[f64; 5], String> {
         let z = z_of(w);
         let p = self.map.eval(&z).map_err(|f| failure_text(&f))?;
-        Ok(std::array::from_fn(|i| p[i] - z[i]))
+        Ok(residual(&p, &z))
     }
 
     /// Gauss–Newton from `w0` on `P(z) - z = 0` and `t . (w - wp) = 0`.
@@ -560,23 +560,6 @@ impl Ctx<'_> {
         nodes.remove(0);
         (nodes, folds, end)
     }
-}
-
-/// The multipliers with the trivial one identified by the eigenvector most
-/// nearly parallel to the unit tangent `t` (in `z` order): the fallback of
-/// [`floquet_multipliers`] at a fold, where its tangent normalised to
-/// `t_vx = 1` does not exist.
-fn multipliers_along(dp: &[[f64; 5]; 5], t: &[f64; 5]) -> Option<Multipliers> {
-    let mut pairs = eigen(dp)?;
-    pairs.sort_by(|(x, _), (y, _)| y.abs().total_cmp(&x.abs()).then(y.re.total_cmp(&x.re)).then(y.im.total_cmp(&x.im)));
-    let all: [Multiplier; 5] = std::array::from_fn(|k| pairs[k].0);
-    let align = |v: &[(f64, f64); 5]| {
-        let (re, im) = v.iter().zip(t).fold((0.0, 0.0), |(a, b), ((vr, vi), ti)| (a + vr * ti, b + vi * ti));
-        re.hypot(im)
-    };
-    let (k, _) = pairs.iter().enumerate().map(|(k, (_, v))| (k, align(v))).max_by(|a, b| a.1.total_cmp(&b.1))?;
-    let rest = max_modulus(all.iter().enumerate().filter(|(j, _)| *j != k).map(|(_, m)| m));
-    Some(Multipliers { all, trivial: Some(k), max_nontrivial: rest })
 }
 
 fn nontrivial(fp: &FixedPoint) -> Vec<Multiplier> {

@@ -84,7 +84,8 @@ pub fn max_modulus<'a>(m: impl IntoIterator<Item = &'a Multiplier>) -> f64 {
     m.into_iter().map(Multiplier::abs).fold(0.0, |a: f64, x| if x.is_finite() { a.max(x) } else { f64::INFINITY })
 }
 
-fn residual(p: &[f64; 5], z: &[f64; 5]) -> [f64; 5] {
+/// `P(z) - z` from `p = P(z)`.
+pub(crate) fn residual(p: &[f64; 5], z: &[f64; 5]) -> [f64; 5] {
     std::array::from_fn(|i| p[i] - z[i])
 }
 
@@ -307,45 +308,60 @@ pub struct Multipliers {
 /// them, so the trivial one is identified by its index, never by comparing
 /// floats of two solves.
 pub fn floquet_multipliers(dp: &[[f64; 5]; 5], formulation: Formulation) -> Option<Multipliers> {
+    match formulation {
+        Formulation::Isolated => {
+            let all = sorted_eigen(dp)?.map(|(m, _)| m);
+            Some(Multipliers { all, trivial: None, max_nontrivial: max_modulus(&all) })
+        }
+        Formulation::Family => multipliers_along(dp, &family_tangent(dp)?),
+    }
+}
+
+/// The eigenpairs of `DP` by decreasing modulus (ties by decreasing real
+/// part, then imaginary part); `None` when `DP` is not finite or the
+/// decomposition fails.
+fn sorted_eigen(dp: &[[f64; 5]; 5]) -> Option<[(Multiplier, crate::linalg::ComplexVector<5>); 5]> {
     if !dp.iter().flatten().all(|x| x.is_finite()) {
         return None;
     }
     let mut pairs = eigen(dp)?;
     pairs.sort_by(|(x, _), (y, _)| y.abs().total_cmp(&x.abs()).then(y.re.total_cmp(&x.re)).then(y.im.total_cmp(&x.im)));
-    let all: [Multiplier; 5] = std::array::from_fn(|k| pairs[k].0);
-    match formulation {
-        Formulation::Isolated => Some(Multipliers { all, trivial: None, max_nontrivial: max_modulus(&all) }),
-        Formulation::Family => {
-            let t = family_tangent(dp)?;
-            let tn = t.iter().map(|x| x * x).sum::<f64>().sqrt();
-            let align = |v: &[(f64, f64); 5]| {
-                let (re, im) = v.iter().zip(&t).fold((0.0, 0.0), |(a, b), ((vr, vi), ti)| (a + vr * ti, b + vi * ti));
-                re.hypot(im) / tn
-            };
-            let (k, _) =
-                pairs.iter().enumerate().map(|(k, (_, v))| (k, align(v))).max_by(|a, b| a.1.total_cmp(&b.1))?;
-            let rest = max_modulus(all.iter().enumerate().filter(|(j, _)| *j != k).map(|(_, m)| m));
-            Some(Multipliers { all, trivial: Some(k), max_nontrivial: rest })
-        }
-    }
+    pairs.try_into().ok()
+}
+
+/// The multipliers of `DP` with the trivial one the multiplier whose
+/// eigenvector is most nearly parallel to the family direction `t` (in `z`
+/// order, any normalisation): [`floquet_multipliers`] with the tangent
+/// normalised to `t_vx = 1`, and the continuation at a fold with its unit
+/// tangent.
+pub(crate) fn multipliers_along(dp: &[[f64; 5]; 5], t: &[f64; 5]) -> Option<Multipliers> {
+    let pairs = sorted_eigen(dp)?;
+    let all = pairs.map(|(m, _)| m);
+    let align = |v: &[(f64, f64); 5]| {
+        let (re, im) = v.iter().zip(t).fold((0.0, 0.0), |(a, b), ((vr, vi), ti)| (a + vr * ti, b + vi * ti));
+        re.hypot(im)
+    };
+    let (k, _) = pairs.iter().enumerate().map(|(k, (_, v))| (k, align(v))).max_by(|a, b| a.1.total_cmp(&b.1))?;
+    let rest = max_modulus(all.iter().enumerate().filter(|(j, _)| *j != k).map(|(_, m)| m));
+    Some(Multipliers { all, trivial: Some(k), max_nontrivial: rest })
 }
 
 /// A walk from a seed, extended step by step: the evidence of a failed
 /// solve.
 #[derive(Debug, Clone, Copy)]
-struct Probe {
-    start: SectionState,
-    end: SectionState,
-    steps: usize,
-    failure: Option<FailureReason>,
+pub(crate) struct Probe {
+    pub(crate) start: SectionState,
+    pub(crate) end: SectionState,
+    pub(crate) steps: usize,
+    pub(crate) failure: Option<FailureReason>,
 }
 
 impl Probe {
-    fn new(z: SectionState) -> Self {
+    pub(crate) fn new(z: SectionState) -> Self {
         Self { start: z, end: z, steps: 0, failure: None }
     }
     /// Walks up to `n` more steps unless the walk already failed.
-    fn extend(&mut self, map: &mut StepMap, n: usize) {
+    pub(crate) fn extend(&mut self, map: &mut StepMap, n: usize) {
         for _ in 0..n {
             if self.failure.is_some() {
                 return;
@@ -361,7 +377,7 @@ impl Probe {
     }
     /// Steps survived, the failure, and the mean change of the section speed
     /// per step (`NaN` when not one step was survived).
-    fn evidence(&self) -> NoFixedPointEvidence {
+    pub(crate) fn evidence(&self) -> NoFixedPointEvidence {
         let drift = if self.steps > 0 { (self.end.vx - self.start.vx) / self.steps as f64 } else { f64::NAN };
         NoFixedPointEvidence { steps_survived: self.steps, failure: self.failure, speed_drift_per_step: drift }
     }
@@ -457,11 +473,6 @@ impl Solver {
     /// Right-hand-side evaluations so far.
     pub fn rhs_evaluations(&self) -> u64 {
         self.map.stats.rhs_evals + self.walker.stats.rhs_evals
-    }
-
-    /// Walks from `z` for up to `n` steps with the walker.
-    pub fn walk(&mut self, z: SectionState, n: usize) -> NoFixedPointEvidence {
-        probe(&mut self.walker, &z, n)
     }
 
     /// One step of the walker from `z`: the next section state.

@@ -37,7 +37,7 @@
 //! Everything is deterministic: the same inputs give the same gaits in the
 //! same order.
 
-use crate::fixed_point::{Solver, max_abs, validate_speed};
+use crate::fixed_point::{Probe, Solver, max_abs, residual, validate_speed};
 use crate::types::*;
 use fmch_model::{FailureReason, ParamError, Params, SectionState};
 use serde::{Deserialize, Serialize};
@@ -406,10 +406,13 @@ impl Search {
     fn solve(&mut self, source: SeedSource, z: SectionState) {
         self.out.effort.newton_starts += 1;
         let fp = self.solver.solve(z, self.speed);
-        // A finite residual at the first iterate means the map took a step.
-        if fp.residuals.iter().all(|r| r.is_finite()) {
-            self.any_step = true;
-        }
+        self.record_start(source, fp);
+    }
+
+    /// Records a Newton start: a finite residual at its first iterate means
+    /// the map took a step from it.
+    fn record_start(&mut self, source: SeedSource, fp: FixedPoint) {
+        self.any_step |= fp.residuals.iter().all(|r| r.is_finite());
         self.record(source, fp);
     }
 
@@ -430,10 +433,7 @@ impl Search {
         let saved = std::mem::replace(&mut self.solver.opts, gopts);
         let fp = self.solver.solve_screened(z, self.speed, abandon, &known);
         self.solver.opts = saved;
-        if fp.residuals.iter().all(|r| r.is_finite()) {
-            self.any_step = true;
-        }
-        self.record(source, fp);
+        self.record_start(source, fp);
     }
 }
 
@@ -482,11 +482,10 @@ pub fn search_gaits(
                 if family {
                     z0.vx = speed;
                 }
-                let w = walk_to(&mut s.solver, z0, fopts.seed_steps);
-                if w.1 > 0 {
-                    s.any_step = true;
-                }
-                w.0.unwrap_or(z0)
+                let mut w = Probe::new(z0);
+                w.extend(&mut s.solver.walker, fopts.seed_steps);
+                s.any_step |= w.steps > 0;
+                if w.failure.is_some() { z0 } else { w.end }
             }
             _ => {
                 s.out.effort.neighbours += 1;
@@ -516,10 +515,8 @@ pub fn search_gaits(
             match s.solver.walk_step(z) {
                 Ok(p) => {
                     s.any_step = true;
-                    let mut r = max_abs(&std::array::from_fn(|i| p.to_array()[i] - z.to_array()[i]));
-                    if !r.is_finite() {
-                        r = f64::INFINITY;
-                    }
+                    // Infinite when not finite (`max_abs`).
+                    let r = max_abs(&residual(&p.to_array(), &z.to_array()));
                     screened.push((r, k, *z));
                 }
                 Err(f) => {
@@ -571,82 +568,43 @@ fn walk_and_drift(s: &mut Search, speed: f64, family: bool, opts: &SearchOptions
     let fopts = &opts.fixed_point;
     let paper = SectionState { vx: speed, ..SectionState::default() };
     s.out.effort.seeds += 1;
-    let (walked, n_walked) = walk_to(&mut s.solver, paper, fopts.seed_steps);
-    let start = walked.unwrap_or(paper);
-    let mut probe_end = walked;
-    let mut probe_steps = n_walked;
-    let mut probe_failure = None;
-    if walked.is_some() {
-        let mut z = start;
-        while probe_steps < fopts.probe_steps {
-            match s.solver.walk_step(&z) {
-                Ok(n) => {
-                    z = n;
-                    probe_steps += 1;
-                }
-                Err(f) => {
-                    probe_failure = Some(f.reason);
-                    break;
-                }
-            }
-        }
-        probe_end = Some(z);
-    } else if let Err(f) = s.solver.walk_step(&paper) {
-        probe_failure = Some(f.reason);
-    } else {
-        // Unreachable in practice (walk_to failed at some step > 0): redo
-        // the walk for its failure.
-        probe_failure = s.solver.walk(paper, fopts.seed_steps).failure;
+    let mut walk = Probe::new(paper);
+    walk.extend(&mut s.solver.walker, fopts.seed_steps);
+    // A seed walk that fails falls back to the seed itself, and its drift
+    // is not reported; one that survives goes on to `probe_steps`.
+    let seed_walk_failed = walk.failure.is_some();
+    let start = if seed_walk_failed { paper } else { walk.end };
+    if !seed_walk_failed {
+        walk.extend(&mut s.solver.walker, fopts.probe_steps.saturating_sub(walk.steps));
     }
-    if let Some(e) = probe_end {
-        let drift = if probe_steps > 0 { (e.vx - paper.vx) / probe_steps as f64 } else { f64::NAN };
-        s.out.walk =
-            NoFixedPointEvidence { steps_survived: probe_steps, failure: probe_failure, speed_drift_per_step: drift };
-    } else {
-        s.out.walk =
-            NoFixedPointEvidence { steps_survived: n_walked, failure: probe_failure, speed_drift_per_step: f64::NAN };
+    s.out.walk = walk.evidence();
+    if seed_walk_failed {
+        s.out.walk.speed_drift_per_step = f64::NAN;
     }
-    if probe_steps > 0 {
-        s.any_step = true;
-    }
+    s.any_step |= walk.steps > 0;
     s.solve(SeedSource::Walk, start);
     // 3. Drift: the walk survived the probe but settled at another speed.
+    let v_w = walk.end.vx;
     if opts.drift
         && family
-        && probe_failure.is_none()
+        && walk.failure.is_none()
         && s.out.gaits.is_empty()
-        && let Some(end) = probe_end
+        && (v_w - speed).abs() > 1e-3
+        && v_w > 0.05
+        && v_w < 20.0
     {
-        {
-            let v_w = end.vx;
-            if (v_w - speed).abs() > 1e-3 && v_w > 0.05 && v_w < 20.0 {
-                s.out.effort.seeds += 1;
-                s.out.effort.newton_starts += 1;
-                let at_vw = s.solver.solve(end, v_w);
-                if at_vw.status == NewtonStatus::Converged {
-                    let mut starts = 0;
-                    let res = follow_family(&mut s.solver, &at_vw, v_w, speed, &mut starts);
-                    s.out.effort.newton_starts += starts;
-                    if let Some(fp) = res {
-                        s.record(SeedSource::Drift, fp);
-                    }
-                }
+        s.out.effort.seeds += 1;
+        s.out.effort.newton_starts += 1;
+        let at_vw = s.solver.solve(walk.end, v_w);
+        if at_vw.status == NewtonStatus::Converged {
+            let mut starts = 0;
+            let res = follow_family(&mut s.solver, &at_vw, v_w, speed, &mut starts);
+            s.out.effort.newton_starts += starts;
+            if let Some(fp) = res {
+                s.record(SeedSource::Drift, fp);
             }
         }
     }
-}
-
-/// Walks `n` steps from `z`: the end state (or `None` when a step failed)
-/// and the steps survived.
-fn walk_to(solver: &mut Solver, z: SectionState, n: usize) -> (Option<SectionState>, usize) {
-    let mut z = z;
-    for k in 0..n {
-        match solver.walk_step(&z) {
-            Ok(next) => z = next,
-            Err(_) => return (None, k),
-        }
-    }
-    (Some(z), n)
 }
 
 fn most_frequent(v: &[FailureReason]) -> Option<FailureReason> {

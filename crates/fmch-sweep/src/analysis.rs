@@ -78,13 +78,15 @@ fn panic_message(p: Box<dyn std::any::Any + Send>) -> String {
     }
 }
 
-enum Outcome<T> {
+/// A point's computation: done, refused as invalid, or panicked.
+pub(crate) enum Outcome<T> {
     Done(T),
     Invalid(String),
     Panicked(String),
 }
 
-fn guarded<T>(f: impl FnOnce() -> Result<T, fmch_model::ParamError>) -> Outcome<T> {
+/// Runs `f`, catching an invalid-parameter error and a panic.
+pub(crate) fn guarded<T>(f: impl FnOnce() -> Result<T, fmch_model::ParamError>) -> Outcome<T> {
     match catch_unwind(AssertUnwindSafe(f)) {
         Ok(Ok(v)) => Outcome::Done(v),
         Ok(Err(e)) => Outcome::Invalid(e.to_string()),
@@ -180,7 +182,13 @@ fn row_gaits(s: &GaitSearch, branches: Branches) -> Vec<&FoundGait> {
 
 /// The rows of one point and its tallies: a row per gait, or one row that
 /// says what was tried.
-fn point_rows(t: &mut TableBuilder, pt: &Point, out: &Outcome<GaitSearch>, branches: Branches, counts: &mut Counts) {
+pub(crate) fn point_rows(
+    t: &mut TableBuilder,
+    pt: &Point,
+    out: &Outcome<GaitSearch>,
+    branches: Branches,
+    counts: &mut Counts,
+) {
     counts.points += 1;
     let s = match out {
         Outcome::Done(s) => s,
@@ -243,11 +251,6 @@ fn point_rows(t: &mut TableBuilder, pt: &Point, out: &Outcome<GaitSearch>, branc
             },
         );
     }
-}
-
-/// The rows of a point from a finished search (the flood fill's rows).
-pub(crate) fn gait_rows(t: &mut TableBuilder, pt: &Point, s: &GaitSearch, branches: Branches, counts: &mut Counts) {
-    point_rows(t, pt, &Outcome::Done(s.clone()), branches, counts);
 }
 
 /// The tally label of a point without a gait: the failure reason when one

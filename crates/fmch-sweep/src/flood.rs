@@ -24,7 +24,7 @@
 //! The fill needs every part, so it runs in an unsharded sweep; sample
 //! points (`[sample]`) have no grid neighbours.
 
-use crate::analysis::{self, Counts};
+use crate::analysis::{self, Counts, Outcome};
 use crate::error::SweepError;
 use crate::output::{self, Manifest};
 use crate::plan::Plan;
@@ -57,49 +57,44 @@ type Gait = (SectionState, Formulation);
 /// rewritten, so memory stays at one part per thread).
 const BASE_COLUMNS: [&str; 9] = ["point_id", "status", "seed", "formulation", "y_h", "vx", "vy", "phi", "dphi"];
 
-/// The rows of one part file, read back.
-struct PartRows {
-    batches: Vec<RecordBatch>,
-}
-
 fn column<'a, T: 'static>(b: &'a RecordBatch, name: &str) -> Result<&'a T, SweepError> {
     b.column_by_name(name)
         .and_then(|c| c.as_any().downcast_ref::<T>())
         .ok_or_else(|| SweepError::Internal(format!("part file lacks column `{name}`")))
 }
 
-impl PartRows {
-    /// `(point_id, row)` of every row, with the gait of converged rows that
-    /// are not flood rows.
-    fn base_gaits(&self, out: &mut BTreeMap<u64, Vec<Gait>>, all: &mut BTreeSet<u64>) -> Result<(), SweepError> {
-        for b in &self.batches {
-            let ids = column::<Int64Array>(b, "point_id")?;
-            let status = column::<StringArray>(b, "status")?;
-            let seed = column::<StringArray>(b, "seed")?;
-            let form = column::<StringArray>(b, "formulation")?;
-            let st: Vec<&arrow_array::Float64Array> = SectionState::NAMES
-                .iter()
-                .map(|n| column::<arrow_array::Float64Array>(b, n))
-                .collect::<Result<_, _>>()?;
-            for i in 0..b.num_rows() {
-                let id = ids.value(i) as u64;
-                all.insert(id);
-                let converged = status.is_valid(i) && status.value(i) == "converged";
-                let flood = seed.is_valid(i) && seed.value(i) == SeedSource::Flood.name();
-                if !converged || flood {
-                    continue;
-                }
-                let z = SectionState::from_array(std::array::from_fn(|k| st[k].value(i)));
-                let f = if form.is_valid(i) && form.value(i) == "isolated" {
-                    Formulation::Isolated
-                } else {
-                    Formulation::Family
-                };
-                out.entry(id).or_default().push((z, f));
+/// Adds the gaits of a part's converged rows that are not flood rows to
+/// `out` (by point, in row order) and every point id to `all`.
+fn base_gaits(
+    batches: &[RecordBatch],
+    out: &mut BTreeMap<u64, Vec<Gait>>,
+    all: &mut BTreeSet<u64>,
+) -> Result<(), SweepError> {
+    for b in batches {
+        let ids = column::<Int64Array>(b, "point_id")?;
+        let status = column::<StringArray>(b, "status")?;
+        let seed = column::<StringArray>(b, "seed")?;
+        let form = column::<StringArray>(b, "formulation")?;
+        let st: Vec<&arrow_array::Float64Array> =
+            SectionState::NAMES.iter().map(|n| column::<arrow_array::Float64Array>(b, n)).collect::<Result<_, _>>()?;
+        for i in 0..b.num_rows() {
+            let id = ids.value(i) as u64;
+            all.insert(id);
+            let converged = status.is_valid(i) && status.value(i) == "converged";
+            let flood = seed.is_valid(i) && seed.value(i) == SeedSource::Flood.name();
+            if !converged || flood {
+                continue;
             }
+            let z = SectionState::from_array(std::array::from_fn(|k| st[k].value(i)));
+            let f = if form.is_valid(i) && form.value(i) == "isolated" {
+                Formulation::Isolated
+            } else {
+                Formulation::Family
+            };
+            out.entry(id).or_default().push((z, f));
         }
-        Ok(())
     }
+    Ok(())
 }
 
 /// The tallies of a part's rows (as `analysis` counts them while
@@ -168,17 +163,17 @@ pub fn flood_fill(
     };
     // The base.
     let parts: Vec<(u64, String)> = manifest.parts.iter().map(|r| (r.part, r.file.clone())).collect();
-    let read: Vec<PartRows> = parts
+    let read: Vec<Vec<RecordBatch>> = parts
         .par_iter()
-        .map(|(_, f)| output::read_part(&dir.join(f), Some(&BASE_COLUMNS)).map(|batches| PartRows { batches }))
+        .map(|(_, f)| output::read_part(&dir.join(f), Some(&BASE_COLUMNS)))
         .collect::<Result<_, _>>()?;
     let mut gaits: BTreeMap<u64, Vec<Gait>> = BTreeMap::new();
     let mut all = BTreeSet::new();
     for r in &read {
-        r.base_gaits(&mut gaits, &mut all)?;
+        base_gaits(r, &mut gaits, &mut all)?;
     }
     let mut stats = FloodStats::default();
-    let mut gained: BTreeMap<u64, GaitSearch> = BTreeMap::new();
+    let mut gained: BTreeMap<u64, Outcome<GaitSearch>> = BTreeMap::new();
     let mut fresh: BTreeSet<u64> = gaits.keys().copied().collect();
     while !fresh.is_empty() {
         // Points without a gait next to a point that gained one last pass.
@@ -212,19 +207,19 @@ pub fn flood_fill(
                         }
                     }
                 }
-                // A retry that fails in the model or panics keeps the
-                // first pass's row.
-                std::panic::catch_unwind(|| search_gaits(&pt.params, pt.speed, &seeds, &sopts).ok())
-                    .ok()
-                    .flatten()
-                    .filter(|s| !s.gaits.is_empty())
+                // A retry that finds nothing, is refused or panics keeps
+                // the first pass's row.
+                match analysis::guarded(|| search_gaits(&pt.params, pt.speed, &seeds, &sopts)) {
+                    Outcome::Done(s) if !s.gaits.is_empty() => Some(s),
+                    _ => None,
+                }
             })
             .collect();
         let mut next = BTreeSet::new();
         for (id, r) in todo.into_iter().zip(results) {
             if let Some(s) = r {
                 gaits.insert(id, s.gaits.iter().map(|g| (g.fixed_point.z, g.fixed_point.formulation)).collect());
-                gained.insert(id, s);
+                gained.insert(id, Outcome::Done(s));
                 next.insert(id);
             }
         }
@@ -237,7 +232,7 @@ pub fn flood_fill(
         .enumerate()
         .filter_map(|(k, r)| {
             let mut ids = BTreeSet::new();
-            for b in &r.batches {
+            for b in r {
                 let col = column::<Int64Array>(b, "point_id").ok()?;
                 ids.extend(col.values().iter().map(|&v| v as u64).filter(|v| gained.contains_key(v)));
             }
@@ -270,7 +265,7 @@ fn replace_rows(
     plan: &Plan<'_>,
     batches: &[RecordBatch],
     ids: &[u64],
-    gained: &BTreeMap<u64, GaitSearch>,
+    gained: &BTreeMap<u64, Outcome<GaitSearch>>,
     branches: Branches,
 ) -> Result<Vec<RecordBatch>, SweepError> {
     let mut out = Vec::new();
@@ -293,7 +288,7 @@ fn replace_rows(
             }
             let mut t = TableBuilder::new(analysis::columns(&plan.spec().analysis));
             let mut counts = Counts::default();
-            analysis::gait_rows(&mut t, &plan.point(id), &gained[&id], branches, &mut counts);
+            analysis::point_rows(&mut t, &plan.point(id), &gained[&id], branches, &mut counts);
             out.push(t.finish()?);
             start = end;
             i = end;
