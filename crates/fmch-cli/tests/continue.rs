@@ -1,28 +1,14 @@
 //! End-to-end tests of `fmch continue`: folds are passed and printed, and
 //! the `[initial]` table of `--config` seeds the first point.
 
-use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
+use std::path::Path;
 
-struct TempDir(PathBuf);
+mod common;
+use common::TempDir;
 
-impl TempDir {
-    fn new(name: &str) -> Self {
-        let dir = std::env::temp_dir().join(format!("fmch-cli-continue-{}-{name}", std::process::id()));
-        let _ = std::fs::remove_dir_all(&dir);
-        std::fs::create_dir_all(&dir).expect("create temp dir");
-        TempDir(dir)
-    }
-}
-
-impl Drop for TempDir {
-    fn drop(&mut self) {
-        let _ = std::fs::remove_dir_all(&self.0);
-    }
-}
-
+/// Runs `fmch` and returns its standard output; it must exit 0.
 fn fmch(dir: &Path, args: &[&str]) -> String {
-    let o: Output = Command::new(env!("CARGO_BIN_EXE_fmch")).args(args).current_dir(dir).output().expect("run fmch");
+    let o = common::fmch(dir, args);
     assert_eq!(o.status.code(), Some(0), "{}", String::from_utf8_lossy(&o.stderr));
     String::from_utf8(o.stdout).unwrap()
 }
