@@ -65,6 +65,18 @@ fn read(path: &Path) -> (Vec<RecordBatch>, BTreeMap<String, String>) {
     (b.build().unwrap().map(|r| r.unwrap()).collect(), kv)
 }
 
+/// `|P(z) - z|_inf` of the section state in row `i` of `b`: one evaluation
+/// of the step map at 1e-10, independent of the solver that found `z`.
+fn gait_residual(p: &Params, b: &RecordBatch, i: usize) -> f64 {
+    let mut sim = SimOptions::default();
+    sim.integrator.rtol = 1e-10;
+    sim.integrator.atol = 1e-10;
+    let mut map = fmch_poincare::StepMap::new(p, &sim).unwrap();
+    let z = SectionState::NAMES.map(|c| f64s(b, c)[i]);
+    let next = map.eval(&z).unwrap();
+    next.iter().zip(z).map(|(x, y)| (x - y).abs()).fold(0.0, f64::max)
+}
+
 fn f64s(b: &RecordBatch, name: &str) -> Vec<f64> {
     let a = b.column_by_name(name).unwrap().as_any().downcast_ref::<Float64Array>().unwrap();
     a.iter().map(|v| v.unwrap_or(f64::NAN)).collect()
@@ -387,15 +399,9 @@ fn all_branches_reports_each_distinct_gait_of_a_point() {
     assert_eq!((vx[r0], vx[r1]), (speed[r0], speed[r0]));
     assert!((speed[r0] - 1.2).abs() < 1e-12);
     // Each row is a gait: an independent evaluation of the step map.
-    let p = fmch_model::Params { k_n: 10.0, mu: 0.2, c: 0.4, ..fmch_model::Params::default() };
-    let mut sim = fmch_model::SimOptions::default();
-    sim.integrator.rtol = 1e-10;
-    sim.integrator.atol = 1e-10;
-    let mut map = fmch_poincare::StepMap::new(&p, &sim).unwrap();
+    let p = Params { k_n: 10.0, mu: 0.2, c: 0.4, ..Params::default() };
     for &r in &rows {
-        let z = ["y_h", "vx", "vy", "phi", "dphi"].map(|c| f64s(b, c)[r]);
-        let next = map.eval(&z).unwrap();
-        let res = next.iter().zip(z).map(|(a, b)| (a - b).abs()).fold(0.0, f64::max);
+        let res = gait_residual(&p, b, r);
         assert!(res < 1e-9, "row {r}: {res}");
     }
     // Every point's rows agree with its n_gaits; a point without a gait
@@ -523,14 +529,8 @@ fn the_flood_fill_finds_gaits_from_neighbours_along_every_axis() {
             assert!(!converged_off.contains(&ids[i]), "point {}", ids[i]);
             assert!(i64s(b, "neighbours_tried")[i] >= 1);
             let p = Params { k_n: kn[i], mu: mu[i], c: cc[i], ..Params::default() };
-            let mut sim = SimOptions::default();
-            sim.integrator.rtol = 1e-10;
-            sim.integrator.atol = 1e-10;
-            let mut map = fmch_poincare::StepMap::new(&p, &sim).unwrap();
-            let z = ["y_h", "vx", "vy", "phi", "dphi"].map(|c| f64s(b, c)[i]);
-            assert_eq!(z[1], v[i]);
-            let next = map.eval(&z).unwrap();
-            let res = next.iter().zip(z).map(|(x, y)| (x - y).abs()).fold(0.0, f64::max);
+            assert_eq!(f64s(b, "vx")[i], v[i]);
+            let res = gait_residual(&p, b, i);
             assert!(res < 1e-9, "point {}: {res}", ids[i]);
         }
     }
