@@ -9,7 +9,12 @@
 # task skips the parts it (or any earlier run) already finished. To start
 # over after changing the spec, delete the result folder first (do not pass
 # --fresh to array tasks: each would delete the others' results).
-# When all tasks are done, check the folder:
+# When all tasks are done, run the spec once without --shard (a fixed-points
+# sweep's flood fill retries points without a gait from their neighbours'
+# gaits, which needs every shard's parts; for other analyses it only checks
+# that every part is there), then check the folder:
+#   JOB=$(sbatch --parsable --array=0-63 scripts/slurm-sweep.sh SPEC.toml)
+#   sbatch --dependency=afterok:$JOB --wrap "fmch sweep SPEC.toml --out results"
 #   python3 scripts/check_results.py results/stable-region
 #
 #SBATCH --job-name=fmch-sweep

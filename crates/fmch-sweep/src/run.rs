@@ -5,7 +5,7 @@ use crate::analysis::{self, Counts};
 use crate::error::SweepError;
 use crate::output::{self, Manifest, OwnFile, PartRecord, SPEC_COPY, Shard, TOOL_VERSION};
 use crate::plan::Plan;
-use crate::spec::Spec;
+use crate::spec::{Analysis, Spec};
 use crate::table::TableBuilder;
 use arrow_array::RecordBatch;
 use parquet::file::metadata::KeyValue;
@@ -73,6 +73,12 @@ pub struct Summary {
     pub wall: Duration,
     /// The flood fill (unsharded `fixed-points` sweeps).
     pub flood: Option<crate::flood::FloodStats>,
+    /// True when the spec asks for the flood fill but this run could not do
+    /// it: a shard (`--shard I/N`) sees only its own parts. Once every
+    /// shard is done, one unsharded run of the same spec into the same
+    /// folder finds every part done and runs the fill over their union
+    /// (the files are then those of a single unsharded run).
+    pub flood_pending: bool,
 }
 
 impl std::fmt::Display for Summary {
@@ -103,6 +109,12 @@ impl std::fmt::Display for Summary {
         }
         if let Some(fl) = &self.flood {
             write!(f, "; flood fill {} passes, {} retries, {} points gained a gait", fl.passes, fl.retried, fl.gained)?;
+        }
+        if self.flood_pending {
+            write!(
+                f,
+                "; flood fill not run (a shard sees only its parts): when every shard is done, run the same command once without --shard"
+            )?;
         }
         write!(f, "; wall {:.1} s; {}", self.wall.as_secs_f64(), self.folder.display())
     }
@@ -323,6 +335,7 @@ pub fn run(spec: &Spec, opts: &RunOptions, progress: &dyn Progress) -> Result<Su
         counts,
         parts_written: todo.len() as u64,
         flood: manifest.flood,
+        flood_pending: shard.count > 1 && matches!(spec.analysis, Analysis::FixedPoints { flood: true, .. }),
         wall: started.elapsed(),
     })
 }

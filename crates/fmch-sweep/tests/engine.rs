@@ -549,6 +549,34 @@ fn the_flood_fill_finds_gaits_from_neighbours_along_every_axis() {
 }
 
 #[test]
+fn sharded_runs_then_one_unsharded_run_give_the_files_of_a_single_run() {
+    // Each shard sees only its own parts, so it leaves the flood fill to one
+    // unsharded run of the same spec into the folder after every shard is
+    // done; that run finds every part done and fills over their union.
+    let spec = Spec::parse("flood.toml", FLOOD).unwrap();
+    let (single, sharded) = (scratch("flood-single"), scratch("flood-sharded"));
+    let one = run(&spec, &opts(&single, 2), &NoProgress).unwrap();
+    assert!(!one.flood_pending && one.flood.is_some_and(|f| f.gained >= 1), "{one}");
+    for index in 0..3 {
+        let o = RunOptions { shard: Shard { index, count: 3 }, ..opts(&sharded, 1) };
+        let s = run(&spec, &o, &NoProgress).unwrap();
+        assert!(s.flood_pending && s.flood.is_none(), "{s}");
+        assert!(s.to_string().contains("without --shard"), "{s}");
+    }
+    let before = parts(&sharded.join("flood"));
+    assert_ne!(before, parts(&single.join("flood")), "the fill adds rows the shards do not have");
+    let last = run(&spec, &opts(&sharded, 2), &NoProgress).unwrap();
+    assert_eq!(last.computed, 0, "{last}");
+    assert_eq!(last.flood, one.flood, "{last}");
+    assert_eq!(last.counts, one.counts);
+    assert_eq!(parts(&sharded.join("flood")), parts(&single.join("flood")));
+    // Running it again is a no-op that keeps the record of the fill.
+    let again = run(&spec, &opts(&sharded, 1), &NoProgress).unwrap();
+    assert_eq!((again.computed, again.flood, again.counts), (0, one.flood, one.counts.clone()));
+    assert_eq!(parts(&sharded.join("flood")), parts(&single.join("flood")));
+}
+
+#[test]
 fn a_specs_seed_is_tried_first() {
     // Issue 7's point: mu = 0.2, c = 0.3, k_n = 10 at 0.9 m/s has a stable
     // gait at y_h about 0.945 that the walked paper seed misses; with the
