@@ -12,7 +12,10 @@ Checks, for every folder:
     part is done, the union is exactly 0..n_points-1;
   * the manifests' point counts match the files;
   * fixed-points values: known statuses, no NaN, a gait state, `stable` and
-    multipliers exactly on converged rows, a search effort on failure rows.
+    multipliers exactly on converged rows, a search effort on failure rows;
+  * `_points.parquet` (fixed-points, complete folders): one row per point,
+    its n_gaits, n_stable and stable recounted from the parts;
+  * `_schema.json` lists the columns the files have.
 Exit code 0 when everything holds, 1 otherwise. Needs `pip install pyarrow`.
 """
 
@@ -25,13 +28,15 @@ import pyarrow.parquet as pq
 
 PARAMS = ["m", "j", "r_h", "l0", "g", "k_n", "c", "psi0", "k0", "f_n",
           "k_hip", "r_vpp", "gamma", "mu", "alpha0"]
-PREFIX = ["point_id", "chunk_id", "hip", "leg"] + PARAMS + ["speed", "status"]
+VARIABLES = PARAMS + ["speed"]
+PREFIX = (["point_id", "chunk_id", "hip", "leg"] + VARIABLES + [f"i_{v}" for v in VARIABLES]
+          + ["i_sample", "status"])
 REQUIRED = {
     "fixed-points": ["seed", "formulation", "y_h", "vx", "vy", "phi", "dphi", "residual",
                      "iterations"] + [f"mult{k}_{p}" for k in range(1, 6) for p in ("re", "im")]
                     + ["trivial_re", "trivial_im", "trivial_deviation", "trivial_suspect",
                        "max_nontrivial", "stable", "step_length",
-                       "hip_work_negative", "failure_reason", "steps_survived",
+                       "hip_work_negative", "descriptors_failure", "failure_reason", "steps_survived",
                        "speed_drift_per_step", "best_status", "last_y_h", "last_dphi",
                        "seeds_tried", "neighbours_tried", "newton_starts",
                        "map_evaluations", "rhs_evaluations", "error"],
@@ -69,6 +74,48 @@ def check_fixed_point_values(parts: list[str]) -> list[str]:
                 errors.append(f"{name} row {i}: no gait, but no seeds tried")
             if len(errors) > 20:
                 return errors
+    return errors
+
+
+def check_schema_file(folder: str, part: str) -> list[str]:
+    path = os.path.join(folder, "_schema.json")
+    if not os.path.exists(path):
+        return [f"{folder}: no _schema.json"]
+    with open(path) as f:
+        schema = json.load(f)
+    names = [c["name"] for c in schema["tables"]["parts"]]
+    errors = []
+    if names != pq.ParquetFile(part).schema_arrow.names:
+        errors.append("_schema.json: parts columns differ from the part files")
+    if any(not c.get("unit") for c in schema["tables"]["parts"]):
+        errors.append("_schema.json: a column without a unit")
+    return errors
+
+
+def check_points(folder: str, parts: list[str]) -> list[str]:
+    """`_points.parquet` against the parts, recounted here."""
+    path = os.path.join(folder, "_points.parquet")
+    if not os.path.exists(path):
+        return [f"{folder}: complete fixed-points folder without _points.parquet"]
+    per = {}
+    for p in parts:
+        t = pq.read_table(p, columns=["point_id", "status", "stable"]).to_pylist()
+        for r in t:
+            n, s = per.get(r["point_id"], (0, 0))
+            conv = r["status"] == "converged"
+            per[r["point_id"]] = (n + conv, s + bool(conv and r["stable"]))
+    pts = pq.read_table(path).to_pylist()
+    errors = []
+    if [r["point_id"] for r in pts] != sorted(per):
+        errors.append("_points.parquet: point_id is not every point once, in order")
+    for r in pts:
+        n, s = per.get(r["point_id"], (None, None))
+        want_stable = None if not n else s > 0
+        if (r["n_gaits"], r["n_stable"], r["stable"]) != (n, s, want_stable):
+            errors.append(f"_points.parquet point {r['point_id']}: {r['n_gaits']}, {r['n_stable']}, "
+                          f"{r['stable']} against the parts' {n}, {s}, {want_stable}")
+            if len(errors) > 10:
+                break
     return errors
 
 
@@ -149,6 +196,9 @@ def check(folder: str) -> list[str]:
     if analysis == "fixed-points":
         errors += check_fixed_point_values(parts)
     complete = manifests and len(listed) == n_parts
+    errors += check_schema_file(folder, parts[0])
+    if analysis == "fixed-points" and complete:
+        errors += check_points(folder, parts)
     if complete and rows_total != n_points:
         errors.append(f"{folder}: {rows_total} rows for {n_points} points")
     state = "complete" if complete else "incomplete"

@@ -412,8 +412,26 @@ impl FixedPoint {
             max_nontrivial: f64::NAN,
             stable: false,
             metrics: None,
+            metrics_failure: None,
             evidence: None,
         }
+    }
+}
+
+/// The gait descriptors of one walked step from `z`, or why that step
+/// failed.
+pub(crate) fn descriptors(
+    params: &Params,
+    sim: &fmch_model::SimOptions,
+    z: &SectionState,
+) -> (Option<fmch_model::StepMetrics>, Option<FailureReason>) {
+    match walk(params, sim, z, 1, &mut NoObserver) {
+        Ok(w) => match (w.steps.first(), w.failure) {
+            (Some(s), _) => (Some(s.metrics), None),
+            (None, Some((_, f))) => (None, Some(f.reason)),
+            (None, None) => (None, None),
+        },
+        Err(_) => (None, None),
     }
 }
 
@@ -540,9 +558,7 @@ impl Solver {
                 },
                 Err(f) => out.status = NewtonStatus::StepFailed(f.reason),
             }
-            if let Ok(w) = walk(&self.params, &opts.sim, &out.z, 1, &mut NoObserver) {
-                out.metrics = w.steps.first().map(|s| s.metrics);
-            }
+            (out.metrics, out.metrics_failure) = descriptors(&self.params, &opts.sim, &out.z);
             if out.status != NewtonStatus::Converged {
                 out.stable = false;
             }
@@ -599,6 +615,22 @@ pub fn find_fixed_point(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn descriptors_say_why_their_step_failed() {
+        // The paper's seed at 1 m/s walks (descriptors, no failure); a hip
+        // at 0.5 l0 puts the swing foot below the ground at once (the walk's
+        // own failure, compared with an independent walk call).
+        let p = Params::default();
+        let sim = fmch_model::SimOptions::default();
+        let ok = SectionState { vx: 1.0, ..SectionState::default() };
+        let (m, f) = descriptors(&p, &sim, &ok);
+        assert!(m.is_some_and(|m| m.step_time > 0.0) && f.is_none());
+        let low = SectionState { y_h: 0.5, ..ok };
+        let want = walk(&p, &sim, &low, 1, &mut NoObserver).unwrap().failure.map(|(_, f)| f.reason);
+        assert!(want.is_some());
+        assert_eq!(descriptors(&p, &sim, &low), (None, want));
+    }
 
     #[test]
     fn nan_never_passes_a_verdict() {

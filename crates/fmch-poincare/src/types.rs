@@ -227,6 +227,12 @@ pub struct FixedPoint {
     pub stable: bool,
     /// Gait descriptors of one step from `z` (when converged).
     pub metrics: Option<StepMetrics>,
+    /// A converged gait whose descriptor step (one `walk` step from `z`)
+    /// failed: why (`metrics` is then `None`). A gait far outside the unit
+    /// circle can fail it, since the walk's step differs from the map's by
+    /// the integrator's rounding.
+    #[serde(default)]
+    pub metrics_failure: Option<fmch_model::FailureReason>,
     /// When not converged: what a probe walk from the seed shows.
     pub evidence: Option<NoFixedPointEvidence>,
 }

@@ -94,7 +94,9 @@ pub(crate) fn guarded<T>(f: impl FnOnce() -> Result<T, fmch_model::ParamError>) 
     }
 }
 
-fn write_prefix(t: &mut TableBuilder, pt: &Point) {
+/// The columns every table starts with: the point's identity, parameters
+/// and grid indices ([`table::points_columns`] and the analyses' tables).
+pub(crate) fn write_prefix(t: &mut TableBuilder, pt: &Point) {
     t.count(Some(pt.id));
     t.count(Some(pt.chunk));
     t.str(Some(pt.hip.name()));
@@ -103,6 +105,10 @@ fn write_prefix(t: &mut TableBuilder, pt: &Point) {
         t.f64(pt.params.get(name));
     }
     t.f64(pt.speed);
+    for i in pt.axis_index {
+        t.count(i.map(u64::from));
+    }
+    t.count(pt.sample_index.map(u64::from));
 }
 
 fn write_state(t: &mut TableBuilder, z: Option<&SectionState>) {
@@ -332,6 +338,7 @@ fn fixed_point_row(t: &mut TableBuilder, pt: &Point, r: &Row<'_>) {
         }
         None => (0..table::METRICS.len()).for_each(|_| t.f64(None)),
     }
+    t.str(fp.and_then(|f| f.metrics_failure).map(|f| f.name()));
     t.str(r.failure);
     t.count(r.steps_survived);
     t.f64(r.drift);
@@ -435,6 +442,7 @@ mod tests {
             max_nontrivial: 0.5,
             stable,
             metrics: None,
+            metrics_failure: None,
             evidence: None,
         }
     }
@@ -463,7 +471,15 @@ mod tests {
     }
 
     fn pt() -> Point {
-        Point { id: 7, chunk: 1, hip: fmch_model::HipKind::Fmch, params: fmch_model::Params::default(), speed: 1.0 }
+        Point {
+            id: 7,
+            chunk: 1,
+            hip: fmch_model::HipKind::Fmch,
+            params: fmch_model::Params::default(),
+            speed: 1.0,
+            axis_index: [None; crate::plan::N_VARIABLES],
+            sample_index: None,
+        }
     }
 
     #[test]

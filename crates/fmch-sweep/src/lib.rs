@@ -30,6 +30,8 @@
 //! * [`analysis`]: the `fixed-points` and `survival` analyses and their rows.
 //! * [`table`]: the output schemas, every column with its unit.
 //! * [`output`]: atomic part files, manifests, shards.
+//! * [`points`]: `_points.parquet`, one row per point of a `fixed-points`
+//!   sweep.
 //! * [`run`](mod@run): the driver ([`run()`], [`RunOptions`], [`Summary`],
 //!   [`Progress`]).
 //! * [`hash`]: FNV-1a 64 of the spec's canonical form.
@@ -48,6 +50,7 @@ pub mod flood;
 pub mod hash;
 pub mod output;
 pub mod plan;
+pub mod points;
 pub mod run;
 pub mod sample;
 pub mod spec;

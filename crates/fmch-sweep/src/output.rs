@@ -32,10 +32,14 @@ pub const TOOL_VERSION: &str = env!("CARGO_PKG_VERSION");
 /// The format of the manifest and of the part tables; checked on resume
 /// so that a folder never mixes tables of two formats. 2: the
 /// `fixed-points` columns `gait` and `n_gaits`, and `several_gaits` in the
-/// manifest.
-pub const MANIFEST_FORMAT: u32 = 2;
+/// manifest. 3: grid values as exact decimals, the `i_<variable>` and
+/// `i_sample` index columns, the gait search's columns and `_points.parquet`.
+pub const MANIFEST_FORMAT: u32 = 3;
 /// The name of the spec copy.
 pub const SPEC_COPY: &str = "_spec.toml";
+/// The name of the schema file: every table's columns with type, unit and
+/// meaning.
+pub const SCHEMA_FILE: &str = "_schema.json";
 
 fn io<'a>(action: &'static str, path: &'a Path) -> impl FnOnce(std::io::Error) -> SweepError + 'a {
     move |source| SweepError::Io { action, path: path.to_path_buf(), source }
@@ -85,12 +89,25 @@ pub fn write_bytes_atomic(dir: &Path, name: &str, bytes: &[u8]) -> Result<(), Sw
     })
 }
 
-/// Writes one record batch as a Parquet file `dir/name`, atomically, with
+/// Writes record batches as a Parquet file `dir/name`, atomically, with
 /// the key-value metadata `kv`.
 pub fn write_part_atomic(dir: &Path, name: &str, batches: &[RecordBatch], kv: Vec<KeyValue>) -> Result<(), SweepError> {
     let Some(first) = batches.first() else {
         return Err(SweepError::Internal(format!("part {name} has no rows")));
     };
+    write_parquet_atomic(dir, name, first.schema(), kv, batches.iter().cloned().map(Ok))
+}
+
+/// Writes the batches an iterator yields, one at a time (memory: one
+/// batch), as a Parquet file `dir/name` with schema `schema`, atomically:
+/// an error from the iterator or the writer leaves `dir/name` as it was.
+pub fn write_parquet_atomic(
+    dir: &Path,
+    name: &str,
+    schema: arrow_schema::SchemaRef,
+    kv: Vec<KeyValue>,
+    batches: impl Iterator<Item = Result<RecordBatch, SweepError>>,
+) -> Result<(), SweepError> {
     atomic(dir, name, |f, tmp| {
         let pq =
             |e: parquet::errors::ParquetError| SweepError::Parquet { path: tmp.to_path_buf(), message: e.to_string() };
@@ -99,9 +116,9 @@ pub fn write_part_atomic(dir: &Path, name: &str, batches: &[RecordBatch], kv: Ve
             .set_created_by(format!("fmch-sweep {TOOL_VERSION} (parquet-rs)"))
             .set_key_value_metadata(Some(kv))
             .build();
-        let mut w = ArrowWriter::try_new(f, first.schema(), Some(props)).map_err(pq)?;
+        let mut w = ArrowWriter::try_new(f, schema, Some(props)).map_err(pq)?;
         for batch in batches {
-            w.write(batch).map_err(pq)?;
+            w.write(&batch?).map_err(pq)?;
         }
         w.into_inner().map_err(pq)
     })
@@ -243,6 +260,10 @@ pub enum OwnFile {
     Manifest,
     /// `_spec.toml`.
     SpecCopy,
+    /// `_points.parquet`.
+    Points,
+    /// `_schema.json`.
+    Schema,
     /// `.<one of the above>.tmp`.
     Temp,
 }
@@ -258,6 +279,10 @@ pub fn classify(name: &str) -> Option<OwnFile> {
         Some(OwnFile::Manifest)
     } else if name == SPEC_COPY {
         Some(OwnFile::SpecCopy)
+    } else if name == crate::points::POINTS_FILE {
+        Some(OwnFile::Points)
+    } else if name == SCHEMA_FILE {
+        Some(OwnFile::Schema)
     } else {
         None
     }
@@ -311,6 +336,8 @@ mod tests {
         assert_eq!(classify("_manifest-shard-0-of-2.json"), Some(OwnFile::Manifest));
         assert_eq!(classify("_spec.toml"), Some(OwnFile::SpecCopy));
         assert_eq!(classify("._spec.toml.tmp"), Some(OwnFile::Temp));
+        assert_eq!(classify("_points.parquet"), Some(OwnFile::Points));
+        assert_eq!(classify("._points.parquet.tmp"), Some(OwnFile::Temp));
         assert_eq!(classify("notes.txt"), None);
         assert_eq!(classify(".notes.tmp"), None);
     }

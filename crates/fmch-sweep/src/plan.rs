@@ -33,6 +33,20 @@ pub struct Point {
     pub params: Params,
     /// Section speed, m/s.
     pub speed: f64,
+    /// Index of the point's value on each grid axis, by variable in the
+    /// order of [`crate::spec::variable_names`] (`None`: not a grid axis of
+    /// its controller).
+    pub axis_index: [Option<u32>; N_VARIABLES],
+    /// Index of the point in the spec's `[sample]` (`None` without one).
+    pub sample_index: Option<u32>,
+}
+
+/// Number of sweepable variables: every model parameter and the speed.
+pub const N_VARIABLES: usize = fmch_model::PARAM_NAMES.len() + 1;
+
+/// Position of a variable in [`crate::spec::variable_names`].
+fn variable_position(name: &str) -> usize {
+    crate::spec::variable_names().position(|n| n == name).expect("axis names are validated variable names")
 }
 
 /// The points of one hip controller: a contiguous range of point ids and
@@ -206,14 +220,17 @@ impl<'a> Plan<'a> {
                 set(d.0, *v);
             }
         }
+        let mut axis_index = [None; N_VARIABLES];
         for &i in seg.axes.iter().rev() {
             let a = &spec.axes[i];
             let n = a.values.len() as u64;
             set(a.name, a.values[(g % n) as usize]);
+            axis_index[variable_position(a.name)] = Some((g % n) as u32);
             g /= n;
         }
         let chunk = seg.first_chunk + (local / seg.line) * seg.chunks_per_line + (local % seg.line) / seg.chunk_size;
-        Point { id, chunk, hip: seg.hip, params, speed }
+        let sample_index = spec.sample.as_ref().map(|_| sample_i as u32);
+        Point { id, chunk, hip: seg.hip, params, speed, axis_index, sample_index }
     }
 }
 
@@ -242,6 +259,14 @@ mod tests {
         assert_eq!((p.hip, p.params.mu, p.speed), (HipKind::Fmch, 0.3, 0.9));
         let p = plan.point(19);
         assert_eq!((p.hip, p.params.mu, p.speed), (HipKind::None, 0.3, 1.2));
+        // Axis indices: mu index 1, speed index 4; no other axis, no sample.
+        let names: Vec<&str> = crate::spec::variable_names().collect();
+        let at = |n: &str| names.iter().position(|x| *x == n).unwrap();
+        assert_eq!((p.axis_index[at("mu")], p.axis_index[at("speed")]), (Some(1), Some(4)));
+        assert_eq!(p.axis_index.iter().flatten().count(), 2);
+        assert_eq!(p.sample_index, None);
+        let p = plan.point(6);
+        assert_eq!((p.axis_index[at("mu")], p.axis_index[at("speed")]), (Some(1), Some(1)));
     }
 
     #[test]

@@ -242,6 +242,21 @@ fn prepare(plan: &Plan<'_>, dir: &Path, opts: &RunOptions) -> Result<BTreeMap<u6
     if !has_copy {
         output::write_bytes_atomic(dir, SPEC_COPY, spec.text.as_bytes())?;
     }
+    if !names.iter().any(|n| n == output::SCHEMA_FILE) {
+        let mut tables = serde_json::Map::new();
+        tables.insert("parts".into(), crate::table::columns_json(&analysis::columns(&spec.analysis)));
+        if matches!(spec.analysis, Analysis::FixedPoints { .. }) {
+            tables.insert("points".into(), crate::table::columns_json(&crate::table::points_columns()));
+        }
+        let doc = serde_json::json!({
+            "format": output::MANIFEST_FORMAT,
+            "analysis": spec.analysis.name(),
+            "tables": tables,
+        });
+        let mut text = serde_json::to_string_pretty(&doc).map_err(|e| SweepError::Internal(e.to_string()))?;
+        text.push('\n');
+        output::write_bytes_atomic(dir, output::SCHEMA_FILE, text.as_bytes())?;
+    }
     Ok(done)
 }
 
@@ -301,10 +316,30 @@ pub fn run(spec: &Spec, opts: &RunOptions, progress: &dyn Progress) -> Result<Su
         })?;
         // The flood fill needs every part: unsharded runs only.
         let mut m = manifest.lock().map_err(|_| SweepError::Internal("manifest lock poisoned".into()))?;
-        if shard.count == 1 && m.flood.is_none() && m.parts.len() as u64 == plan.n_parts() {
+        let complete = m.parts.len() as u64 == plan.n_parts();
+        let mut filled = false;
+        if shard.count == 1 && m.flood.is_none() && complete {
             let meta = |p: u64| part_metadata(&plan, p);
             if crate::flood::flood_fill(&plan, &dir, &mut m, &meta)?.is_some() {
                 m.write(&dir, &manifest_name)?;
+                filled = true;
+            }
+        }
+        // The per-point summary, from every part (after the fill); a shard
+        // that changed parts removes one that no longer matches them.
+        if matches!(spec.analysis, Analysis::FixedPoints { .. }) {
+            let points = dir.join(crate::points::POINTS_FILE);
+            if shard.count == 1 && complete && (filled || !todo.is_empty() || !points.exists()) {
+                let mut kv = part_metadata(&plan, 0);
+                kv.retain(|k| !matches!(k.key.as_str(), "fmch.part" | "fmch.chunks" | "fmch.points"));
+                kv.push(KeyValue::new("fmch.table".to_string(), "points".to_string()));
+                crate::points::write_points(&plan, &dir, &m, kv)?;
+            } else if shard.count > 1 && !todo.is_empty() && points.exists() {
+                std::fs::remove_file(&points).map_err(|source| SweepError::Io {
+                    action: "remove the stale",
+                    path: points.clone(),
+                    source,
+                })?;
             }
         }
         Ok::<(), SweepError>(())

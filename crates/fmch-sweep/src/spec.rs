@@ -727,16 +727,50 @@ impl Spec {
 }
 
 /// `num` evenly spaced values from `start` to `stop`, both included (as
-/// numpy's `linspace`; the last value is `stop` exactly).
+/// numpy's `linspace`), computed so that the decimals the spec implies come
+/// out exactly: `linspace(0.2, 0.4, 9)[4]` is the double nearest to 0.3
+/// (what `0.3` in a query means), not `0.30000000000000004`.
+///
+/// When `start`, `stop` and the step `(stop - start) / (num - 1)` are all
+/// decimals with at most 12 digits after the point (`d` digits, the fewest
+/// that do), value `i` is `(S + i K) / 10^d` with the integers `S = start
+/// 10^d` and `K = step 10^d`: one correctly rounded division, so it is the
+/// double nearest to that decimal. Otherwise (a step such as 1/3) value `i`
+/// is `start + i step`, and the last value is `stop` exactly.
 pub fn linspace(start: f64, stop: f64, num: usize) -> Vec<f64> {
     match num {
         0 => vec![],
         1 => vec![start],
         _ => {
             let step = (stop - start) / (num - 1) as f64;
+            if let Some((s, k, scale)) = decimal_grid(start, stop, num) {
+                return (0..num).map(|i| (s + i as f64 * k) / scale).collect();
+            }
             (0..num).map(|i| if i == num - 1 { stop } else { start + i as f64 * step }).collect()
         }
     }
+}
+
+/// `(S, K, 10^d)` of [`linspace`]'s exact decimal form, when there is one
+/// with every integer below 2^53 (so that `S + i K` is exact).
+fn decimal_grid(start: f64, stop: f64, num: usize) -> Option<(f64, f64, f64)> {
+    let n = (num - 1) as f64;
+    // An integer in f64, if `x` is one to a relative 1e-9 (decimal input
+    // such as 0.2 is 0.2000000000000000111 in binary).
+    let int = |x: f64| {
+        let r = x.round();
+        ((x - r).abs() <= 1e-9 * x.abs().max(1.0) && r.abs() < 2f64.powi(53)).then_some(r)
+    };
+    for d in 0..=12 {
+        let scale = 10f64.powi(d);
+        let (Some(s), Some(e)) = (int(start * scale), int(stop * scale)) else { continue };
+        let k = (e - s) / n;
+        if k.fract() != 0.0 || (s + n * k).abs() >= 2f64.powi(53) {
+            continue;
+        }
+        return Some((s, k, scale));
+    }
+    None
 }
 
 /// Where a swept variable's values come from, for error keys.
@@ -918,6 +952,42 @@ steps = 5
         assert_eq!((v[0], v[4]), (0.5, 1.3));
         assert!((v[2] - 0.9).abs() < 1e-15);
         assert_eq!(linspace(2.0, 1.0, 3), vec![2.0, 1.5, 1.0]);
+    }
+
+    #[test]
+    fn linspace_gives_the_decimals_the_spec_implies() {
+        // The expected values are Rust's parse of the decimal text (the
+        // double nearest to it), which is what `speed = 0.85` means in SQL.
+        let exact = |start: f64, stop: f64, num: usize, text: &[&str]| {
+            let want: Vec<f64> = text.iter().map(|t| t.parse().unwrap()).collect();
+            assert_eq!(linspace(start, stop, num), want, "linspace({start}, {stop}, {num})");
+        };
+        exact(
+            0.5,
+            1.3,
+            17,
+            &[
+                "0.5", "0.55", "0.6", "0.65", "0.7", "0.75", "0.8", "0.85", "0.9", "0.95", "1.0", "1.05", "1.1",
+                "1.15", "1.2", "1.25", "1.3",
+            ],
+        );
+        exact(0.2, 0.4, 9, &["0.2", "0.225", "0.25", "0.275", "0.3", "0.325", "0.35", "0.375", "0.4"]);
+        exact(0.1, 0.5, 9, &["0.1", "0.15", "0.2", "0.25", "0.3", "0.35", "0.4", "0.45", "0.5"]);
+        exact(10.0, 40.0, 7, &["10", "15", "20", "25", "30", "35", "40"]);
+        exact(-0.3, 0.3, 7, &["-0.3", "-0.2", "-0.1", "0", "0.1", "0.2", "0.3"]);
+        exact(1.3, 0.5, 3, &["1.3", "0.9", "0.5"]);
+        exact(0.001, 0.002, 3, &["0.001", "0.0015", "0.002"]);
+        // The naive `start + i step` misses some of these decimals.
+        let naive = |a: f64, b: f64, n: usize, i: usize| a + i as f64 * (b - a) / (n - 1) as f64;
+        assert_ne!(naive(0.5, 1.3, 17, 7), 0.85);
+        assert_ne!(naive(0.2, 0.4, 9, 4), 0.3);
+        // A step with no decimal form: evenly spaced, both ends exact.
+        let v = linspace(0.0, 1.0, 4);
+        assert_eq!((v[0], v[3]), (0.0, 1.0));
+        assert!((v[1] - 1.0 / 3.0).abs() < 1e-16 && (v[2] - 2.0 / 3.0).abs() < 1e-16, "{v:?}");
+        let v = linspace(0.1, 0.2, 7);
+        assert!(v.windows(2).all(|w| ((w[1] - w[0]) - 0.1 / 6.0).abs() < 1e-15), "{v:?}");
+        assert_eq!((v[0], v[6]), (0.1, 0.2));
     }
 
     #[test]

@@ -120,6 +120,23 @@ fn prefix() -> Vec<Column> {
         c.push(col(p, Kind::F64, false, unit, doc));
     }
     c.push(col("speed", Kind::F64, false, "m/s", "section speed x' asked for (the seed's vx)"));
+    for v in crate::spec::variable_names() {
+        c.push(col(
+            format!("i_{v}"),
+            Kind::I64,
+            true,
+            "-",
+            "index (from 0) of the point's value on this grid axis; null when the variable is not a grid axis of the \
+             point's controller",
+        ));
+    }
+    c.push(col(
+        "i_sample",
+        Kind::I64,
+        true,
+        "-",
+        "index (from 0) of the point in the spec's [sample]; null without one",
+    ));
     c
 }
 
@@ -148,6 +165,34 @@ fn state(final_doc: bool) -> Vec<Column> {
         col("phi", Kind::F64, true, "rad", d[3]),
         col("dphi", Kind::F64, true, "rad/s", d[4]),
     ]
+}
+
+/// The columns of `_points.parquet`, the per-point summary of a
+/// `fixed-points` sweep (one row per point, however many gaits it has).
+pub fn points_columns() -> Vec<Column> {
+    let mut c = prefix();
+    c.push(col(
+        "status",
+        Kind::Str,
+        false,
+        "-",
+        "converged (at least one gait), else the status of the point's failure row (exhausted, no_step, \
+         invalid_params, internal_error)",
+    ));
+    c.push(col("n_gaits", Kind::I64, false, "-", "distinct gaits found at the point"));
+    c.push(col("n_stable", Kind::I64, false, "-", "of them, stable"));
+    c.push(col("stable", Kind::Bool, true, "-", "any gait of the point is stable; null when it has none"));
+    c.push(col(
+        "best_gait",
+        Kind::I64,
+        true,
+        "-",
+        "the `gait` index (in the part files) of the gait with the smallest max_nontrivial; null when none",
+    ));
+    c.push(col("best_max_nontrivial", Kind::F64, true, "-", "max_nontrivial of that gait"));
+    c.push(col("best_seed", Kind::Str, true, "-", "seed of that gait (how the search found it)"));
+    c.push(col("failure_reason", Kind::Str, true, "-", "no gait: failure_reason of the point's failure row"));
+    c
 }
 
 /// The columns of the `fixed-points` table, in order.
@@ -220,6 +265,14 @@ pub fn fixed_point_columns() -> Vec<Column> {
     for (name, unit, doc) in METRICS {
         c.push(col(name, Kind::F64, true, unit, doc));
     }
+    c.push(col(
+        "descriptors_failure",
+        Kind::Str,
+        true,
+        "-",
+        "a gait whose descriptor step (one walked step from it) failed: why (FailureReason name; the descriptors \
+         are then null); null otherwise",
+    ));
     c.push(col(
         "failure_reason",
         Kind::Str,
@@ -308,9 +361,24 @@ pub fn markdown_table(columns: &[Column]) -> String {
     let mut s = String::from("| column | type | unit | meaning |\n|---|---|---|---|\n");
     for c in columns {
         let null = if c.nullable { ", nullable" } else { "" };
-        s.push_str(&format!("| `{}` | {}{} | {} | {} |\n", c.name, c.kind.name(), null, c.unit, c.doc));
+        let doc = c.doc.replace('|', "\\|");
+        s.push_str(&format!("| `{}` | {}{} | {} | {doc} |\n", c.name, c.kind.name(), null, c.unit));
     }
     s
+}
+
+/// The columns as JSON objects `{name, type, nullable, unit, doc}`, the
+/// form of `_schema.json` (units are where polars and DuckDB users can see
+/// them; Arrow field metadata is invisible there).
+pub fn columns_json(columns: &[Column]) -> serde_json::Value {
+    columns
+        .iter()
+        .map(|c| {
+            serde_json::json!({
+                "name": c.name, "type": c.kind.name(), "nullable": c.nullable, "unit": c.unit, "doc": c.doc,
+            })
+        })
+        .collect()
 }
 
 enum Buf {
@@ -431,7 +499,7 @@ mod tests {
 
     #[test]
     fn column_names_are_unique() {
-        for cols in [fixed_point_columns(), survival_columns()] {
+        for cols in [fixed_point_columns(), survival_columns(), points_columns()] {
             let mut names: Vec<&str> = cols.iter().map(|c| c.name.as_str()).collect();
             let n = names.len();
             names.sort();
@@ -440,19 +508,28 @@ mod tests {
         }
     }
 
+    /// The README's column tables are generated from the schemas (print
+    /// them with `cargo test -p fmch-sweep --lib -- --ignored
+    /// print_markdown_tables --nocapture`): each must appear verbatim.
     #[test]
-    fn every_column_is_documented_in_the_readme() {
+    fn the_readme_tables_are_the_schemas() {
         let doc = include_str!("../../../README.md");
-        for c in fixed_point_columns().iter().chain(survival_columns().iter()) {
-            assert!(doc.contains(&format!("`{}`", c.name)), "README.md lacks column `{}`", c.name);
+        for (what, cols) in
+            [("fixed-points", fixed_point_columns()), ("points", points_columns()), ("survival", survival_columns())]
+        {
+            assert!(
+                doc.contains(&markdown_table(&cols)),
+                "README.md's {what} column table differs from the schema: regenerate it"
+            );
         }
     }
 
     #[test]
     #[ignore = "prints the column tables for the README"]
     fn print_markdown_tables() {
-        println!("{}", markdown_table(&fixed_point_columns()));
-        println!("{}", markdown_table(&survival_columns()));
+        for cols in [fixed_point_columns(), points_columns(), survival_columns()] {
+            println!("{}", markdown_table(&cols));
+        }
     }
 
     #[test]

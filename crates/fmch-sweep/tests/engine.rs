@@ -85,6 +85,10 @@ fn i64s(b: &RecordBatch, name: &str) -> Vec<i64> {
     let a = b.column_by_name(name).unwrap().as_any().downcast_ref::<Int64Array>().unwrap();
     a.iter().map(|v| v.unwrap_or(-1)).collect()
 }
+fn bools(b: &RecordBatch, name: &str) -> Vec<Option<bool>> {
+    let a = b.column_by_name(name).unwrap().as_any().downcast_ref::<BooleanArray>().unwrap();
+    a.iter().collect()
+}
 fn strs(b: &RecordBatch, name: &str) -> Vec<Option<String>> {
     let a = b.column_by_name(name).unwrap().as_any().downcast_ref::<StringArray>().unwrap();
     a.iter().map(|v| v.map(str::to_string)).collect()
@@ -129,7 +133,13 @@ fn part_file_reads_back_with_schema_and_values() {
     let names: Vec<&str> = schema.fields().iter().map(|f| f.name().as_str()).collect();
     assert_eq!(&names[..5], &["point_id", "chunk_id", "hip", "leg", "m"]);
     assert_eq!(names[19], "speed");
-    assert_eq!(names[20], "status");
+    // Then the grid index of every variable (in the same order) and of the
+    // sample, then the analysis's columns.
+    assert_eq!((names[20], names[34], names[35], names[36]), ("i_m", "i_alpha0", "i_speed", "i_sample"));
+    assert_eq!(names[37], "status");
+    assert_eq!(i64s(b, "i_speed"), vec![0, 1, 2]);
+    assert_eq!(i64s(b, "i_mu"), vec![0; 3]);
+    assert_eq!(i64s(b, "i_k_n"), vec![-1; 3], "k_n is not an axis: null");
     assert!(names.contains(&"speed_drift_per_step") && names.contains(&"failure_reason"));
     assert_eq!(b.schema().field_with_name("steps_survived").unwrap().data_type(), &DataType::Int64);
     assert_eq!(b.schema().field_with_name("speed").unwrap().metadata()["unit"], "m/s");
@@ -397,7 +407,11 @@ fn all_branches_reports_each_distinct_gait_of_a_point() {
     assert!((rates[0] - 0.61).abs() < 0.03 && (rates[1] - 0.83).abs() < 0.03, "{rates:?}");
     let speed = f64s(b, "speed");
     assert_eq!((vx[r0], vx[r1]), (speed[r0], speed[r0]));
-    assert!((speed[r0] - 1.2).abs() < 1e-12);
+    // The grid value is the decimal the spec implies (linspace 0.5..1.3 in
+    // 9 steps of 0.1), not 1.2000000000000002: `WHERE speed = 1.2` finds it.
+    assert_eq!(speed[r0], 1.2);
+    assert_eq!(i64s(b, "i_speed")[r0], 7);
+    assert_eq!(i64s(b, "i_mu")[r0], -1, "mu is not an axis: null");
     // Each row is a gait: an independent evaluation of the step map.
     let p = Params { k_n: 10.0, mu: 0.2, c: 0.4, ..Params::default() };
     for &r in &rows {
@@ -438,7 +452,11 @@ fn all_branches_table_does_not_depend_on_thread_count() {
     run(&spec, &opts(&a, 1), &NoProgress).unwrap();
     run(&spec, &opts(&b, 2), &NoProgress).unwrap();
     let (pa, pb) = (parts(&a.join("two-gaits")), parts(&b.join("two-gaits")));
-    assert_eq!(pa.len(), 2);
+    // Two parts and the points file.
+    assert_eq!(
+        pa.keys().collect::<Vec<_>>(),
+        ["_points.parquet", "part-000000-000000.parquet", "part-000001-000001.parquet"]
+    );
     assert!(pa == pb, "part files differ between 1 and 2 threads");
 }
 
@@ -483,11 +501,12 @@ grid_starts = 0
 chunks_per_part = 5
 "#;
 
+/// The rows of every part file of a folder (not `_points.parquet`).
 fn all_rows(dir: &Path) -> Vec<RecordBatch> {
     let mut names: Vec<PathBuf> = std::fs::read_dir(dir)
         .unwrap()
         .map(|e| e.unwrap().path())
-        .filter(|p| p.extension().is_some_and(|x| x == "parquet"))
+        .filter(|p| p.file_name().unwrap().to_str().unwrap().starts_with("part-"))
         .collect();
     names.sort();
     names.iter().flat_map(|p| read(p).0).collect()
@@ -546,6 +565,79 @@ fn the_flood_fill_finds_gaits_from_neighbours_along_every_axis() {
     assert_eq!(again.flood, Some(fl));
     assert_eq!(parts(&a.join("flood")), before);
     assert_eq!(again.counts, s1.counts);
+}
+
+#[test]
+fn the_points_file_has_one_row_per_point() {
+    // _points.parquet against the part files it summarises, recounted here
+    // from the parts' rows: one row per point, n_gaits = its converged rows,
+    // n_stable and stable from their `stable`, the best gait the one with
+    // the smallest max_nontrivial.
+    let out = scratch("points");
+    let spec = Spec::parse("two.toml", TWO_GAITS).unwrap();
+    let s = run(&spec, &opts(&out, 2), &NoProgress).unwrap();
+    let dir = out.join("two-gaits");
+    let (pts, kv) = read(&dir.join("_points.parquet"));
+    assert_eq!(kv.get("fmch.table").map(String::as_str), Some("points"));
+    assert_eq!(kv.get("fmch.spec_hash"), Some(&spec.hash_hex()));
+    let p = &pts[0];
+    assert_eq!(pts.iter().map(|b| b.num_rows()).sum::<usize>(), 9);
+    assert_eq!(i64s(p, "point_id"), (0..9).collect::<Vec<_>>());
+    let part = all_rows(&dir);
+    let (mut several, mut stable_points) = (0, 0);
+    for id in 0..9i64 {
+        let mut conv = vec![];
+        for b in &part {
+            let (ids, st, stable, worst, g) = (
+                i64s(b, "point_id"),
+                strs(b, "status"),
+                bools(b, "stable"),
+                f64s(b, "max_nontrivial"),
+                i64s(b, "gait"),
+            );
+            for i in (0..ids.len()).filter(|&i| ids[i] == id && st[i].as_deref() == Some("converged")) {
+                conv.push((stable[i] == Some(true), worst[i], g[i]));
+            }
+        }
+        let k = id as usize;
+        assert_eq!(i64s(p, "n_gaits")[k], conv.len() as i64, "point {id}");
+        let n_stable = conv.iter().filter(|c| c.0).count();
+        assert_eq!(i64s(p, "n_stable")[k], n_stable as i64);
+        assert_eq!(bools(p, "stable")[k], (!conv.is_empty()).then_some(n_stable > 0));
+        assert_eq!(strs(p, "status")[k].as_deref() == Some("converged"), !conv.is_empty());
+        if let Some(best) = conv.iter().min_by(|a, b| a.1.total_cmp(&b.1)) {
+            assert_eq!((f64s(p, "best_max_nontrivial")[k], i64s(p, "best_gait")[k]), (best.1, best.2));
+        }
+        several += usize::from(conv.len() > 1);
+        stable_points += usize::from(n_stable > 0);
+    }
+    assert!(several >= 1, "the spec has a point with two gaits");
+    assert_eq!((several as u64, stable_points as u64), (s.counts.several_gaits, s.counts.stable));
+    // The same prefix columns as the parts (parameters, grid indices).
+    assert_eq!(f64s(p, "speed")[7], 1.2);
+    assert_eq!(i64s(p, "i_speed")[7], 7);
+    // _schema.json: every column of both tables with its unit, as the
+    // schema the files have.
+    let schema: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("_schema.json")).unwrap()).unwrap();
+    for (table, batch) in [("parts", &part[0]), ("points", p)] {
+        let cols = schema["tables"][table].as_array().unwrap();
+        let names: Vec<&str> = cols.iter().map(|c| c["name"].as_str().unwrap()).collect();
+        let want: Vec<String> = batch.schema().fields().iter().map(|f| f.name().clone()).collect();
+        assert_eq!(names, want, "{table}");
+        let speed = cols.iter().find(|c| c["name"] == "speed").unwrap();
+        assert_eq!((speed["unit"].as_str(), speed["type"].as_str()), (Some("m/s"), Some("f64")));
+    }
+    // A complete re-run leaves it alone; a fresh one writes the same bytes.
+    let before = std::fs::read(dir.join("_points.parquet")).unwrap();
+    run(&spec, &opts(&out, 1), &NoProgress).unwrap();
+    assert_eq!(std::fs::read(dir.join("_points.parquet")).unwrap(), before);
+    run(&spec, &RunOptions { fresh: true, ..opts(&out, 1) }, &NoProgress).unwrap();
+    assert_eq!(std::fs::read(dir.join("_points.parquet")).unwrap(), before);
+    // Survival sweeps have one row per point already and no points file.
+    let tiny = Spec::parse("tiny.toml", TINY).unwrap();
+    run(&tiny, &opts(&out, 1), &NoProgress).unwrap();
+    assert!(!out.join("tiny/_points.parquet").exists());
 }
 
 #[test]

@@ -118,7 +118,7 @@ fn sweep_gaits(dir: &Path, hip: HipKind, gain: &str, out: &mut BTreeMap<Key, Vec
     let mut files: Vec<_> = std::fs::read_dir(dir)
         .unwrap()
         .map(|e| e.unwrap().path())
-        .filter(|p| p.extension().is_some_and(|x| x == "parquet"))
+        .filter(|p| p.file_name().unwrap().to_str().unwrap().starts_with("part-"))
         .collect();
     files.sort();
     for f in files {
