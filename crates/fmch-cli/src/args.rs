@@ -27,74 +27,74 @@ pub struct ModelArgs {
     pub config: Option<PathBuf>,
 
     /// Trunk (body) mass m, kg, > 0 [default: 80]
-    #[arg(long, value_name = "KG", allow_negative_numbers = true, help_heading = "Model parameters")]
+    #[arg(long, value_name = "KG", allow_hyphen_values = true, help_heading = "Model parameters")]
     pub m: Option<f64>,
     /// Trunk pitch inertia J about the CoM, kg m^2, > 0 [default: 4.6]
-    #[arg(long, value_name = "KG_M2", allow_negative_numbers = true, help_heading = "Model parameters")]
+    #[arg(long, value_name = "KG_M2", allow_hyphen_values = true, help_heading = "Model parameters")]
     pub j: Option<f64>,
     /// Hip distance r_h below the CoM, m, in [0, l0) [default: 0.1]
-    #[arg(long, value_name = "M", allow_negative_numbers = true, help_heading = "Model parameters")]
+    #[arg(long, value_name = "M", allow_hyphen_values = true, help_heading = "Model parameters")]
     pub r_h: Option<f64>,
     /// Leg rest length l0, m, > 0 [default: 1]
-    #[arg(long, value_name = "M", allow_negative_numbers = true, help_heading = "Model parameters")]
+    #[arg(long, value_name = "M", allow_hyphen_values = true, help_heading = "Model parameters")]
     pub l0: Option<f64>,
     /// Gravitational acceleration g, m/s^2, > 0 [default: 9.81]
-    #[arg(long, value_name = "M_S2", allow_negative_numbers = true, help_heading = "Model parameters")]
+    #[arg(long, value_name = "M_S2", allow_hyphen_values = true, help_heading = "Model parameters")]
     pub g: Option<f64>,
     /// Normalised leg stiffness k_N = K l0 / (m g), > 0 [default: 40]
-    #[arg(long, value_name = "K_N", allow_negative_numbers = true, help_heading = "Model parameters")]
+    #[arg(long, value_name = "K_N", allow_hyphen_values = true, help_heading = "Model parameters")]
     pub k_n: Option<f64>,
     /// Hip controller: fmch, fmch-general, linear, vpp or none [default: fmch]
     #[arg(long, value_name = "KIND", value_parser = parse_hip, help_heading = "Model parameters")]
     pub hip: Option<HipKind>,
     /// FMCH gain c (eq. 12), m, |c| < l0 [default: 0.26]
-    #[arg(long, value_name = "M", allow_negative_numbers = true, help_heading = "Model parameters")]
+    #[arg(long, value_name = "M", allow_hyphen_values = true, help_heading = "Model parameters")]
     pub c: Option<f64>,
     /// Hip rest angle psi0 (FMCH, linear spring), rad, in [-pi/2, pi/2] [default: 0]
-    #[arg(long, value_name = "RAD", allow_negative_numbers = true, help_heading = "Model parameters")]
+    #[arg(long, value_name = "RAD", allow_hyphen_values = true, help_heading = "Model parameters")]
     pub psi0: Option<f64>,
     /// General FMCH stiffness k0 (eq. 8), N m/rad [default: 0.26 m g = 204.048]
-    #[arg(long, value_name = "NM_RAD", allow_negative_numbers = true, help_heading = "Model parameters")]
+    #[arg(long, value_name = "NM_RAD", allow_hyphen_values = true, help_heading = "Model parameters")]
     pub k0: Option<f64>,
     /// General FMCH force normalisation F_n (eq. 8), N, > 0 [default: m g = 784.8]
-    #[arg(long, value_name = "N", allow_negative_numbers = true, help_heading = "Model parameters")]
+    #[arg(long, value_name = "N", allow_hyphen_values = true, help_heading = "Model parameters")]
     pub f_n: Option<f64>,
     /// Linear hip spring stiffness k_hip, N m/rad [default: 200]
-    #[arg(long, value_name = "NM_RAD", allow_negative_numbers = true, help_heading = "Model parameters")]
+    #[arg(long, value_name = "NM_RAD", allow_hyphen_values = true, help_heading = "Model parameters")]
     pub k_hip: Option<f64>,
     /// VPP distance r_vpp above the CoM (eq. 10), m, |r_vpp| < 10 [default: 0.25]
-    #[arg(long, value_name = "M", allow_negative_numbers = true, help_heading = "Model parameters")]
+    #[arg(long, value_name = "M", allow_hyphen_values = true, help_heading = "Model parameters")]
     pub r_vpp: Option<f64>,
     /// VPP angle gamma from the trunk axis (eq. 10), rad, in [-pi/2, pi/2] [default: 0]
-    #[arg(long, value_name = "RAD", allow_negative_numbers = true, help_heading = "Model parameters")]
+    #[arg(long, value_name = "RAD", allow_hyphen_values = true, help_heading = "Model parameters")]
     pub gamma: Option<f64>,
     /// Leg placement: vbla or fixed-angle [default: vbla]
     #[arg(long, value_name = "KIND", value_parser = parse_leg, help_heading = "Model parameters")]
     pub leg: Option<LegKind>,
     /// VBLA weight mu (eq. 6), in [0, 1] [default: 0.34]
-    #[arg(long, value_name = "MU", allow_negative_numbers = true, help_heading = "Model parameters")]
+    #[arg(long, value_name = "MU", allow_hyphen_values = true, help_heading = "Model parameters")]
     pub mu: Option<f64>,
     /// Fixed angle of attack alpha0 to the ground, rad, in (0, pi) [default: 1.2]
-    #[arg(long, value_name = "RAD", allow_negative_numbers = true, help_heading = "Model parameters")]
+    #[arg(long, value_name = "RAD", allow_hyphen_values = true, help_heading = "Model parameters")]
     pub alpha0: Option<f64>,
 
-    /// Relative tolerance of the integrator, in (0, 0.1] [default: 1e-8]
-    #[arg(long, value_name = "TOL", allow_negative_numbers = true, help_heading = "Integrator and limits")]
+    /// Relative tolerance of the integrator, in (0, 0.1] [default: 1e-8 in simulate; 1e-10 in fixed-point and continue]
+    #[arg(long, value_name = "TOL", allow_hyphen_values = true, help_heading = "Integrator and limits")]
     pub rtol: Option<f64>,
-    /// Absolute tolerance of the integrator, > 0 [default: 1e-10]
-    #[arg(long, value_name = "TOL", allow_negative_numbers = true, help_heading = "Integrator and limits")]
+    /// Absolute tolerance of the integrator, > 0 [default: 1e-8 in simulate; 1e-10 in fixed-point and continue]
+    #[arg(long, value_name = "TOL", allow_hyphen_values = true, help_heading = "Integrator and limits")]
     pub atol: Option<f64>,
     /// Largest integrator step, s, > 0 [default: 0.05]
-    #[arg(long, value_name = "S", allow_negative_numbers = true, help_heading = "Integrator and limits")]
+    #[arg(long, value_name = "S", allow_hyphen_values = true, help_heading = "Integrator and limits")]
     pub h_max: Option<f64>,
     /// Lowest hip height before the model counts as fallen, m, in [0, l0) [default: 0.5]
-    #[arg(long, value_name = "M", allow_negative_numbers = true, help_heading = "Integrator and limits")]
+    #[arg(long, value_name = "M", allow_hyphen_values = true, help_heading = "Integrator and limits")]
     pub y_h_min: Option<f64>,
     /// Largest trunk deviation from upright |phi - pi/2|, rad, in (0, pi/2] [default: 1]
-    #[arg(long, value_name = "RAD", allow_negative_numbers = true, help_heading = "Integrator and limits")]
+    #[arg(long, value_name = "RAD", allow_hyphen_values = true, help_heading = "Integrator and limits")]
     pub trunk_max: Option<f64>,
     /// Longest step (mid-stance to mid-stance), s, > 0 [default: 5]
-    #[arg(long, value_name = "S", allow_negative_numbers = true, help_heading = "Integrator and limits")]
+    #[arg(long, value_name = "S", allow_hyphen_values = true, help_heading = "Integrator and limits")]
     pub t_max: Option<f64>,
 }
 
@@ -104,25 +104,25 @@ pub struct ModelArgs {
 #[derive(Debug, Clone, Default, Args)]
 pub struct InitialArgs {
     /// Initial hip height y_h (= stance leg length at mid-stance), m [default: 0.99]
-    #[arg(long, value_name = "M", allow_negative_numbers = true, help_heading = "Initial state (mid-stance)")]
+    #[arg(long, value_name = "M", allow_hyphen_values = true, help_heading = "Initial state (mid-stance)")]
     pub y_h: Option<f64>,
     /// Initial forward CoM speed x', m/s [default: 1]
     #[arg(
         long,
         visible_alias = "speed",
         value_name = "M_S",
-        allow_negative_numbers = true,
+        allow_hyphen_values = true,
         help_heading = "Initial state (mid-stance)"
     )]
     pub vx: Option<f64>,
     /// Initial vertical CoM velocity y', m/s [default: 0]
-    #[arg(long, value_name = "M_S", allow_negative_numbers = true, help_heading = "Initial state (mid-stance)")]
+    #[arg(long, value_name = "M_S", allow_hyphen_values = true, help_heading = "Initial state (mid-stance)")]
     pub vy: Option<f64>,
     /// Initial trunk angle phi from the horizontal, rad; upright is pi/2 [default: 1.5707963]
-    #[arg(long, value_name = "RAD", allow_negative_numbers = true, help_heading = "Initial state (mid-stance)")]
+    #[arg(long, value_name = "RAD", allow_hyphen_values = true, help_heading = "Initial state (mid-stance)")]
     pub phi: Option<f64>,
     /// Initial trunk angular velocity phi', rad/s [default: 0]
-    #[arg(long, value_name = "RAD_S", allow_negative_numbers = true, help_heading = "Initial state (mid-stance)")]
+    #[arg(long, value_name = "RAD_S", allow_hyphen_values = true, help_heading = "Initial state (mid-stance)")]
     pub dphi: Option<f64>,
 }
 

@@ -121,7 +121,13 @@ pub fn run(args: FixedPointArgs) -> anyhow::Result<()> {
     })?;
     let wall = t0.elapsed().as_secs_f64();
     if args.json {
-        print_stdout(&format!("{}\n", serde_json::to_string_pretty(&search_json(&found, wall))?));
+        let mut v = search_json(&found, wall);
+        // What it ran with, so that the output reproduces itself.
+        v["tool_version"] = serde_json::json!(env!("CARGO_PKG_VERSION"));
+        v["params"] = serde_json::to_value(params)?;
+        v["initial"] = serde_json::to_value(z0)?;
+        v["options"] = serde_json::to_value(search)?;
+        print_stdout(&format!("{}\n", serde_json::to_string_pretty(&v)?));
     } else {
         print_stdout(&search_text(&found, wall));
     }

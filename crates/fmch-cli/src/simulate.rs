@@ -31,12 +31,18 @@ pub struct SimulateArgs {
     pub out: Option<PathBuf>,
     /// Sampling interval of the trajectory for --out and --plot, s, in [1e-5, 1]
     /// (phase boundaries are always sampled too)
-    #[arg(long, value_name = "S", default_value_t = 0.001, allow_negative_numbers = true)]
+    #[arg(long, value_name = "S", default_value_t = 0.001, allow_hyphen_values = true)]
     pub dt: f64,
     /// Draw hip torques over the last complete gait cycle and the trunk angle
     /// over the whole walk to this PNG file (the paper's Fig. 3)
     #[arg(long, value_name = "FILE.png")]
     pub plot: Option<PathBuf>,
+    /// Print JSON lines instead of the text table: one object per step
+    /// (`"type": "step"`), then one `"type": "summary"` object with the
+    /// parameters, options and initial state the walk ran with, the outcome
+    /// and the integrator's work
+    #[arg(long)]
+    pub json: bool,
 }
 
 /// Everything a walk was run with, for output metadata.
@@ -79,7 +85,11 @@ pub fn run(args: SimulateArgs) -> anyhow::Result<()> {
     };
     let w = result.map_err(|e| user(format!("invalid input: {e}")))?;
 
-    output::print_stdout(&report(&setup, &w));
+    if args.json {
+        output::print_stdout(&json_lines(&setup, &w)?);
+    } else {
+        output::print_stdout(&report(&setup, &w));
+    }
 
     if let Some(path) = &args.out {
         output::write_trajectory_parquet(path, &setup, &w, &recorder.points)?;
@@ -135,6 +145,65 @@ pub fn phase_name(p: Phase) -> &'static str {
         Phase::DoubleSupport => "double_support",
         Phase::SingleSupportB => "single_support_b",
     }
+}
+
+/// A JSON number, or null when not finite (JSON has no NaN).
+fn num(x: f64) -> serde_json::Value {
+    if x.is_finite() { serde_json::json!(x) } else { serde_json::Value::Null }
+}
+
+fn state_json(z: &SectionState) -> serde_json::Value {
+    serde_json::json!({ "y_h": num(z.y_h), "vx": num(z.vx), "vy": num(z.vy), "phi": num(z.phi), "dphi": num(z.dphi) })
+}
+
+/// `fmch simulate --json`: one line per step (its index, start time and
+/// foot, the step's metrics and events, the next mid-stance state), then a
+/// summary line with everything the walk ran with and how it ended.
+pub fn json_lines(setup: &RunSetup, w: &Walk) -> anyhow::Result<String> {
+    let mut s = String::new();
+    for r in &w.steps {
+        let mut v = serde_json::json!({
+            "type": "step",
+            "step": r.index,
+            "t_start": num(r.t_start),
+            "foot_start": num(r.foot_start),
+            "t_touchdown": num(r.step.events.t_td),
+            "t_takeoff": num(r.step.events.t_to),
+            "t_end": num(r.step.events.t_end),
+            "next": state_json(&r.step.next),
+        });
+        let metrics = serde_json::to_value(r.metrics)?;
+        if let (Some(o), Some(m)) = (v.as_object_mut(), metrics.as_object()) {
+            for (k, x) in m {
+                o.insert(k.clone(), x.as_f64().map_or(serde_json::Value::Null, num));
+            }
+        }
+        let _ = writeln!(s, "{}", serde_json::to_string(&v)?);
+    }
+    let failure = w.failure.as_ref().map(|(index, f)| {
+        serde_json::json!({
+            "step": index,
+            "reason": f.reason.name(),
+            "phase": phase_name(f.phase),
+            "t": num(f.t),
+            "integrator_error": f.integrator_error.as_ref().map(|e| e.to_string()),
+        })
+    });
+    let summary = serde_json::json!({
+        "type": "summary",
+        "tool_version": env!("CARGO_PKG_VERSION"),
+        "params": setup.params,
+        "options": setup.opts,
+        "initial": state_json(&setup.z0),
+        "steps_requested": setup.steps,
+        "steps_completed": w.steps.len(),
+        "outcome": if w.failure.is_some() { "failed" } else { "completed" },
+        "failure": failure,
+        "last": w.steps.last().map(|r| state_json(&r.step.next)),
+        "stats": w.stats,
+    });
+    let _ = writeln!(s, "{}", serde_json::to_string(&summary)?);
+    Ok(s)
 }
 
 /// The text `fmch simulate` prints: a header, one row per step, the

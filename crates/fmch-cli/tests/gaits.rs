@@ -60,6 +60,11 @@ fn fixed_point_flags_set_the_controller_and_speed() {
     let v = json(&dir.0, &["fixed-point", "--json", "--hip", "linear", "--k-hip", "150", "--speed", "0.8"]);
     assert_eq!(v["status"], "converged");
     assert_eq!(v["z"]["vx"].as_f64().unwrap(), 0.8);
+    // The output echoes what it ran with.
+    assert_eq!((v["params"]["hip"].as_str(), v["params"]["k_hip"].as_f64()), (Some("linear"), Some(150.0)));
+    assert_eq!(v["initial"]["vx"], 0.8);
+    assert_eq!(v["options"]["fixed_point"]["sim"]["integrator"]["atol"], 1e-10, "the solver's default");
+    assert_eq!(v["tool_version"], env!("CARGO_PKG_VERSION"));
     // A rest angle breaks the family: the isolated formulation, and no
     // fake gait (either converged for real, or the evidence is given).
     let v = json(&dir.0, &["fixed-point", "--json", "--psi0", "-0.02"]);

@@ -348,3 +348,47 @@ fn a_failed_gait_is_reported_and_exits_0() {
     assert!(out.contains("stopped: step 0 failed") && out.contains("swing_foot_below_ground"), "{out}");
     assert!(dir.path("f.png").exists() && dir.path("f.parquet").exists());
 }
+
+#[test]
+fn json_lines_carry_every_step_and_what_the_walk_ran_with() {
+    // The same walk as the text table: the JSON step lines must give the
+    // text's numbers (independent formatting of the same walk) and the
+    // summary line must echo the flags.
+    let dir = TempDir::new("json");
+    let args = ["simulate", "--steps", "5", "--dphi", "-1e-3", "--c", "0.3"];
+    let text = fmch(&dir.0, &args);
+    assert_eq!(text.status.code(), Some(0), "{}", stderr(&text));
+    let rows = table_rows(&stdout(&text));
+    let o = fmch(&dir.0, &[&args[..], &["--json"]].concat());
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    let lines: Vec<serde_json::Value> =
+        stdout(&o).lines().map(|l| serde_json::from_str(l).expect("one JSON object per line")).collect();
+    assert_eq!(lines.len(), 6);
+    for (k, (l, r)) in lines[..5].iter().zip(&rows).enumerate() {
+        assert_eq!(l["type"], "step");
+        assert_eq!(l["step"], k);
+        // The table prints step length with 4 decimals and speed with 4.
+        assert!((l["step_length"].as_f64().unwrap() - r[2]).abs() < 1e-4, "{l} {r:?}");
+        assert!((l["mean_speed"].as_f64().unwrap() - r[5]).abs() < 1e-4);
+        assert!(l["next"]["y_h"].as_f64().unwrap() > 0.9);
+    }
+    // Consecutive steps: each starts where the previous one ended.
+    for w in lines[..5].windows(2) {
+        let end = w[0]["t_start"].as_f64().unwrap() + w[0]["step_time"].as_f64().unwrap();
+        assert!((w[1]["t_start"].as_f64().unwrap() - end).abs() < 1e-12);
+    }
+    let s = &lines[5];
+    assert_eq!(s["type"], "summary");
+    assert_eq!((s["steps_requested"].as_u64(), s["steps_completed"].as_u64()), (Some(5), Some(5)));
+    assert_eq!(s["outcome"], "completed");
+    assert_eq!(s["params"]["c"], 0.3);
+    assert_eq!(s["initial"]["dphi"], -1e-3, "a negative value in e-notation is accepted");
+    assert_eq!(s["options"]["integrator"]["rtol"], 1e-8);
+    assert!(s["stats"]["rhs_evals"].as_u64().unwrap() > 0);
+    // A failed walk says where.
+    let o = fmch(&dir.0, &["simulate", "--steps", "3", "--y-h", "0.6", "--json"]);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    let last: serde_json::Value = serde_json::from_str(stdout(&o).lines().last().unwrap()).unwrap();
+    assert_eq!(last["outcome"], "failed");
+    assert!(last["failure"]["reason"].is_string(), "{last}");
+}
