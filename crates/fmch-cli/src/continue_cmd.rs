@@ -1,5 +1,7 @@
-//! `fmch continue`: follow the gait family in speed, write one row per
-//! point to Parquet and plot the largest nontrivial multiplier against speed.
+//! `fmch continue`: follow the gait family in speed, or the gaits at a fixed
+//! speed in a model parameter (`--param`), write one row per point to
+//! Parquet and plot the largest nontrivial multiplier against the
+//! parameter.
 
 use crate::args::{InitialArgs, ModelArgs, describe_param_error};
 use crate::error::user;
@@ -11,7 +13,7 @@ use arrow_array::{ArrayRef, BooleanArray, Float64Array, Int64Array, RecordBatch,
 use arrow_schema::{DataType, Field, Schema};
 use clap::Args;
 use fmch_model::SectionState;
-use fmch_poincare::continuation::continue_from;
+use fmch_poincare::continuation::{Parameter, continue_along};
 use fmch_poincare::{Continuation, ContinuationOptions, ContinuationPoint};
 use parquet::file::metadata::KeyValue;
 use plotters::prelude::*;
@@ -33,18 +35,29 @@ pub struct ContinueArgs {
     /// Newton options.
     #[command(flatten)]
     pub newton: NewtonArgs,
-    /// Start speed, m/s [default: --vx, [initial] vx, else 1]
+    /// The continuation parameter: `speed`, or a model parameter by its
+    /// field name (c, k_hip, mu, k_n, ...), followed at the fixed speed
+    /// --vx. Not psi0 or gamma (the gait family exists only where they are
+    /// 0).
+    #[arg(long, default_value = "speed")]
+    pub param: String,
+    /// Start value of --param: a speed in m/s [default: --vx, [initial] vx,
+    /// else 1], or the model parameter's value [default: its flag or config
+    /// value, else the paper's]
     #[arg(long)]
     pub from: Option<f64>,
     /// Steps walked from the seed before the first point's Newton starts,
     /// 0 to 10000
     #[arg(long, default_value_t = 30)]
     pub seed_steps: usize,
-    /// Target speed(s), m/s; give it twice to go both ways
-    #[arg(long = "to", num_args = 1, default_values_t = [0.4, 1.4])]
+    /// Target value(s) of --param; give it twice to go both ways [default
+    /// for the speed: 0.4 and 1.4 m/s; at least one is required for a model
+    /// parameter]
+    #[arg(long = "to", num_args = 1)]
     pub to: Vec<f64>,
-    /// First arclength step along the branch in (y_h, y', phi, phi', x')
-    /// (away from folds nearly a speed step in m/s)
+    /// First arclength step along the branch in (y_h, y', phi, phi',
+    /// lambda / s) (away from folds nearly a step in the parameter over its
+    /// scale s: m/s for the speed, printed for a model parameter)
     #[arg(long, default_value_t = 0.02)]
     pub step: f64,
     /// Smallest arclength step before a direction ends
@@ -63,8 +76,31 @@ pub struct ContinueArgs {
 
 /// Runs `fmch continue`.
 pub fn run(args: ContinueArgs) -> anyhow::Result<()> {
-    let (params, sim, z0) = args.model.resolve_with_initial(&args.initial)?;
-    let start = args.from.unwrap_or(z0.vx);
+    let (mut params, sim, z0) = args.model.resolve_with_initial(&args.initial)?;
+    let parameter = Parameter::parse(&args.param).map_err(|e| user(format!("invalid --param: {}", e.expected)))?;
+    let (speed, targets) = match parameter {
+        Parameter::Speed => {
+            (args.from.unwrap_or(z0.vx), if args.to.is_empty() { vec![0.4, 1.4] } else { args.to.clone() })
+        }
+        Parameter::Model(name) => {
+            if args.to.is_empty() {
+                return Err(user(format!(
+                    "--param {name} needs at least one --to (a target value of {name}; give it twice to go both ways)"
+                )));
+            }
+            if let Some(v) = args.from {
+                params.set(name, v);
+                params.validate().map_err(|e| user(describe_param_error("value", &e, "--from")))?;
+            }
+            parameter.check(&params).map_err(|e| {
+                user(format!("cannot continue in `{}` = {} (--param {name}): {}", e.field, e.value, e.expected))
+            })?;
+            for &t in &args.to {
+                parameter.check_value(&params, t).map_err(|e| user(describe_param_error("target", &e, "--to")))?;
+            }
+            (z0.vx, args.to.clone())
+        }
+    };
     // The paper's state at the start speed is the built-in seed; anything
     // else the user set is tried first.
     let seed = (z0 != SectionState { vx: z0.vx, ..SectionState::default() }).then_some(z0);
@@ -88,13 +124,14 @@ pub fn run(args: ContinueArgs) -> anyhow::Result<()> {
         ..Default::default()
     };
     let t0 = std::time::Instant::now();
-    let c = continue_from(&params, start, seed, &args.to, &opts)
+    let c = continue_along(&params, parameter, speed, seed, &targets, &opts)
         .map_err(|e| user(describe_param_error("value", &e, &format!("--{}", e.field.replace('_', "-")))))?;
     let wall = t0.elapsed().as_secs_f64();
-    print_stdout(&summary(&c, wall));
+    print_stdout(&summary(&c, parameter, &params, speed, wall));
     let meta = vec![
         KeyValue::new("fmch.tool".into(), "fmch continue".to_string()),
         KeyValue::new("fmch.version".into(), env!("CARGO_PKG_VERSION").to_string()),
+        KeyValue::new("fmch.parameter".into(), parameter.name().to_string()),
         KeyValue::new("fmch.params".into(), serde_json::to_string(&params)?),
         KeyValue::new("fmch.options".into(), serde_json::to_string(&opts)?),
         KeyValue::new("fmch.crossings".into(), serde_json::to_string(&c.crossings)?),
@@ -102,17 +139,31 @@ pub fn run(args: ContinueArgs) -> anyhow::Result<()> {
         KeyValue::new("fmch.ends".into(), serde_json::to_string(&c.ends)?),
         KeyValue::new("fmch.start_seed".into(), serde_json::to_string(&c.start_seed)?),
     ];
-    write_batch_parquet(&args.out, &table(&c.points)?, meta)?;
+    write_batch_parquet(&args.out, &table(&c.points, parameter)?, meta)?;
     eprintln!("wrote {} rows to {}", c.points.len(), args.out.display());
     register_font()?;
-    write_atomically(&args.plot, |tmp| draw(tmp, &c, &params))
+    write_atomically(&args.plot, |tmp| draw(tmp, &c, parameter, speed, &params))
         .map_err(|e| anyhow!("writing plot `{}`: {e:#}", args.plot.display()))?;
     eprintln!("wrote plot to {}", args.plot.display());
     Ok(())
 }
 
-fn summary(c: &Continuation, wall: f64) -> String {
+/// `value` of `parameter` for the summary: `1.2 m/s` or `c = 0.3`.
+fn at(parameter: Parameter, value: f64, decimals: usize) -> String {
+    match parameter {
+        Parameter::Speed => format!("{value:.decimals$} m/s"),
+        Parameter::Model(n) => format!("{n} = {value:.decimals$}"),
+    }
+}
+
+fn summary(c: &Continuation, parameter: Parameter, params: &fmch_model::Params, speed: f64, wall: f64) -> String {
     let mut s = String::new();
+    if let Parameter::Model(name) = parameter {
+        let unit = parameter.unit();
+        let scale = parameter.scale(params);
+        let scale = if unit == "-" { format!("{scale}") } else { format!("({scale} {unit})") };
+        let _ = writeln!(s, "continuing in {name} [{unit}] at {speed} m/s (arclength steps in {name} / {scale})");
+    }
     if let Some(why) = &c.seed_failure {
         let _ = writeln!(s, "{why}; using the gait search's other seeds");
     }
@@ -128,14 +179,20 @@ fn summary(c: &Continuation, wall: f64) -> String {
     let _ = writeln!(
         s,
         "{:>8} {:>6} {:>10} {:>10} {:>9} {:>8} {:>6}",
-        "speed", "branch", "y_h", "dphi", "max|lam|", "trivial", "stable"
+        parameter.name(),
+        "branch",
+        "y_h",
+        "dphi",
+        "max|lam|",
+        "trivial",
+        "stable"
     );
     for p in &c.points {
         let fp = &p.fixed_point;
         let _ = writeln!(
             s,
             "{:>8.4} {:>6} {:>10.6} {:>10.5} {:>9.5} {:>8.5} {:>6}",
-            p.speed,
+            p.value,
             p.branch,
             fp.z.y_h,
             fp.z.dphi,
@@ -144,45 +201,63 @@ fn summary(c: &Continuation, wall: f64) -> String {
             if fp.stable { "yes" } else { "no" }
         );
     }
+    let fold_at = |v: f64| match parameter {
+        Parameter::Speed => format!("v = {v:.4} m/s"),
+        Parameter::Model(_) => at(parameter, v, 4),
+    };
     for f in &c.folds {
         let _ = writeln!(
             s,
-            "fold at v = {:.4} m/s (the branch turns back; continuing on the other branch, branch {})",
-            f.speed, f.branch_after
+            "fold at {} (the branch turns back; continuing on the other branch, branch {})",
+            fold_at(f.value),
+            f.branch_after
         );
     }
     for x in &c.crossings {
         let _ = writeln!(
             s,
-            "crossing at {:.4} m/s (between {:.4} and {:.4}): {} multiplier, {} with increasing speed",
-            x.speed,
+            "crossing at {} (between {:.4} and {:.4}): {} multiplier, {} with increasing {}",
+            at(parameter, x.value, 4),
             x.between.0,
             x.between.1,
             x.kind.name(),
-            if x.destabilising_with_speed { "leaving the unit circle" } else { "returning inside the unit circle" }
+            if x.destabilising_with_increase { "leaving the unit circle" } else { "returning inside the unit circle" },
+            parameter.name()
         );
     }
     for (target, why) in &c.ends {
-        let _ = writeln!(s, "towards {target} m/s: {why}");
+        let target = match parameter {
+            Parameter::Speed => format!("{target} m/s"),
+            Parameter::Model(n) => format!("{n} = {target}"),
+        };
+        let _ = writeln!(s, "towards {target}: {why}");
     }
-    let stable: Vec<f64> = c.points.iter().filter(|p| p.fixed_point.stable).map(|p| p.speed).collect();
+    let stable: Vec<f64> = c.points.iter().filter(|p| p.fixed_point.stable).map(|p| p.value).collect();
     let (lo, hi) = stable.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &v| (a.min(v), b.max(v)));
     if lo <= hi {
-        let _ = writeln!(s, "stable gaits found between {lo:.4} and {hi:.4} m/s");
+        match parameter {
+            Parameter::Speed => {
+                let _ = writeln!(s, "stable gaits found between {lo:.4} and {hi:.4} m/s");
+            }
+            Parameter::Model(n) => {
+                let _ = writeln!(s, "stable gaits found for {n} between {lo:.4} and {hi:.4} (at {speed} m/s)");
+            }
+        }
     }
     let _ = writeln!(s, "{} points in {:.2} s", c.points.len(), wall);
     s
 }
 
 /// One row per point; columns documented in the README.
-fn table(points: &[ContinuationPoint]) -> anyhow::Result<RecordBatch> {
-    let mut fields = vec![];
-    let mut cols: Vec<ArrayRef> = vec![];
+fn table(points: &[ContinuationPoint], parameter: Parameter) -> anyhow::Result<RecordBatch> {
+    let mut fields = vec![Field::new("parameter", DataType::Utf8, false)];
+    let mut cols: Vec<ArrayRef> = vec![Arc::new(StringArray::from(vec![parameter.name(); points.len()]))];
     let mut f64col = |name: &str, v: Vec<f64>| {
         fields.push(Field::new(name, DataType::Float64, false));
         cols.push(Arc::new(Float64Array::from(v)));
     };
     let fp = |p: &ContinuationPoint| p.fixed_point;
+    f64col("value", points.iter().map(|p| p.value).collect());
     f64col("speed", points.iter().map(|p| p.speed).collect());
     f64col("y_h", points.iter().map(|p| fp(p).z.y_h).collect());
     f64col("vx", points.iter().map(|p| fp(p).z.vx).collect());
@@ -191,7 +266,9 @@ fn table(points: &[ContinuationPoint]) -> anyhow::Result<RecordBatch> {
     f64col("dphi", points.iter().map(|p| fp(p).z.dphi).collect());
     f64col("residual", points.iter().map(|p| fp(p).residual).collect());
     f64col("arclength", points.iter().map(|p| p.arclength).collect());
-    f64col("tangent_speed", points.iter().map(|p| p.tangent[1]).collect());
+    let is_speed = parameter == Parameter::Speed;
+    f64col("tangent_speed", points.iter().map(|p| if is_speed { p.tangent[1] } else { 0.0 }).collect());
+    f64col("tangent_value", points.iter().map(|p| p.tangent[1]).collect());
     for k in 0..5 {
         f64col(&format!("mult{}_re", k + 1), points.iter().map(|p| fp(p).multipliers[k].re).collect());
         f64col(&format!("mult{}_im", k + 1), points.iter().map(|p| fp(p).multipliers[k].im).collect());
@@ -221,20 +298,45 @@ fn table(points: &[ContinuationPoint]) -> anyhow::Result<RecordBatch> {
     Ok(RecordBatch::try_new(Arc::new(Schema::new(fields)), cols)?)
 }
 
-fn draw(file: &Path, c: &Continuation, params: &fmch_model::Params) -> anyhow::Result<()> {
+fn draw(
+    file: &Path,
+    c: &Continuation,
+    parameter: Parameter,
+    speed: f64,
+    params: &fmch_model::Params,
+) -> anyhow::Result<()> {
     let e = |err: &dyn std::fmt::Display| anyhow!("{err}");
     let root = BitMapBackend::new(file, (1000, 600)).into_drawing_area();
     root.fill(&WHITE).map_err(|x| e(&x))?;
-    let pts: Vec<(f64, f64)> = c.points.iter().map(|p| (p.speed, p.fixed_point.max_nontrivial)).collect();
+    let pts: Vec<(f64, f64)> = c.points.iter().map(|p| (p.value, p.fixed_point.max_nontrivial)).collect();
     let (vlo, vhi) = pts.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), (v, _)| (a.min(*v), b.max(*v)));
-    let (vlo, vhi) = if vlo.is_finite() { (vlo - 0.02, vhi + 0.02) } else { (0.0, 2.0) };
+    // Margins: 0.02 m/s for the speed, else 5 % of the range (or of the
+    // parameter's scale when the range is empty).
+    let pad = match parameter {
+        Parameter::Speed => 0.02,
+        Parameter::Model(_) if vhi > vlo => 0.05 * (vhi - vlo),
+        Parameter::Model(_) => 0.05 * parameter.scale(params),
+    };
+    let (vlo, vhi) = if vlo.is_finite() {
+        (vlo - pad, vhi + pad)
+    } else {
+        let v = parameter.value(params, speed);
+        (v - 1.0 * parameter.scale(params), v + 1.0 * parameter.scale(params))
+    };
+    let (caption, x_desc) = match parameter {
+        Parameter::Speed => (
+            format!("Largest nontrivial Floquet multiplier along the gait family ({})", params.hip.name()),
+            "section speed x' at mid-stance [m/s]".to_string(),
+        ),
+        Parameter::Model(n) => (
+            format!("Largest nontrivial Floquet multiplier along the gaits at {speed} m/s ({})", params.hip.name()),
+            format!("{n} [{}] at section speed x' = {speed} m/s", parameter.unit()),
+        ),
+    };
     let ymax = pts.iter().map(|p| p.1).fold(1.1f64, f64::max).min(3.0);
     let ymin = (pts.iter().map(|p| p.1).fold(0.9f64, f64::min) - 0.05).max(0.0);
     let mut chart = ChartBuilder::on(&root)
-        .caption(
-            format!("Largest nontrivial Floquet multiplier along the gait family ({})", params.hip.name()),
-            ("sans-serif", 20),
-        )
+        .caption(caption, ("sans-serif", 20))
         .margin(15)
         .x_label_area_size(50)
         .y_label_area_size(70)
@@ -242,7 +344,7 @@ fn draw(file: &Path, c: &Continuation, params: &fmch_model::Params) -> anyhow::R
         .map_err(|x| e(&x))?;
     chart
         .configure_mesh()
-        .x_desc("section speed x' at mid-stance [m/s]")
+        .x_desc(x_desc)
         .y_desc("max nontrivial |lambda|")
         .label_style(("sans-serif", 14))
         .draw()
@@ -265,23 +367,23 @@ fn draw(file: &Path, c: &Continuation, params: &fmch_model::Params) -> anyhow::R
         .map_err(|x| e(&x))?;
     for (i, x) in c.crossings.iter().enumerate() {
         let dy = (0.04 + 0.05 * (i % 2) as f64) * (ymax - ymin);
-        chart.draw_series(std::iter::once(Cross::new((x.speed, 1.0), 8, RED.stroke_width(2)))).map_err(|x| e(&x))?;
+        chart.draw_series(std::iter::once(Cross::new((x.value, 1.0), 8, RED.stroke_width(2)))).map_err(|x| e(&x))?;
         chart
             .draw_series(std::iter::once(Text::new(
                 x.kind.name().to_string(),
-                (x.speed, 1.0 + dy),
+                (x.value, 1.0 + dy),
                 ("sans-serif", 14).into_font().color(&RED),
             )))
             .map_err(|x| e(&x))?;
     }
     for f in &c.folds {
         chart
-            .draw_series(std::iter::once(TriangleMarker::new((f.speed, 1.0), 8, BLACK.filled())))
+            .draw_series(std::iter::once(TriangleMarker::new((f.value, 1.0), 8, BLACK.filled())))
             .map_err(|x| e(&x))?;
         chart
             .draw_series(std::iter::once(Text::new(
                 "fold".to_string(),
-                (f.speed, 1.0 - 0.06 * (ymax - ymin)),
+                (f.value, 1.0 - 0.06 * (ymax - ymin)),
                 ("sans-serif", 14).into_font().color(&BLACK),
             )))
             .map_err(|x| e(&x))?;

@@ -1,24 +1,59 @@
-//! Following the gait family by pseudo-arclength continuation in
-//! `(u, v)`, passing folds (where the family turns back in speed), and
-//! locating where a nontrivial multiplier leaves or enters the unit circle.
+//! Following the gait family by pseudo-arclength continuation in the speed
+//! or in any numeric model parameter at a fixed speed, passing folds (where
+//! the branch turns back in its parameter), and locating where a nontrivial
+//! multiplier leaves or enters the unit circle.
 //!
 //! ## The equations
 //!
-//! The unknowns are `w = (y_h, y', phi, phi', v)`: the four family unknowns
-//! `u` of [`crate::fixed_point`] and the section speed `v = x'`. A point of
-//! the family solves the five equations `P(z(w)) - z(w) = 0` (one of them
-//! redundant at a symmetric gait). The branch is a curve `w(s)` whose unit
-//! tangent `t` spans the null space of the 5 x 5 matrix
-//! `A = [(DP - I)[:, u] | (DP - I)[:, vx]]`; it is computed from the
-//! bordered system `[A; t_prev^T] t = e_6` (least squares, column-pivoted
+//! With a zero hip rest angle the gaits form a two-parameter set over
+//! (speed, model parameters): at each parameter point a one-parameter family
+//! in speed (`shared/MODEL.md`). A continuation follows a curve through it
+//! in one [`Parameter`] `lambda`:
+//!
+//! * [`Parameter::Speed`]: `lambda = v`, the section speed `x'`, at the
+//!   given model parameters;
+//! * [`Parameter::Model`]: `lambda` is one field of [`Params`] (by its name
+//!   in [`fmch_model::PARAM_NAMES`]), at a fixed section speed `x' = v0`.
+//!
+//! The unknowns are `w = (y_h, y', phi, phi', lambda / sigma)`: the four
+//! family unknowns `u` of [`crate::fixed_point`] and the parameter divided
+//! by its scale `sigma` ([`Parameter::scale`]: 1 m/s for the speed; for a
+//! model parameter a power of two near its characteristic size, so that
+//! arclength steps are relative and divisions by `sigma` exact). A point
+//! of the branch solves the five equations
+//!
+//! ```text
+//! F(w) = P(z(w); p(w)) - z(w) = 0,
+//! z(w) = (y_h, x', y', phi, phi'),  x' = lambda (speed) or v0 (model parameter),
+//! p(w) = the model parameters with lambda set (model parameter) or as given (speed),
+//! ```
+//!
+//! of which one is redundant at a symmetric gait (rank 4). The branch is a
+//! curve `w(a)` in the arclength `a` whose unit tangent `t` spans the null space of the 5 x 5
+//! matrix
+//!
+//! ```text
+//! A = dF/dw = [(DP - I)[:, u] | dF/d(lambda/sigma)],
+//! dF/d(lambda/sigma) = (DP - I)[:, vx]                         (speed),
+//!                    = sigma dP/dlambda
+//!                   ~= (P(z; lambda + h sigma) - P(z; lambda - h sigma)) / (2 h)
+//!                                                              (model parameter),
+//! ```
+//!
+//! the last a central difference of the step map in the parameter, with a
+//! [`StepMap`] built at each parameter value and `h` =
+//! [`PARAMETER_FD_STEP`] (why that step: there). The tangent is computed
+//! from the bordered system `[A; t_prev^T] t = e_6` (least squares, column-pivoted
 //! QR) and normalised to unit length, which keeps the orientation of the
 //! previous tangent `t_prev`. Unlike the tangent normalised to `t_v = 1`
 //! ([`crate::fixed_point::family_tangent`]) it stays regular at a fold,
-//! where `t_v = 0`.
+//! where its last component `t_lambda` is 0. A fold in a model parameter at
+//! the speed `v0` is where the family in speed at that parameter value has
+//! its fold at `v0`: there `(DP - I)[:, u]` loses rank.
 //!
 //! From a point `w_k` with tangent `t_k` the predictor is
 //! `w_pred = w_k + ds t_k`, and the corrector is Gauss–Newton (least
-//! squares, the 6 x 5 system `[A; t_k^T] dw = -(P - z, t_k . (w - w_pred))`)
+//! squares, the 6 x 5 system `[A; t_k^T] dw = -(F(w), t_k . (w - w_pred))`)
 //! on the five equations plus the arclength condition
 //! `t_k . (w - w_pred) = 0`, with the same backtracking line search as the
 //! fixed-point Newton. `DP` is the variational Jacobian (or central
@@ -32,41 +67,246 @@
 //! than `ds` from the predictor) or the tangent turns by more than about
 //! 37 degrees in one step. A direction ends when `ds` falls below
 //! `min_step` (the text says why the last attempt failed), after
-//! `max_points` points, or at a speed bound: the interval spanned by the
-//! start speed and the targets. A step whose predictor leaves that interval
-//! is replaced by a solve at the bound speed itself
-//! ([`find_fixed_point`], family formulation), so a branch ends exactly on
-//! its bound.
+//! `max_points` points, or at a bound of the parameter: the interval
+//! spanned by the start value and the targets. A step whose predictor
+//! leaves that interval is replaced by a solve at the bound itself
+//! ([`find_fixed_point`], family formulation, at the bound's speed and
+//! parameters), so a branch ends exactly on its bound.
 //!
-//! A fold is where the speed component `t_v` of the tangent changes sign
-//! between two points. It is located by a regula falsi (Illinois) on
-//! `t_v(s)` along the step, each evaluation a corrected point, and reported
-//! as a [`Fold`]; the continuation goes on along the other branch, which
-//! usually has a different stability.
+//! A fold is where the last component `t_lambda` of the tangent changes
+//! sign between two points. It is located by a regula falsi (Illinois) on
+//! `t_lambda(s)` along the step, each evaluation a corrected point, and
+//! reported as a [`Fold`]; the continuation goes on along the other branch,
+//! which usually has a different stability.
 //!
 //! Every converged point's multipliers and stability come from
-//! [`floquet_multipliers`] exactly as in [`find_fixed_point`].
+//! [`floquet_multipliers`] exactly as in [`find_fixed_point`]: the trivial
+//! multiplier is the one along the family in speed at that point's
+//! parameters, whatever the continuation parameter.
+//!
+//! ## What cannot be a continuation parameter
+//!
+//! `psi0` (and `gamma` for the VPP hip) are refused: the family exists only
+//! where they are 0, any other value breaks the symmetry (the speed drifts
+//! every step and no fixed point need exist), so there is no branch in them
+//! to follow. So is a parameter the chosen hip controller or leg placement
+//! rule does not use (e.g. `k_hip` with the FMCH hip): the map does not
+//! depend on it.
 
 use crate::fixed_point::{
     LINE_SEARCH_HALVINGS, Seed, family_tangent, find_fixed_point, floquet_multipliers, has_gait_family, max_abs,
-    multipliers_along, residual,
+    multipliers_along, residual, validate_speed,
 };
 use crate::linalg::solve_least_squares;
 use crate::map::StepMap;
 use crate::search::{SearchOptions, SeedSource, search_gaits};
 use crate::types::*;
-use fmch_model::{NoObserver, ParamError, Params, SectionState, StepFailure, walk};
+use fmch_model::{HipKind, LegKind, NoObserver, PARAM_NAMES, ParamError, Params, SectionState, StepFailure, walk};
 use serde::{Deserialize, Serialize};
 
-/// Options of [`continue_in_speed`].
+/// What a continuation follows the gaits in.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum Parameter {
+    /// The section speed `x'` (m/s), at the given model parameters.
+    Speed,
+    /// A numeric model parameter, by its name in [`fmch_model::PARAM_NAMES`]
+    /// (as read and written by [`Params::get`] and [`Params::set`]), at a
+    /// fixed section speed.
+    Model(&'static str),
+}
+
+/// The error for a name that is neither `speed` nor a model parameter.
+fn unknown_parameter(name: &str) -> ParamError {
+    ParamError {
+        field: "parameter".into(),
+        value: f64::NAN,
+        expected: format!("`{name}` is not a continuation parameter: one of speed, {}", PARAM_NAMES.join(", ")),
+    }
+}
+
+/// Central-difference step of `dP/dlambda` in the scaled parameter
+/// `lambda / sigma` ([`Parameter::scale`]): the parameter moves by
+/// `h sigma` with `h = 1e-5` to either side (1e-5 m for `c`, 0.01 N m/rad for `k_hip`).
+///
+/// Why this step: each map evaluation starts from the integrator's initial
+/// step rule at `z`, so `P` is smooth in the parameter as long as the
+/// integrator takes the same steps; the difference is limited by its
+/// truncation error `h^2 |P'''| / 6` and by the jumps of about the
+/// tolerance (`rtol = 1e-10`) where the step sequence changes, `~1e-10 / h`.
+/// Measured at the Table II gait at 1 m/s for `c`, `k_n` and `mu`: the
+/// differences with `h = 1e-5` and `1e-6` agree to about 1e-8, those with
+/// `h = 1e-4` differ from them by up to 2e-6 (truncation, `mu`). `1e-5` is
+/// also the fixed-point solver's finite-difference step
+/// ([`FixedPointOptions::fd_step`]). Only the tangent and the corrector's
+/// rate of convergence depend on it, never a converged point (the
+/// corrector tests `P(z) - z` itself).
+pub const PARAMETER_FD_STEP: f64 = 1e-5;
+
+impl Parameter {
+    /// `speed`, or the model parameter of that name; the error (field
+    /// `parameter`) lists the allowed names.
+    pub fn parse(name: &str) -> Result<Self, ParamError> {
+        if name == "speed" {
+            return Ok(Parameter::Speed);
+        }
+        PARAM_NAMES.iter().find(|n| **n == name).map(|n| Parameter::Model(n)).ok_or_else(|| unknown_parameter(name))
+    }
+
+    /// The name: `speed` or the field of [`Params`].
+    pub fn name(self) -> &'static str {
+        match self {
+            Parameter::Speed => "speed",
+            Parameter::Model(n) => n,
+        }
+    }
+
+    /// The unit of its values (`-` when dimensionless).
+    pub fn unit(self) -> &'static str {
+        match self.name() {
+            "speed" => "m/s",
+            "m" => "kg",
+            "j" => "kg m^2",
+            "r_h" | "l0" | "c" | "r_vpp" => "m",
+            "g" => "m/s^2",
+            "psi0" | "gamma" | "alpha0" => "rad",
+            "k0" | "k_hip" => "N m/rad",
+            "f_n" => "N",
+            _ => "-",
+        }
+    }
+
+    /// The value of the parameter at `params` and section speed `speed`.
+    pub fn value(self, params: &Params, speed: f64) -> f64 {
+        match self {
+            Parameter::Speed => speed,
+            Parameter::Model(n) => params.get(n).unwrap_or(f64::NAN),
+        }
+    }
+
+    /// The scale `sigma` of the parameter in the unknowns (its slot of `w`
+    /// is `lambda / sigma`, so arclength steps are steps in
+    /// `lambda / sigma`): 1 for the speed (m/s), else the power of two
+    /// nearest (in ratio) to the parameter's characteristic size at
+    /// `params`: its own value for the positive ones (`m`, `j`, `l0`, `g`,
+    /// `k_n`, `f_n`), `l0` for the lengths that may be 0 (`r_h`, `c`,
+    /// `r_vpp`), `m g l0` for the hip stiffnesses (`k0`, `k_hip`), 1 for the
+    /// angles and `mu`. A power of two makes `lambda / sigma` and back
+    /// exact, so a branch ends exactly on a target value. E.g. 1 m for `c`,
+    /// 1024 N m/rad for `k_hip`, 32 for `k_n = 40`.
+    pub fn scale(self, params: &Params) -> f64 {
+        let size = match self.name() {
+            "speed" => return 1.0,
+            "m" | "j" | "l0" | "g" | "k_n" | "f_n" => self.value(params, 0.0).abs(),
+            "r_h" | "c" | "r_vpp" => params.l0,
+            "k0" | "k_hip" => params.m * params.g * params.l0,
+            _ => 1.0,
+        };
+        if size.is_finite() && size > 0.0 { 2f64.powi(size.log2().round() as i32) } else { 1.0 }
+    }
+
+    /// Whether a continuation in this parameter can start at `params`: the
+    /// name is known, the hip controller and leg rule use it, and it is not
+    /// `psi0` or `gamma` (which break the gait family when they leave 0).
+    /// The errors name the field and say why.
+    pub fn check(self, params: &Params) -> Result<(), ParamError> {
+        let Parameter::Model(name) = self else { return Ok(()) };
+        if !PARAM_NAMES.contains(&name) {
+            return Err(unknown_parameter(name));
+        }
+        let value = params.get(name).unwrap_or(f64::NAN);
+        let used = match name {
+            "c" => params.hip == HipKind::Fmch,
+            "k0" | "f_n" => params.hip == HipKind::FmchGeneral,
+            "k_hip" => params.hip == HipKind::Linear,
+            "r_vpp" | "gamma" => params.hip == HipKind::Vpp,
+            "psi0" => matches!(params.hip, HipKind::Fmch | HipKind::FmchGeneral | HipKind::Linear),
+            "mu" => params.leg == LegKind::Vbla,
+            "alpha0" => params.leg == LegKind::FixedAngle,
+            _ => true,
+        };
+        let refuse = |expected: String| Err(ParamError { field: name.into(), value, expected });
+        if !used {
+            let user = if matches!(name, "mu" | "alpha0") {
+                format!("the {} leg placement", params.leg.name())
+            } else {
+                format!("the {} hip controller", params.hip.name())
+            };
+            return refuse(format!("not a continuation parameter here: {user} does not use it"));
+        }
+        if matches!(name, "psi0" | "gamma") {
+            return refuse(format!(
+                "not a continuation parameter: the gaits form a family only at {name} = 0; any other value \
+                 breaks the symmetry (the speed drifts every step and no fixed point need exist), so there is \
+                 no branch in {name} to follow"
+            ));
+        }
+        Ok(())
+    }
+
+    /// Checks a target (or start) value: the parameters with it set must
+    /// validate ([`Params::validate`], the error naming the field); speeds
+    /// must be in (0, 20) m/s (field `to`).
+    pub fn check_value(self, params: &Params, value: f64) -> Result<(), ParamError> {
+        match self {
+            Parameter::Speed if value.is_finite() && value > 0.0 && value < 20.0 => Ok(()),
+            Parameter::Speed => Err(ParamError { field: "to".into(), value, expected: "in (0, 20) m/s".into() }),
+            Parameter::Model(name) => {
+                let mut p = *params;
+                if !p.set(name, value) {
+                    return Err(unknown_parameter(name));
+                }
+                p.validate().map_err(|e| {
+                    if e.field == name {
+                        e
+                    } else {
+                        ParamError { expected: format!("{} (with {name} = {value})", e.expected), ..e }
+                    }
+                })
+            }
+        }
+    }
+
+    /// `value` with its unit, for messages: `1.2 m/s`, `c = 0.3`.
+    fn describe(self, value: f64) -> String {
+        match self {
+            Parameter::Speed => format!("{value} m/s"),
+            Parameter::Model(n) => format!("{n} = {value}"),
+        }
+    }
+
+    /// [`Parameter::describe`] with 4 decimals.
+    fn describe4(self, value: f64) -> String {
+        match self {
+            Parameter::Speed => format!("{value:.4} m/s"),
+            Parameter::Model(n) => format!("{n} = {value:.4}"),
+        }
+    }
+}
+
+impl Serialize for Parameter {
+    fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        s.serialize_str(self.name())
+    }
+}
+
+impl<'de> Deserialize<'de> for Parameter {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        let name = String::deserialize(d)?;
+        Parameter::parse(&name).map_err(|e| serde::de::Error::custom(e.expected))
+    }
+}
+
+/// Options of [`continue_in_speed`] and [`continue_along`].
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct ContinuationOptions {
     /// The fixed-point solver at each point (its tolerance, iteration limit,
     /// Jacobian method and integrator options also serve the corrector).
     pub fixed_point: FixedPointOptions,
-    /// First arclength step in `w = (y_h, y', phi, phi', v)` (mixed units;
-    /// away from folds nearly a speed step in m/s); default 0.02.
+    /// First arclength step in `w = (y_h, y', phi, phi', lambda / sigma)`
+    /// (mixed units; away from folds nearly a step in the parameter over
+    /// its scale [`Parameter::scale`], i.e. in m/s for the speed); default
+    /// 0.02.
     pub step: f64,
     /// Smallest arclength step before a direction counts as ended; default
     /// 1e-3.
@@ -95,8 +335,12 @@ impl Default for ContinuationOptions {
 /// One point on the branch.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct ContinuationPoint {
-    /// Section speed, m/s.
+    /// Section speed of the gait, m/s (the fixed speed when continuing in
+    /// a model parameter).
     pub speed: f64,
+    /// Value of the continuation parameter (equal to `speed` for
+    /// [`Parameter::Speed`]), in its unit ([`Parameter::unit`]).
+    pub value: f64,
     /// The gait there.
     pub fixed_point: FixedPoint,
     /// Branch segment: 0 on the first, incremented at each fold passed
@@ -105,8 +349,10 @@ pub struct ContinuationPoint {
     /// Distance along the branch (sum of the chords in `w`) from the first
     /// point of [`Continuation::points`].
     pub arclength: f64,
-    /// The unit tangent of the branch, in the order of the section state
-    /// `(y_h, vx, vy, phi, dphi)`, oriented along the order of the points.
+    /// The unit tangent of the branch in `w`, in the order of the section
+    /// state `(y_h, vx, vy, phi, dphi)` with the continuation parameter
+    /// over its scale in the place of `vx` (for the speed: in the order of
+    /// the section state), oriented along the order of the points.
     pub tangent: [f64; 5],
 }
 
@@ -137,26 +383,32 @@ impl CrossingKind {
 /// between two neighbouring points.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct Crossing {
-    /// Speed estimated by linear interpolation of `|lambda| - 1`, m/s.
+    /// Value of the continuation parameter there, estimated by linear
+    /// interpolation of `|lambda| - 1` between the two points.
+    pub value: f64,
+    /// Section speed there (the same interpolation), m/s.
     pub speed: f64,
-    /// The bracketing speeds, smaller first.
+    /// The bracketing values of the continuation parameter, smaller first.
     pub between: (f64, f64),
     /// How it crosses.
     pub kind: CrossingKind,
-    /// True when, with increasing speed, the number of nontrivial
-    /// multipliers outside the unit circle grows (one leaves it).
-    pub destabilising_with_speed: bool,
+    /// True when, with increasing value of the continuation parameter, the
+    /// number of nontrivial multipliers outside the unit circle grows (one
+    /// leaves it).
+    pub destabilising_with_increase: bool,
     /// The branch segment of the two points (of the first when a fold lies
     /// between them).
     pub branch: usize,
 }
 
-/// A fold of the family: the branch turns back in speed (the speed
-/// component of the tangent changes sign).
+/// A fold of the branch: it turns back in the continuation parameter (the
+/// parameter component of the tangent changes sign).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct Fold {
-    /// Speed of the fold, m/s (a local extremum of the speed along the
-    /// branch).
+    /// Value of the continuation parameter at the fold (a local extremum of
+    /// it along the branch).
+    pub value: f64,
+    /// Section speed at the fold, m/s (equal to `value` for the speed).
     pub speed: f64,
     /// The gait at the fold.
     pub z: SectionState,
@@ -166,8 +418,9 @@ pub struct Fold {
     /// when that failed and the fold is the quadratic estimate between the
     /// two bracketing points.
     pub refined: bool,
-    /// Speed component of the unit tangent at `z` (0 at an exact fold).
-    pub tangent_speed: f64,
+    /// |Parameter component| of the unit tangent at `z` (0 at an exact
+    /// fold).
+    pub tangent_value: f64,
     /// Arclength of the fold along [`Continuation::points`].
     pub arclength: f64,
     /// Branch segment after the fold (the one before is this minus 1).
@@ -198,16 +451,19 @@ impl StartSeed {
 /// A continuation run.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Continuation {
+    /// The continuation parameter ([`Parameter::name`]): `speed` or a field
+    /// of [`Params`].
+    pub parameter: String,
     /// The converged points in order along the branch: from the end of the
-    /// direction of decreasing speed through the start to the end of the
-    /// direction of increasing speed (by increasing speed when there is no
-    /// fold).
+    /// direction of decreasing parameter through the start to the end of
+    /// the direction of increasing parameter (by increasing parameter when
+    /// there is no fold).
     pub points: Vec<ContinuationPoint>,
     /// Where multipliers cross the unit circle, in order along the branch.
     pub crossings: Vec<Crossing>,
     /// The folds passed, in order along the branch.
     pub folds: Vec<Fold>,
-    /// Why each direction ended: `(target speed, text)`.
+    /// Why each direction ended: `(target value, text)`.
     pub ends: Vec<(f64, String)>,
     /// The seed of the first point (`None` when no seed converged).
     pub start_seed: Option<StartSeed>,
@@ -215,14 +471,18 @@ pub struct Continuation {
     pub seed_failure: Option<String>,
 }
 
-/// Index of `w` in `z`: `w = (y_h, y', phi, phi', v)`, `z = (y_h, v, y',
-/// phi, phi')`.
+/// Index of `w` in `z` for the speed: `w = (y_h, y', phi, phi', v)`,
+/// `z = (y_h, v, y', phi, phi')`; for a model parameter the last slot of
+/// `w` is the parameter and `z[1]` the fixed speed.
 const ZI: [usize; 5] = [0, 2, 3, 4, 1];
-/// Index of the speed in `w`.
+/// Index of the continuation parameter in `w`.
 const V: usize = 4;
 
 type W = [f64; 5];
+/// A 5 x 5 matrix (`DP`, `A`).
+type M5 = [[f64; 5]; 5];
 
+/// `w` laid out in the order of `z` (the parameter in the place of `vx`).
 fn z_of(w: &W) -> [f64; 5] {
     let mut z = [0.0; 5];
     for k in 0..5 {
@@ -251,15 +511,15 @@ fn sub(a: &W, b: &W) -> W {
     std::array::from_fn(|k| a[k] - b[k])
 }
 
-/// `A = (DP - I)` with its columns in the order of `w` (5 x 5).
+/// `A = (DP - I)` with its columns in the order of `w` for the speed (5 x 5).
 fn a_matrix(dp: &[[f64; 5]; 5]) -> [[f64; 5]; 5] {
     std::array::from_fn(|i| std::array::from_fn(|k| dp[i][ZI[k]] - if i == ZI[k] { 1.0 } else { 0.0 }))
 }
 
-/// The unit null vector of `A` (the branch tangent in `w`) with the
-/// orientation of `reference`: least squares of `[A; reference^T] t = e_6`.
-pub(crate) fn unit_tangent(dp: &[[f64; 5]; 5], reference: &W) -> Option<W> {
-    let a = a_matrix(dp);
+/// The unit null vector of the 5 x 5 matrix `a` (the branch tangent in `w`)
+/// with the orientation of `reference`: least squares of
+/// `[a; reference^T] t = e_6`.
+pub(crate) fn null_vector(a: &[[f64; 5]; 5], reference: &W) -> Option<W> {
     let m: [[f64; 5]; 6] = std::array::from_fn(|i| if i < 5 { a[i] } else { *reference });
     let mut b = [0.0; 6];
     b[5] = 1.0;
@@ -268,15 +528,83 @@ pub(crate) fn unit_tangent(dp: &[[f64; 5]; 5], reference: &W) -> Option<W> {
     (n.is_finite() && n > 0.0).then(|| t.map(|x| x / n))
 }
 
+/// The continuation parameter with what is fixed along the branch: how `w`
+/// maps to the section state, the model parameters and the speed.
+#[derive(Debug, Clone, Copy)]
+struct Axis {
+    parameter: Parameter,
+    /// The model parameters at the start.
+    params: Params,
+    /// The fixed section speed (model parameter only).
+    speed: f64,
+    /// `w[V] = lambda / scale` ([`Parameter::scale`]).
+    scale: f64,
+}
+
+impl Axis {
+    fn is_speed(&self) -> bool {
+        self.parameter == Parameter::Speed
+    }
+
+    /// The parameter's value at `w`.
+    fn value(&self, w: &W) -> f64 {
+        w[V] * self.scale
+    }
+
+    /// The section state at `w`.
+    fn z_of(&self, w: &W) -> [f64; 5] {
+        let mut z = z_of(w);
+        if !self.is_speed() {
+            z[1] = self.speed;
+        }
+        z
+    }
+
+    /// The unknowns of the gait `z` at the parameter value `value` (which
+    /// is `z`'s speed for the speed).
+    fn w_of(&self, z: &[f64; 5], value: f64) -> W {
+        let mut w = w_of(z);
+        if !self.is_speed() {
+            w[V] = value / self.scale;
+        }
+        w
+    }
+
+    /// The model parameters at `w`.
+    fn params_of(&self, w: &W) -> Params {
+        self.params_at(self.value(w))
+    }
+
+    /// The model parameters at the parameter value `value`.
+    fn params_at(&self, value: f64) -> Params {
+        let mut p = self.params;
+        if let Parameter::Model(n) = self.parameter {
+            p.set(n, value);
+        }
+        p
+    }
+
+    /// The section speed at `w`.
+    fn speed_of(&self, w: &W) -> f64 {
+        if self.is_speed() { w[V] } else { self.speed }
+    }
+}
+
 /// Cosine of the smallest angle at which a corrected point's tangent may
 /// differ from the previous one (about 37 degrees).
 const MIN_TANGENT_COS: f64 = 0.8;
 
 struct Ctx<'a> {
-    params: &'a Params,
+    axis: Axis,
     opts: &'a ContinuationOptions,
     fopts: FixedPointOptions,
+    /// The step map at the parameter value `map_at` (in `w` units).
     map: StepMap,
+    map_at: f64,
+    /// Work of step maps dropped (rebuilt at another parameter value, or
+    /// the finite differences in the parameter): evaluations and
+    /// right-hand-side evaluations.
+    spent: (usize, u64),
     /// A converged solve whose fields (and any the solver adds) complete the
     /// points' [`FixedPoint`]s.
     template: FixedPoint,
@@ -300,19 +628,67 @@ fn failure_text(f: &StepFailure) -> String {
     format!("step_failed: {}", f.reason.name())
 }
 
+fn work_of(map: &StepMap) -> (usize, u64) {
+    (map.evaluations + map.variational_evaluations, map.stats.rhs_evals)
+}
+
 impl Ctx<'_> {
-    fn jacobian(&mut self, w: &W) -> Result<[[f64; 5]; 5], String> {
-        let z = z_of(w);
-        match self.fopts.jacobian {
-            JacobianMethod::Variational => self.map.jacobian_variational(&z).map(|(_, dp)| dp),
-            JacobianMethod::FiniteDifference => self.map.jacobian_fd(&z, self.fopts.fd_step),
+    /// The step map at the parameters of `w` (rebuilt when the parameter
+    /// moved; the speed never moves the parameters).
+    fn map(&mut self, w: &W) -> Result<&mut StepMap, String> {
+        if !self.axis.is_speed() && w[V].to_bits() != self.map_at.to_bits() {
+            let map = StepMap::new(&self.axis.params_of(w), &self.fopts.sim).map_err(|e| e.to_string())?;
+            let old = std::mem::replace(&mut self.map, map);
+            let (e, r) = work_of(&old);
+            self.spent = (self.spent.0 + e, self.spent.1 + r);
+            self.map_at = w[V];
         }
-        .map_err(|f| failure_text(&f))
+        Ok(&mut self.map)
+    }
+
+    /// `dF/dw[V]` for a model parameter: the central difference
+    /// `(P(z; lambda + h sigma) - P(z; lambda - h sigma)) / (2 h)` with
+    /// `h = PARAMETER_FD_STEP` (a step in `w`, so the derivative in
+    /// `lambda / sigma`).
+    fn dp_dparameter(&mut self, w: &W) -> Result<[f64; 5], String> {
+        let z = self.axis.z_of(w);
+        let h = PARAMETER_FD_STEP;
+        let mut at = |k: f64| -> Result<[f64; 5], String> {
+            let mut wk = *w;
+            wk[V] += k * h;
+            let mut map = StepMap::new(&self.axis.params_of(&wk), &self.fopts.sim).map_err(|e| e.to_string())?;
+            let p = map.eval(&z).map_err(|f| failure_text(&f));
+            let (e, r) = work_of(&map);
+            self.spent = (self.spent.0 + e, self.spent.1 + r);
+            p
+        };
+        let (p, m) = (at(1.0)?, at(-1.0)?);
+        Ok(std::array::from_fn(|i| (p[i] - m[i]) / (2.0 * h)))
+    }
+
+    /// `DP` at `w` and the matrix `A = dF/dw`.
+    fn jacobian(&mut self, w: &W) -> Result<(M5, M5), String> {
+        let z = self.axis.z_of(w);
+        let (method, fd_step) = (self.fopts.jacobian, self.fopts.fd_step);
+        let map = self.map(w)?;
+        let dp = match method {
+            JacobianMethod::Variational => map.jacobian_variational(&z).map(|(_, dp)| dp),
+            JacobianMethod::FiniteDifference => map.jacobian_fd(&z, fd_step),
+        }
+        .map_err(|f| failure_text(&f))?;
+        let mut a = a_matrix(&dp);
+        if !self.axis.is_speed() {
+            let col = self.dp_dparameter(w)?;
+            for i in 0..5 {
+                a[i][V] = col[i];
+            }
+        }
+        Ok((dp, a))
     }
 
     fn residual(&mut self, w: &W) -> Result<[f64; 5], String> {
-        let z = z_of(w);
-        let p = self.map.eval(&z).map_err(|f| failure_text(&f))?;
+        let z = self.axis.z_of(w);
+        let p = self.map(w)?.eval(&z).map_err(|f| failure_text(&f))?;
         Ok(residual(&p, &z))
     }
 
@@ -331,7 +707,7 @@ impl Ctx<'_> {
             if iter == self.fopts.max_iter {
                 break;
             }
-            let a = a_matrix(&self.jacobian(&w)?);
+            let (_, a) = self.jacobian(&w)?;
             let m: [[f64; 5]; 6] = std::array::from_fn(|i| if i < 5 { a[i] } else { *t });
             let rhs: [f64; 6] = std::array::from_fn(|i| if i < 5 { -r[i] } else { -g });
             let d = solve_least_squares(&m, &rhs).ok_or("singular corrector matrix")?;
@@ -369,14 +745,25 @@ impl Ctx<'_> {
         ))
     }
 
+    /// The unit tangent at `w` oriented like `reference`, with `DP` there.
+    fn tangent(&mut self, w: &W, reference: &W) -> Result<(M5, W), String> {
+        let (dp, a) = self.jacobian(w)?;
+        let t = null_vector(&a, reference).ok_or("singular tangent system")?;
+        Ok((dp, t))
+    }
+
     /// The multipliers, tangent and gait descriptors of a converged point.
     fn finish(&mut self, c: &Corrected, reference: &W, work0: (usize, u64)) -> Result<Node, String> {
-        let dp = self.jacobian(&c.w)?;
-        let t = unit_tangent(&dp, reference).ok_or("singular tangent system")?;
+        let (dp, t) = self.tangent(&c.w, reference)?;
+        // The trivial multiplier is along the family in speed. Where its
+        // tangent normalised to t_v = 1 does not exist (a fold of that
+        // family) it is along the null vector of DP - I: the branch tangent
+        // itself for the speed.
+        let family = || if self.axis.is_speed() { Some(t) } else { null_vector(&a_matrix(&dp), &t) };
         let m = floquet_multipliers(&dp, Formulation::Family)
-            .or_else(|| multipliers_along(&dp, &z_of(&t)))
+            .or_else(|| family().and_then(|f| multipliers_along(&dp, &z_of(&f))))
             .ok_or("eigen-decomposition of DP failed")?;
-        let z = SectionState::from_array(z_of(&c.w));
+        let z = SectionState::from_array(self.axis.z_of(&c.w));
         let mut fp = FixedPoint {
             status: NewtonStatus::Converged,
             formulation: Formulation::Family,
@@ -384,7 +771,7 @@ impl Ctx<'_> {
             residuals: c.r,
             residual: max_abs(&c.r),
             iterations: c.iterations,
-            metrics: walk(self.params, &self.fopts.sim, &z, 1, &mut NoObserver)
+            metrics: walk(&self.axis.params_of(&c.w), &self.fopts.sim, &z, 1, &mut NoObserver)
                 .ok()
                 .and_then(|w| w.steps.first().map(|s| s.metrics)),
             evidence: None,
@@ -392,13 +779,15 @@ impl Ctx<'_> {
         };
         fp.set_multipliers(&m, self.fopts.stability_margin);
         let (e0, r0) = work0;
-        fp.map_evaluations = self.map.evaluations + self.map.variational_evaluations - e0;
-        fp.rhs_evaluations = self.map.stats.rhs_evals - r0;
+        let (e1, r1) = self.work();
+        fp.map_evaluations = e1 - e0;
+        fp.rhs_evaluations = r1 - r0;
         Ok(Node { w: c.w, t, fp })
     }
 
     fn work(&self) -> (usize, u64) {
-        (self.map.evaluations + self.map.variational_evaluations, self.map.stats.rhs_evals)
+        let (e, r) = work_of(&self.map);
+        (self.spent.0 + e, self.spent.1 + r)
     }
 
     /// One pseudo-arclength step of length `ds` from `last`.
@@ -421,26 +810,28 @@ impl Ctx<'_> {
         Ok(node)
     }
 
-    /// A point at the speed bound `v` (the predictor crossed it), solved by
-    /// [`find_fixed_point`] at that speed from the predictor there.
+    /// A point at the bound `v` of `w[V]` (the predictor crossed it),
+    /// solved by [`find_fixed_point`] at the bound's speed and parameters
+    /// from the predictor there.
     fn bound_step(&mut self, last: &Node, v: f64) -> Result<Node, String> {
         let s = (v - last.w[V]) / last.t[V];
         let mut wp = axpy(&last.w, s, &last.t);
         wp[V] = v;
-        let seed = Seed::Neighbour(SectionState::from_array(z_of(&wp)));
-        let fp = find_fixed_point(self.params, v, &seed, &self.fopts).map_err(|e| e.to_string())?;
+        let seed = Seed::Neighbour(SectionState::from_array(self.axis.z_of(&wp)));
+        let value = self.axis.value(&wp);
+        let fp = find_fixed_point(&self.axis.params_of(&wp), self.axis.speed_of(&wp), &seed, &self.fopts)
+            .map_err(|e| e.to_string())?;
         if fp.status != NewtonStatus::Converged {
-            return Err(format!("solve at {v} m/s: {}", fp.status.name()));
+            return Err(format!("solve at {}: {}", self.axis.parameter.describe(value), fp.status.name()));
         }
-        let w = w_of(&fp.z.to_array());
-        let dp = self.jacobian(&w)?;
-        let t = unit_tangent(&dp, &last.t).ok_or("singular tangent system")?;
+        let w = self.axis.w_of(&fp.z.to_array(), value);
+        let (_, t) = self.tangent(&w, &last.t)?;
         Ok(Node { w, t, fp })
     }
 
     /// The fold between `a` and `b` (reached from `a` by a step `h`):
-    /// regula falsi (Illinois) on the speed component of the tangent of the
-    /// corrected point at arclength `s` in `[0, h]` along `a.t`.
+    /// regula falsi (Illinois) on the parameter component of the tangent of
+    /// the corrected point at arclength `s` in `[0, h]` along `a.t`.
     fn locate_fold(&mut self, a: &Node, b: &Node, h: f64) -> Fold {
         let (mut s0, mut f0, mut s1, mut f1) = (0.0, a.t[V], h, b.t[V]);
         let mut best: Option<(f64, W, [f64; 5], f64)> = None;
@@ -449,7 +840,7 @@ impl Ctx<'_> {
             let s = if f1 != f0 { (s0 * f1 - s1 * f0) / (f1 - f0) } else { 0.5 * (s0 + s1) };
             let wp = axpy(&a.w, s, &a.t);
             let Ok(c) = self.correct(wp, &a.t, &wp) else { break };
-            let Some(t) = self.jacobian(&c.w).ok().and_then(|dp| unit_tangent(&dp, &a.t)) else { break };
+            let Ok((_, t)) = self.tangent(&c.w, &a.t) else { break };
             let f = t[V];
             if best.is_none_or(|(fb, ..)| f.abs() < fb.abs()) {
                 best = Some((f, c.w, c.r, s));
@@ -471,18 +862,20 @@ impl Ctx<'_> {
                 side = -1;
             }
         }
+        let axis = self.axis;
         match best {
             Some((f, w, r, s)) => Fold {
-                speed: w[V],
-                z: SectionState::from_array(z_of(&w)),
+                value: axis.value(&w),
+                speed: axis.speed_of(&w),
+                z: SectionState::from_array(axis.z_of(&w)),
                 residual: max_abs(&r),
                 refined: true,
-                tangent_speed: f,
+                tangent_value: f,
                 arclength: s,
                 branch_after: 0,
             },
             None => {
-                // Quadratic v(s) with v'(0) = t_v(a), v'(h) = t_v(b).
+                // Quadratic lambda(s) with lambda'(0) = t(a), lambda'(h) = t(b).
                 let (ga, gb) = (a.t[V], b.t[V]);
                 let s = h * ga / (ga - gb);
                 let v = a.w[V] + ga * s + (gb - ga) / (2.0 * h) * s * s;
@@ -490,11 +883,12 @@ impl Ctx<'_> {
                 let mut w: W = std::array::from_fn(|k| a.w[k] + frac * (b.w[k] - a.w[k]));
                 w[V] = v;
                 Fold {
-                    speed: v,
-                    z: SectionState::from_array(z_of(&w)),
+                    value: axis.value(&w),
+                    speed: axis.speed_of(&w),
+                    z: SectionState::from_array(axis.z_of(&w)),
                     residual: f64::NAN,
                     refined: false,
-                    tangent_speed: 0.0,
+                    tangent_value: 0.0,
                     arclength: s,
                     branch_after: 0,
                 }
@@ -503,10 +897,11 @@ impl Ctx<'_> {
     }
 
     /// Follows the branch from `first` (tangent oriented in the direction
-    /// to follow) within the speeds `[lo, hi]`: the points after `first`,
+    /// to follow) within `w[V]` in `[lo, hi]`: the points after `first`,
     /// the folds (with `arclength` counted from `first`) and why it ended.
     fn run(&mut self, first: Node, lo: f64, hi: f64) -> (Vec<Node>, Vec<Fold>, String) {
         let opts = *self.opts;
+        let (parameter, scale) = (self.axis.parameter, self.axis.scale);
         let mut nodes = vec![first];
         let mut folds = vec![];
         let mut s_total = 0.0;
@@ -540,7 +935,7 @@ impl Ctx<'_> {
                     let iterations = node.fp.iterations;
                     nodes.push(node);
                     if let Some(v) = bound {
-                        break format!("reached {v} m/s");
+                        break format!("reached {}", parameter.describe(v * scale));
                     }
                     if iterations <= 3 {
                         ds = (ds * 1.5).min(opts.max_step);
@@ -550,8 +945,9 @@ impl Ctx<'_> {
                     ds *= 0.5;
                     if ds < opts.min_step {
                         break format!(
-                            "the branch ends at {:.4} m/s: the step fell below min_step = {} (last attempt: {e})",
-                            last.w[V], opts.min_step
+                            "the branch ends at {}: the step fell below min_step = {} (last attempt: {e})",
+                            parameter.describe4(last.w[V] * scale),
+                            opts.min_step
                         );
                     }
                 }
@@ -603,31 +999,80 @@ pub fn continue_from(
     targets: &[f64],
     opts: &ContinuationOptions,
 ) -> Result<Continuation, ParamError> {
+    continue_along(params, Parameter::Speed, start, seed, targets, opts)
+}
+
+/// Follows the gaits at the fixed section speed `speed` in the model
+/// parameter `name` (a field of [`fmch_model::PARAM_NAMES`]), from its
+/// value in `params` towards each value in `targets`:
+/// [`continue_along`] with [`Parameter::Model`] and no seed.
+pub fn continue_in_parameter(
+    params: &Params,
+    name: &str,
+    speed: f64,
+    targets: &[f64],
+    opts: &ContinuationOptions,
+) -> Result<Continuation, ParamError> {
+    continue_along(params, Parameter::parse(name)?, speed, None, targets, opts)
+}
+
+/// Follows the gaits in `parameter` from the gait at `params` and section
+/// speed `speed` towards each parameter value in `targets` (give one on
+/// each side of the start to go both ways), passing folds, until the
+/// parameter leaves the interval spanned by its start value and the
+/// targets, or the branch ends. For [`Parameter::Speed`] the start value is
+/// `speed`; for [`Parameter::Model`] it is the parameter's value in
+/// `params`, and the speed stays `speed` along the branch.
+///
+/// The first point's Newton starts from `seed` (walked
+/// [`ContinuationOptions::seed_steps`] steps, its speed replaced by
+/// `speed`) when given, then the rest of the gait search
+/// ([`crate::search::search_gaits`]: the walked paper seed, the drift, the
+/// seed grid).
+///
+/// Errors, each naming the field: invalid `params` or options; `parameter`
+/// unknown (field `parameter`), unused by the hip controller or leg rule,
+/// or `psi0` / `gamma` ([`Parameter::check`]); no gait family (`psi0` or
+/// `gamma` not 0); a target out of the parameter's range (the field's name,
+/// or `to` for a speed).
+pub fn continue_along(
+    params: &Params,
+    parameter: Parameter,
+    speed: f64,
+    seed: Option<SectionState>,
+    targets: &[f64],
+    opts: &ContinuationOptions,
+) -> Result<Continuation, ParamError> {
     params.validate()?;
+    parameter.check(params)?;
     if !has_gait_family(params) {
         let (field, value) =
             if params.hip == fmch_model::HipKind::Vpp { ("gamma", params.gamma) } else { ("psi0", params.psi0) };
-        return Err(ParamError {
-            field: field.into(),
-            value,
-            expected: "0 (continuation in speed follows the symmetric gait family)".into(),
-        });
+        let expected = match parameter {
+            Parameter::Speed => "0 (continuation in speed follows the symmetric gait family)".to_string(),
+            Parameter::Model(n) => format!("0 (continuation in {n} follows the symmetric gait family)"),
+        };
+        return Err(ParamError { field: field.into(), value, expected });
     }
     let bad =
         |field: &str, value: f64, expected: &str| ParamError { field: field.into(), value, expected: expected.into() };
     if !(opts.min_step > 0.0 && opts.min_step <= opts.step && opts.step <= opts.max_step) {
         return Err(bad("step", opts.step, "0 < min_step <= step <= max_step"));
     }
-    for &t in targets {
-        if !(t.is_finite() && t > 0.0 && t < 20.0) {
-            return Err(bad("to", t, "in (0, 20) m/s"));
-        }
+    if parameter != Parameter::Speed {
+        validate_speed(speed)?;
     }
+    for &t in targets {
+        parameter.check_value(params, t)?;
+    }
+    let start = parameter.value(params, speed);
+    let axis = Axis { parameter, params: *params, speed, scale: parameter.scale(params) };
     let mut fopts = opts.fixed_point;
     fopts.mode = FixedPointMode::Family;
     let mut seed_opts = fopts;
     seed_opts.seed_steps = opts.seed_steps;
     let mut out = Continuation {
+        parameter: parameter.name().to_string(),
         points: vec![],
         crossings: vec![],
         folds: vec![],
@@ -640,7 +1085,7 @@ pub fn continue_from(
     // stable gait found, else the first gait found.
     let seeds: Vec<(SeedSource, SectionState)> = seed.map(|z| vec![(SeedSource::User, z)]).unwrap_or_default();
     let sopts = SearchOptions { fixed_point: seed_opts, ..SearchOptions::default() };
-    let found = search_gaits(params, start, &seeds, &sopts)?;
+    let found = search_gaits(params, speed, &seeds, &sopts)?;
     if seed.is_some() && !found.gaits.iter().any(|g| g.source == SeedSource::User) {
         out.seed_failure = Some("the given seed did not converge".to_string());
     }
@@ -654,22 +1099,37 @@ pub fn continue_from(
         Some(g) if g.source == SeedSource::User => Some((g.fixed_point, StartSeed::Given)),
         Some(g) => Some((g.fixed_point, StartSeed::Search(g.source))),
         None => {
-            out.ends.push((start, format!("no gait at the start speed {start} m/s: {}", found.describe_failure())));
+            let at = match parameter {
+                Parameter::Speed => format!("speed {start} m/s"),
+                Parameter::Model(n) => format!("{n} = {start} (speed {speed} m/s)"),
+            };
+            out.ends.push((start, format!("no gait at the start {at}: {}", found.describe_failure())));
             return Ok(out);
         }
     };
     let (first, start_seed) = first.expect("set above");
     out.start_seed = Some(start_seed);
-    let mut ctx = Ctx { params, opts, fopts, map: StepMap::new(params, &fopts.sim)?, template: first };
-    let w0 = w_of(&first.z.to_array());
-    let tangent0 = ctx.jacobian(&w0).ok().and_then(|dp| {
-        let reference = family_tangent(&dp).map(|t| w_of(&t)).unwrap_or([0.0, 0.0, 0.0, 0.0, 1.0]);
-        unit_tangent(&dp, &reference)
+    let w0 = axis.w_of(&first.z.to_array(), start);
+    let mut ctx = Ctx {
+        axis,
+        opts,
+        fopts,
+        map: StepMap::new(params, &fopts.sim)?,
+        map_at: w0[V],
+        spent: (0, 0),
+        template: first,
+    };
+    let tangent0 = ctx.jacobian(&w0).ok().and_then(|(dp, a)| {
+        // Oriented towards increasing parameter; for the speed through the
+        // family tangent (t_v = 1) where it exists.
+        let speed_reference = if axis.is_speed() { family_tangent(&dp).map(|t| w_of(&t)) } else { None };
+        null_vector(&a, &speed_reference.unwrap_or([0.0, 0.0, 0.0, 0.0, 1.0]))
     });
     let Some(t0) = tangent0 else {
         out.ends.push((start, "no tangent of the family at the start point".into()));
         out.points.push(ContinuationPoint {
-            speed: start,
+            speed: first.z.vx,
+            value: start,
             fixed_point: first,
             branch: 0,
             arclength: 0.0,
@@ -691,7 +1151,7 @@ pub fn continue_from(
             0.0
         };
         if d == 0.0 {
-            out.ends.push((t, format!("reached {t} m/s")));
+            out.ends.push((t, format!("reached {}", parameter.describe(t))));
         } else if !dirs.contains(&d) {
             dirs.push(d);
         }
@@ -700,7 +1160,7 @@ pub fn continue_from(
     for &d in &dirs {
         let target = if d > 0.0 { hi } else { lo };
         let node = Node { w: w0, t: t0.map(|x| x * d), fp: first };
-        let (nodes, folds, end) = ctx.run(node, lo, hi);
+        let (nodes, folds, end) = ctx.run(node, lo / axis.scale, hi / axis.scale);
         out.ends.push((target, end));
         runs[usize::from(d > 0.0)] = (nodes, folds);
     }
@@ -722,6 +1182,7 @@ pub fn continue_from(
         }
         out.points.push(ContinuationPoint {
             speed: n.fp.z.vx,
+            value: axis.value(&n.w),
             fixed_point: n.fp,
             branch,
             arclength: s,
@@ -735,7 +1196,7 @@ pub fn continue_from(
     folds.extend(up_folds.into_iter().map(|f| Fold { arclength: s_start + f.arclength, ..f }));
     for (i, f) in folds.iter_mut().enumerate() {
         f.branch_after = i + 1;
-        f.tangent_speed = f.tangent_speed.abs();
+        f.tangent_value = f.tangent_value.abs();
     }
     out.folds = folds;
     for pair in out.points.windows(2) {
@@ -763,12 +1224,14 @@ pub fn continue_from(
             CrossingKind::MinusOne
         };
         let s = if gb != ga { (-ga / (gb - ga)).clamp(0.0, 1.0) } else { 0.5 };
-        let (va, vb) = (pair[0].speed, pair[1].speed);
+        let (va, vb) = (pair[0].value, pair[1].value);
+        let (sa, sb) = (pair[0].speed, pair[1].speed);
         out.crossings.push(Crossing {
-            speed: va + s * (vb - va),
+            value: va + s * (vb - va),
+            speed: sa + s * (sb - sa),
             between: (va.min(vb), va.max(vb)),
             kind,
-            destabilising_with_speed: (nb > na) == (vb >= va),
+            destabilising_with_increase: (nb > na) == (vb >= va),
             branch: pair[0].branch,
         });
     }

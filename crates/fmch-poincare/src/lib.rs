@@ -23,7 +23,8 @@
 //! * [`fixed_point`]: damped Newton in the family (speed prescribed) and
 //!   isolated formulations, multipliers, probes of failed solves.
 //! * [`search`]: the thorough multi-start gait search used by every command.
-//! * [`continuation`]: following the gait family in speed, with detection of
+//! * [`continuation`]: following the gait family in speed or in a model
+//!   parameter at a fixed speed, passing folds, with detection of
 //!   multipliers leaving the unit circle.
 //! * [`linalg`]: the faer calls (LU, QR least squares, eigenvalues).
 //! * [`types`]: options and results.
@@ -46,7 +47,8 @@ pub mod types;
 pub mod variational;
 
 pub use continuation::{
-    Continuation, ContinuationOptions, ContinuationPoint, Crossing, CrossingKind, continue_in_speed,
+    Continuation, ContinuationOptions, ContinuationPoint, Crossing, CrossingKind, Fold, Parameter, continue_along,
+    continue_in_parameter, continue_in_speed,
 };
 pub use fixed_point::{Multipliers, Seed, Solver, find_fixed_point, floquet_multipliers, has_gait_family, newton};
 pub use map::StepMap;

@@ -1,8 +1,11 @@
-//! Pseudo-arclength continuation of the gait family: folds passed, tangents
-//! and agreement with the fixed-point solver.
+//! Pseudo-arclength continuation of the gait family in speed and in model
+//! parameters: folds passed, tangents, agreement with the fixed-point
+//! solver, and refused inputs.
 
-use fmch_model::Params;
-use fmch_poincare::continuation::{Continuation, ContinuationOptions, continue_in_speed};
+use fmch_model::{HipKind, Params};
+use fmch_poincare::continuation::{
+    Continuation, ContinuationOptions, Parameter, continue_along, continue_in_parameter, continue_in_speed,
+};
 use fmch_poincare::{FixedPointOptions, NewtonStatus, Seed, StepMap, find_fixed_point};
 
 /// `max |P(z) - z|` by a fresh step map at the solver's tolerances (an
@@ -167,4 +170,193 @@ fn points_away_from_folds_agree_with_the_fixed_point_solver() {
     assert_eq!(c.points[0].speed, 0.85);
     assert_eq!(c.points.last().unwrap().speed, 1.12);
     assert!(c.folds.is_empty());
+}
+
+/// [`run`] for a model parameter: every point at the fixed speed, its
+/// parameters those of the point.
+fn run_in(params: &Params, name: &str, speed: f64, to: &[f64]) -> Continuation {
+    let c = continue_in_parameter(params, name, speed, to, &ContinuationOptions::default()).unwrap();
+    assert_eq!(c.parameter, name);
+    assert!(!c.points.is_empty(), "{:?}", c.ends);
+    for p in &c.points {
+        assert_eq!(p.fixed_point.status, NewtonStatus::Converged);
+        assert_eq!((p.speed, p.fixed_point.z.vx), (speed, speed));
+        let n: f64 = p.tangent.iter().map(|x| x * x).sum::<f64>().sqrt();
+        assert!((n - 1.0).abs() < 1e-12, "tangent not unit: {n}");
+    }
+    c
+}
+
+/// `params` with the parameter `name` set to `v`.
+fn with(params: &Params, name: &str, v: f64) -> Params {
+    let mut p = *params;
+    assert!(p.set(name, v));
+    p
+}
+
+/// Each point of `c` must be the gait that `find_fixed_point` finds from
+/// the paper's initial condition at its parameters and speed (a different
+/// solver, seed and step map), or, where that seed leads to another gait
+/// (several coexist), one of the gaits of the full gait search there; to
+/// 1e-8 in the state, its multipliers the same to 1e-6, and a fixed point
+/// (< 1e-9) by a fresh step map there. Returns how many points needed the
+/// search.
+fn check_against_solves(params: &Params, c: &Continuation) -> usize {
+    let name = c.parameter.as_str();
+    let mut opts = FixedPointOptions { seed_steps: 30, ..Default::default() };
+    opts.mode = fmch_poincare::FixedPointMode::Family;
+    let dist = |a: &fmch_poincare::FixedPoint, z: &[f64; 5]| {
+        (0..5).map(|i| (a.z.to_array()[i] - z[i]).abs()).fold(0.0, f64::max)
+    };
+    let mut searched = 0;
+    for p in &c.points {
+        let at = with(params, name, p.value);
+        let z = p.fixed_point.z.to_array();
+        assert!(residual(&at, &z) < 1e-9, "{name} = {}: not a fixed point", p.value);
+        let mut fp = find_fixed_point(&at, p.speed, &Seed::Paper, &opts).unwrap();
+        if fp.status != NewtonStatus::Converged || dist(&fp, &z) > 1e-3 {
+            searched += 1;
+            let sopts = fmch_poincare::SearchOptions { fixed_point: opts, ..Default::default() };
+            let found = fmch_poincare::search_gaits(&at, p.speed, &[], &sopts).unwrap();
+            let near = found.gaits.iter().min_by(|a, b| dist(&a.fixed_point, &z).total_cmp(&dist(&b.fixed_point, &z)));
+            fp = near.unwrap_or_else(|| panic!("{name} = {}: no gait found", p.value)).fixed_point;
+        }
+        assert_eq!(fp.status, NewtonStatus::Converged, "{name} = {}", p.value);
+        let d = dist(&fp, &z);
+        assert!(d < 1e-8, "{name} = {}: |dz| = {d:e}", p.value);
+        for (a, b) in fp.multipliers.iter().zip(&p.fixed_point.multipliers) {
+            assert!((a.re - b.re).abs() < 1e-6 && (a.im - b.im).abs() < 1e-6, "{name} = {}: {a:?} {b:?}", p.value);
+        }
+        assert!((fp.max_nontrivial - p.fixed_point.max_nontrivial).abs() < 1e-6);
+        assert_eq!(fp.stable, p.fixed_point.stable);
+        // The trivial multiplier is the one along the family in speed.
+        assert!((p.fixed_point.trivial_multiplier.unwrap().re - 1.0).abs() < 1e-6);
+    }
+    searched
+}
+
+#[test]
+fn continuation_in_c_agrees_with_independent_solves() {
+    // The branch in c at 1 m/s, Table II otherwise.
+    let params = Params::default();
+    let c = run_in(&params, "c", 1.0, &[0.1, 0.5]);
+    assert!(c.folds.is_empty(), "{:?}", c.folds);
+    // Both ends reached exactly, by increasing c.
+    assert_eq!(c.points[0].value, 0.1);
+    assert_eq!(c.points.last().unwrap().value, 0.5);
+    assert!(c.points.windows(2).all(|w| w[1].value > w[0].value));
+    assert!(c.points.len() >= 8, "{}", c.points.len());
+    // The paper's seed finds every one of these gaits.
+    assert_eq!(check_against_solves(&params, &c), 0);
+    let mut opts = FixedPointOptions { seed_steps: 30, ..Default::default() };
+    opts.mode = fmch_poincare::FixedPointMode::Family;
+    // The tangent (which holds dP/dc by central differences) against the
+    // central difference of two independent solves at c = 0.26 -+ 1e-3:
+    // w = (y_h, y', phi, phi', c / s) with the scale s = 1 m for c.
+    assert_eq!(Parameter::parse("c").unwrap().scale(&params), 1.0);
+    let start = c.points.iter().find(|p| p.value == 0.26).unwrap();
+    let solve = |v: f64| find_fixed_point(&with(&params, "c", v), 1.0, &Seed::Paper, &opts).unwrap().z.to_array();
+    let (zp, zm) = (solve(0.261), solve(0.259));
+    let mut d: Vec<f64> = (0..5).map(|i| zp[i] - zm[i]).collect();
+    d[1] = 0.002;
+    let n = d.iter().map(|x| x * x).sum::<f64>().sqrt();
+    let err = (0..5).map(|i| (d[i] / n - start.tangent[i]).abs()).fold(0.0, f64::max);
+    eprintln!("tangent at c = 0.26 against differences of solves: {err:.1e}");
+    assert!(err < 1e-6, "tangent {:?} against differences {d:?}: {err:e}", start.tangent);
+}
+
+#[test]
+fn continuation_in_k_hip_with_the_linear_hip_agrees_with_independent_solves() {
+    // A parameter whose scale is not 1: k_hip enters w over s = 1024 N m/rad
+    // (the power of two nearest m g l0 = 784.8); the ends must still be
+    // reached exactly and every point be the independently solved gait.
+    let params = Params { hip: HipKind::Linear, ..Params::default() };
+    assert_eq!(Parameter::parse("k_hip").unwrap().scale(&params), 1024.0);
+    let c = run_in(&params, "k_hip", 0.8, &[100.0, 300.0]);
+    assert_eq!((c.points[0].value, c.points.last().unwrap().value), (100.0, 300.0), "{:?}", c.ends);
+    assert!(c.points.windows(2).all(|w| w[1].value > w[0].value));
+    assert!(c.points.len() >= 5, "{}", c.points.len());
+    let searched = check_against_solves(&params, &c);
+    eprintln!("{searched} of {} points needed the gait search", c.points.len());
+}
+
+#[test]
+fn a_fold_in_mu_is_the_fold_in_speed_of_the_family_at_that_mu() {
+    // Exploring mu at 1 m/s (Table II otherwise): the branch turns back
+    // in mu near 0.366 where a multiplier passes +1, and ends soon after
+    // (the swing foot below ground). A fold in a parameter at speed v0 is
+    // where (DP - I)[:, u] is singular, i.e. where the family in speed at
+    // that parameter value has its fold at v0: the speed continuation at
+    // the located mu (independent of this one) must turn back at 1 m/s.
+    let params = Params::default();
+    let c = run_in(&params, "mu", 1.0, &[0.3, 0.45]);
+    assert_eq!(c.folds.len(), 1, "{:?} {:?}", c.folds, c.ends);
+    let f = c.folds[0];
+    let at = with(&params, "mu", f.value);
+    assert!(f.refined && f.residual < 1e-9 && f.tangent_value < 1e-8, "{f:?}");
+    assert!(residual(&at, &f.z.to_array()) < 1e-9);
+    assert_eq!(f.speed, 1.0);
+    // mu is largest at the fold: every point lies below it, some on the
+    // branch after it.
+    let max = c.points.iter().map(|p| p.value).fold(f64::NEG_INFINITY, f64::max);
+    assert!(f.value >= max - 1e-12 && f.value < 0.45, "fold at mu = {}, a point at {max}", f.value);
+    assert!(c.points.iter().any(|p| p.branch == 1 && p.value < f.value), "{:?}", c.ends);
+    for p in c.points.iter().filter(|p| p.branch == 1) {
+        assert!(residual(&with(&params, "mu", p.value), &p.fixed_point.z.to_array()) < 1e-9);
+        assert!(p.tangent[1] < 0.0);
+    }
+    // A multiplier leaves the unit circle through +1 at the fold.
+    assert!(
+        c.crossings.iter().any(|x| x.kind == fmch_poincare::CrossingKind::PlusOne && (x.value - f.value).abs() < 1e-3),
+        "{:?}",
+        c.crossings
+    );
+    // The family in speed at that mu: no gait just below 1 m/s, so start
+    // above it and go down.
+    let s = run(&at, 1.02, &[0.9], &ContinuationOptions::default());
+    assert_eq!(s.folds.len(), 1, "{:?} {:?}", s.folds, s.ends);
+    let g = s.folds[0];
+    eprintln!("fold in mu at 1 m/s: mu = {}; the speed fold there: {} m/s, |dz| = {:.1e}", f.value, g.speed, {
+        (0..5).map(|i| (g.z.to_array()[i] - f.z.to_array()[i]).abs()).fold(0.0, f64::max)
+    });
+    assert!((g.speed - 1.0).abs() < 1e-6, "the speed fold at mu = {} is at {} m/s", f.value, g.speed);
+    let dz = (0..5).map(|i| (g.z.to_array()[i] - f.z.to_array()[i]).abs()).fold(0.0, f64::max);
+    assert!(dz < 1e-5, "fold states differ by {dz:e}");
+}
+
+#[test]
+fn bad_parameters_and_targets_are_refused_naming_the_field() {
+    let params = Params::default();
+    let opts = ContinuationOptions::default();
+    // Unknown names: the error lists the allowed ones.
+    let e = Parameter::parse("stiffness").unwrap_err();
+    assert_eq!(e.field, "parameter");
+    assert!(e.expected.contains("speed") && e.expected.contains("k_hip") && e.expected.contains("alpha0"), "{e}");
+    let e = continue_along(&params, Parameter::Model("nope"), 1.0, None, &[0.3], &opts).unwrap_err();
+    assert_eq!(e.field, "parameter");
+    assert_eq!(continue_in_parameter(&params, "nope", 1.0, &[0.3], &opts).unwrap_err().field, "parameter");
+    // psi0 (and gamma for the VPP) leave the family as soon as they move.
+    let e = continue_in_parameter(&params, "psi0", 1.0, &[0.05], &opts).unwrap_err();
+    assert_eq!(e.field, "psi0");
+    assert!(e.expected.contains("family"), "{e}");
+    let vpp = Params { hip: HipKind::Vpp, ..params };
+    assert_eq!(continue_in_parameter(&vpp, "gamma", 1.0, &[0.05], &opts).unwrap_err().field, "gamma");
+    // A parameter the controller does not use.
+    let e = continue_in_parameter(&params, "k_hip", 1.0, &[150.0], &opts).unwrap_err();
+    assert_eq!(e.field, "k_hip");
+    assert!(e.expected.contains("fmch"), "{e}");
+    // The family itself needs psi0 = 0 whatever the parameter.
+    let tilted = Params { psi0: 0.02, ..params };
+    assert_eq!(continue_in_parameter(&tilted, "c", 1.0, &[0.3], &opts).unwrap_err().field, "psi0");
+    // Targets outside the parameter's range, and a bad fixed speed.
+    for (name, t) in [("mu", 1.5), ("c", 1.2), ("k_n", -1.0), ("c", f64::NAN)] {
+        let e = continue_in_parameter(&params, name, 1.0, &[t], &opts).unwrap_err();
+        assert_eq!(e.field, name, "{e}");
+        assert!(e.value == t || t.is_nan(), "{e}");
+    }
+    let e = continue_in_parameter(&params, "r_h", 1.0, &[1.5], &opts).unwrap_err();
+    assert_eq!(e.field, "r_h");
+    assert_eq!(continue_in_parameter(&params, "c", -1.0, &[0.3], &opts).unwrap_err().field, "speed");
+    // For the speed, out-of-range targets are still `to`.
+    assert_eq!(continue_in_speed(&params, 1.0, &[25.0], &opts).unwrap_err().field, "to");
 }
