@@ -283,19 +283,6 @@ impl Parameter {
     }
 }
 
-impl Serialize for Parameter {
-    fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
-        s.serialize_str(self.name())
-    }
-}
-
-impl<'de> Deserialize<'de> for Parameter {
-    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
-        let name = String::deserialize(d)?;
-        Parameter::parse(&name).map_err(|e| serde::de::Error::custom(e.expected))
-    }
-}
-
 /// Options of [`continue_in_speed`] and [`continue_along`].
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
