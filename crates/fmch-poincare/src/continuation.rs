@@ -94,14 +94,14 @@
 //! depend on it.
 
 use crate::fixed_point::{
-    LINE_SEARCH_HALVINGS, Seed, family_tangent, find_fixed_point, floquet_multipliers, has_gait_family, max_abs,
-    multipliers_along, residual, validate_speed,
+    LINE_SEARCH_HALVINGS, Seed, descriptors, family_tangent, find_fixed_point, floquet_multipliers, has_gait_family,
+    max_abs, multipliers_along, residual, validate_speed,
 };
 use crate::linalg::solve_least_squares;
 use crate::map::StepMap;
 use crate::search::{SearchOptions, SeedSource, search_gaits};
 use crate::types::*;
-use fmch_model::{HipKind, LegKind, NoObserver, PARAM_NAMES, ParamError, Params, SectionState, StepFailure, walk};
+use fmch_model::{HipKind, LegKind, PARAM_NAMES, ParamError, Params, SectionState, StepFailure};
 use serde::{Deserialize, Serialize};
 
 /// What a continuation follows the gaits in.
@@ -751,6 +751,7 @@ impl Ctx<'_> {
             .or_else(|| family().and_then(|f| multipliers_along(&dp, &z_of(&f))))
             .ok_or("eigen-decomposition of DP failed")?;
         let z = SectionState::from_array(self.axis.z_of(&c.w));
+        let (metrics, metrics_failure) = descriptors(&self.axis.params_of(&c.w), &self.fopts.sim, &z);
         let mut fp = FixedPoint {
             status: NewtonStatus::Converged,
             formulation: Formulation::Family,
@@ -758,9 +759,8 @@ impl Ctx<'_> {
             residuals: c.r,
             residual: max_abs(&c.r),
             iterations: c.iterations,
-            metrics: walk(&self.axis.params_of(&c.w), &self.fopts.sim, &z, 1, &mut NoObserver)
-                .ok()
-                .and_then(|w| w.steps.first().map(|s| s.metrics)),
+            metrics,
+            metrics_failure,
             evidence: None,
             ..self.template
         };
