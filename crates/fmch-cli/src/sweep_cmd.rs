@@ -9,6 +9,8 @@ use fmch_sweep::{Plan, Progress, RunOptions, Shard, Spec, SweepError};
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 use std::io::IsTerminal;
 use std::path::PathBuf;
+use std::sync::Mutex;
+use std::time::{Duration, Instant};
 
 /// Arguments of `fmch sweep`.
 #[derive(Debug, Clone, Args)]
@@ -29,43 +31,132 @@ pub struct SweepArgs {
     /// when the spec changed)
     #[arg(long)]
     pub fresh: bool,
-    /// Validate the spec, print the plan and exit without computing
+    /// Validate the spec, print the plan, what the folder already holds and
+    /// a time estimate (from timing a few chunks, not written), and exit
     #[arg(long)]
     pub dry_run: bool,
+    /// When stderr is not a terminal (SLURM logs, nohup): print a progress
+    /// line (points done, rate, ETA) every this many seconds; 0 for none
+    #[arg(long, value_name = "S", default_value_t = 60)]
+    pub progress_every: u64,
 }
 
 fn parse_shard(s: &str) -> Result<Shard, String> {
     s.parse::<Shard>().map_err(|e| e.to_string())
 }
 
-/// An indicatif bar on stderr, hidden when stderr is not a terminal.
-struct Bar(ProgressBar);
+/// Progress on stderr: an indicatif bar on a terminal, else (SLURM logs,
+/// nohup) a plain line every `every` (points done, rate, ETA), plus a line
+/// at the start, at each stage and at the end.
+enum Bar {
+    Terminal(ProgressBar),
+    Log(Log),
+}
 
-impl Progress for Bar {
-    fn start(&self, total: u64, done: u64) {
-        self.0.set_length(total);
-        self.0.set_position(done);
-        self.0.reset_eta();
-    }
-    fn advance(&self, n: u64) {
-        self.0.inc(n);
-    }
-    fn finish(&self) {
-        self.0.finish_and_clear();
+struct Log {
+    name: String,
+    every: Option<Duration>,
+    state: Mutex<LogState>,
+}
+
+struct LogState {
+    start: Instant,
+    last: Instant,
+    total: u64,
+    done: u64,
+    resumed: u64,
+}
+
+impl Log {
+    fn line(&self, s: &LogState) -> String {
+        let elapsed = s.start.elapsed().as_secs_f64();
+        let computed = s.done - s.resumed;
+        let rate = computed as f64 / elapsed.max(1e-9);
+        let left = s.total.saturating_sub(s.done);
+        let eta = if computed > 0 { format!("{:.0} s", left as f64 / rate) } else { "unknown".into() };
+        format!(
+            "[fmch sweep {}] {}/{} points ({:.1}%), {:.0} points/s, elapsed {:.0} s, ETA {eta}",
+            self.name,
+            s.done,
+            s.total,
+            100.0 * s.done as f64 / s.total.max(1) as f64,
+            rate,
+            elapsed
+        )
     }
 }
 
-fn bar() -> Bar {
-    let pb = ProgressBar::with_draw_target(Some(0), ProgressDrawTarget::stderr());
-    if !std::io::stderr().is_terminal() {
-        pb.set_draw_target(ProgressDrawTarget::hidden());
+impl Progress for Bar {
+    fn start(&self, total: u64, done: u64) {
+        match self {
+            Bar::Terminal(pb) => {
+                pb.set_length(total);
+                pb.set_position(done);
+                pb.reset_eta();
+            }
+            Bar::Log(l) => {
+                if let Ok(mut s) = l.state.lock() {
+                    *s = LogState { start: Instant::now(), last: Instant::now(), total, done, resumed: done };
+                }
+                if l.every.is_some() {
+                    eprintln!("[fmch sweep {}] {total} points, {done} done by earlier runs", l.name);
+                }
+            }
+        }
     }
+    fn advance(&self, n: u64) {
+        match self {
+            Bar::Terminal(pb) => pb.inc(n),
+            Bar::Log(l) => {
+                let Some(every) = l.every else { return };
+                if let Ok(mut s) = l.state.lock() {
+                    s.done += n;
+                    if s.last.elapsed() >= every {
+                        s.last = Instant::now();
+                        eprintln!("{}", l.line(&s));
+                    }
+                }
+            }
+        }
+    }
+    fn stage(&self, what: &str) {
+        match self {
+            Bar::Terminal(pb) => pb.set_message(what.to_string()),
+            Bar::Log(l) => {
+                if l.every.is_some() {
+                    eprintln!("[fmch sweep {}] {what}", l.name);
+                }
+            }
+        }
+    }
+    fn finish(&self) {
+        match self {
+            Bar::Terminal(pb) => pb.finish_and_clear(),
+            Bar::Log(l) => {
+                if let (Some(_), Ok(s)) = (l.every, l.state.lock()) {
+                    eprintln!("{}", l.line(&s));
+                }
+            }
+        }
+    }
+}
+
+fn bar(name: &str, every: u64) -> Bar {
+    if !std::io::stderr().is_terminal() {
+        let now = Instant::now();
+        return Bar::Log(Log {
+            name: name.to_string(),
+            every: (every > 0).then(|| Duration::from_secs(every)),
+            state: Mutex::new(LogState { start: now, last: now, total: 0, done: 0, resumed: 0 }),
+        });
+    }
+    let pb = ProgressBar::with_draw_target(Some(0), ProgressDrawTarget::stderr());
     if let Ok(style) =
-        ProgressStyle::with_template("{bar:40} {pos}/{len} points  {per_sec}  elapsed {elapsed}  ETA {eta}")
+        ProgressStyle::with_template("{bar:40} {pos}/{len} points  {per_sec}  elapsed {elapsed}  ETA {eta}  {msg}")
     {
         pb.set_style(style);
     }
-    Bar(pb)
+    Bar::Terminal(pb)
 }
 
 /// Errors the user can fix exit with 2, the others with 1.
@@ -77,6 +168,17 @@ fn classify(e: SweepError) -> anyhow::Error {
     }
 }
 
+/// A duration for people: seconds, minutes or hours.
+fn human(s: f64) -> String {
+    if s < 120.0 {
+        format!("{s:.0} s")
+    } else if s < 7200.0 {
+        format!("{:.0} min", s / 60.0)
+    } else {
+        format!("{:.1} h", s / 3600.0)
+    }
+}
+
 /// Runs `fmch sweep`.
 pub fn run(args: SweepArgs) -> anyhow::Result<()> {
     let spec = Spec::from_file(&args.spec).map_err(|e| classify(e.into()))?;
@@ -84,6 +186,7 @@ pub fn run(args: SweepArgs) -> anyhow::Result<()> {
         return Err(user("--threads: expected an integer >= 1, found `0`"));
     }
     let shard = args.shard.unwrap_or_default();
+    let opts = RunOptions { out: args.out, threads: args.threads, shard, fresh: args.fresh };
     if args.dry_run {
         let plan = Plan::new(&spec);
         let axes: Vec<String> = spec.axes.iter().map(|a| format!("{} ({})", a.name, a.values.len())).collect();
@@ -103,10 +206,34 @@ pub fn run(args: SweepArgs) -> anyhow::Result<()> {
             shard,
             spec.hash_hex(),
         );
+        let d = fmch_sweep::dry_run(&spec, &opts, Duration::from_secs(3)).map_err(classify)?;
+        let folder = opts.out.join(&spec.name);
+        match &d.refused {
+            Some(why) => println!("folder {}: {why}", folder.display()),
+            None => println!(
+                "folder {}: {} of {} points done ({} of {} parts)",
+                folder.display(),
+                d.done_points,
+                d.points,
+                d.done_parts,
+                d.parts
+            ),
+        }
+        match d.estimate_seconds() {
+            Some(t) => println!(
+                "estimate: {} for the {} points left on {} threads (timed {} points in {:.2} s on one thread; \
+                 rough: point costs vary across a grid; the flood fill not included)",
+                human(t),
+                d.points - if d.refused.is_some() { 0 } else { d.done_points },
+                d.threads,
+                d.sampled_points,
+                d.sampled_seconds
+            ),
+            None => println!("estimate: nothing left to compute"),
+        }
         return Ok(());
     }
-    let opts = RunOptions { out: args.out, threads: args.threads, shard, fresh: args.fresh };
-    let progress = bar();
+    let progress = bar(&spec.name, args.progress_every);
     let summary = fmch_sweep::run(&spec, &opts, &progress).map_err(classify)?;
     println!("{summary}");
     Ok(())

@@ -152,9 +152,26 @@ fn options_and_dry_run() {
     assert!(String::from_utf8_lossy(&o.stderr).contains("--shard"));
     let o = sweep(&[s(&spec), "--out", s(&out), "--threads", "0"]);
     assert_eq!(o.status.code(), Some(2));
-    let o = sweep(&[s(&spec), "--dry-run"]);
+    let o = sweep(&[s(&spec), "--dry-run", "--out", s(&out)]);
     assert!(o.status.success());
-    assert!(String::from_utf8_lossy(&o.stdout).contains("2 points in 1 chunks and 1 parts"));
+    let text = String::from_utf8_lossy(&o.stdout);
+    assert!(text.contains("2 points in 1 chunks and 1 parts"), "{text}");
+    // What the folder holds and an estimate from timed points; nothing written.
+    assert!(text.contains("0 of 2 points done (0 of 1 parts)"), "{text}");
+    assert!(text.contains("estimate: ") && text.contains("timed 2 points"), "{text}");
+    assert!(!out.exists(), "--dry-run wrote {}", out.display());
+    // Progress on a non-terminal (stderr is a pipe here): a start line and
+    // a final line with the rate; none with --progress-every 0.
+    let o = sweep(&[s(&spec), "--out", s(&out)]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(err.contains("[fmch sweep small] 2 points, 0 done by earlier runs"), "{err}");
+    assert!(err.contains("[fmch sweep small] 2/2 points (100.0%)"), "{err}");
+    let o = sweep(&[s(&spec), "--dry-run", "--out", s(&out)]);
+    let text = String::from_utf8_lossy(&o.stdout);
+    assert!(text.contains("2 of 2 points done (1 of 1 parts)") && text.contains("nothing left"), "{text}");
+    let o = sweep(&[s(&spec), "--out", s(&out), "--progress-every", "0"]);
+    assert!(o.status.success() && !String::from_utf8_lossy(&o.stderr).contains("[fmch sweep"));
+    std::fs::remove_dir_all(&out).unwrap();
     // An output folder that cannot be created: exit 2, a message naming it.
     std::fs::write(base.join("file"), b"x").unwrap();
     let o = sweep(&[s(&spec), "--out", s(&base.join("file"))]);

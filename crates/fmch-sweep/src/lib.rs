@@ -60,6 +60,6 @@ pub use analysis::Counts;
 pub use error::{SpecError, SweepError};
 pub use output::{Manifest, Shard, TOOL_VERSION};
 pub use plan::{Plan, Point};
-pub use run::{NoProgress, Progress, RunOptions, Summary, run};
+pub use run::{DryRun, NoProgress, Progress, RunOptions, Summary, dry_run, run};
 pub use sample::SampleMethod;
 pub use spec::{Analysis, Axis, Branches, Layout, Sample, Spec};

@@ -41,6 +41,9 @@ pub trait Progress: Sync {
     fn start(&self, _total: u64, _done: u64) {}
     /// `n` more points are done.
     fn advance(&self, _n: u64) {}
+    /// A stage that does not advance the point count begins (e.g. the
+    /// flood fill); `what` says which.
+    fn stage(&self, _what: &str) {}
     /// The run ends (successfully or not).
     fn finish(&self) {}
 }
@@ -170,12 +173,10 @@ fn run_part(plan: &Plan<'_>, dir: &Path, p: u64, progress: &dyn Progress) -> Res
     Ok(PartRecord { part: p, file, counts })
 }
 
-/// Checks the folder against the spec and returns the parts already done.
-fn prepare(plan: &Plan<'_>, dir: &Path, opts: &RunOptions) -> Result<BTreeMap<u64, PartRecord>, SweepError> {
+/// Checks the folder against the spec (without writing anything) and
+/// returns the parts already done and the folder's file names.
+fn read_folder(plan: &Plan<'_>, dir: &Path) -> Result<(BTreeMap<u64, PartRecord>, Vec<String>), SweepError> {
     let spec = plan.spec();
-    if opts.fresh {
-        output::clear(dir)?;
-    }
     let names = output::list(dir)?;
     let changed = |what, found: String, expected: String| SweepError::SpecChanged {
         folder: dir.to_path_buf(),
@@ -229,6 +230,17 @@ fn prepare(plan: &Plan<'_>, dir: &Path, opts: &RunOptions) -> Result<BTreeMap<u6
     if !has_copy && (has_parts || manifests > 0) {
         return Err(changed("spec", "results without _spec.toml".into(), format!("spec hash {}", spec.hash_hex())));
     }
+    Ok((done, names))
+}
+
+/// Checks the folder against the spec and returns the parts already done.
+fn prepare(plan: &Plan<'_>, dir: &Path, opts: &RunOptions) -> Result<BTreeMap<u64, PartRecord>, SweepError> {
+    let spec = plan.spec();
+    if opts.fresh {
+        output::clear(dir)?;
+    }
+    let (done, names) = read_folder(plan, dir)?;
+    let has_copy = names.iter().any(|n| n == SPEC_COPY);
     // Leftover temporary files of this shard's parts (and its manifest).
     let mut own_temps: HashSet<String> = (0..plan.n_parts())
         .filter(|p| opts.shard.owns(*p))
@@ -258,6 +270,85 @@ fn prepare(plan: &Plan<'_>, dir: &Path, opts: &RunOptions) -> Result<BTreeMap<u6
         output::write_bytes_atomic(dir, output::SCHEMA_FILE, text.as_bytes())?;
     }
     Ok(done)
+}
+
+/// What `fmch sweep --dry-run` reports about a shard: how much is done and
+/// a rough time estimate. Nothing is written.
+#[derive(Debug, Clone, PartialEq)]
+pub struct DryRun {
+    /// Points of this shard.
+    pub points: u64,
+    /// Parts of this shard.
+    pub parts: u64,
+    /// Of them, finished by earlier runs (listed in a manifest, file present).
+    pub done_parts: u64,
+    /// Points in those parts.
+    pub done_points: u64,
+    /// Why the folder cannot be resumed with this spec (it holds another
+    /// spec, tool version or table format; the run would refuse it unless
+    /// `--fresh`), else `None`.
+    pub refused: Option<String>,
+    /// Points computed (and thrown away) to time the analysis.
+    pub sampled_points: u64,
+    /// Their wall time on one thread, s.
+    pub sampled_seconds: f64,
+    /// Threads the estimate assumes.
+    pub threads: usize,
+}
+
+impl DryRun {
+    /// Estimated wall time of the remaining points, s: the sampled cost per
+    /// point times the points left, over the threads (the flood fill not
+    /// included). `None` when nothing was sampled.
+    pub fn estimate_seconds(&self) -> Option<f64> {
+        let left = self.points - if self.refused.is_some() { 0 } else { self.done_points };
+        (self.sampled_points > 0)
+            .then(|| self.sampled_seconds / self.sampled_points as f64 * left as f64 / self.threads.max(1) as f64)
+    }
+}
+
+/// `--dry-run`: reads the folder (if any) without writing, and times the
+/// analysis on up to 8 chunks spread evenly over the shard's remaining parts
+/// (at most about `budget` of computing, one thread), to estimate the run.
+pub fn dry_run(spec: &Spec, opts: &RunOptions, budget: Duration) -> Result<DryRun, SweepError> {
+    let plan = Plan::new(spec);
+    let dir = opts.out.join(&spec.name);
+    let mine: Vec<u64> = (0..plan.n_parts()).filter(|p| opts.shard.owns(*p)).collect();
+    let (done, refused) = if dir.is_dir() && !opts.fresh {
+        match read_folder(&plan, &dir) {
+            Ok((d, _)) => (d, None),
+            Err(e @ SweepError::SpecChanged { .. }) => (BTreeMap::new(), Some(e.to_string())),
+            Err(e) => return Err(e),
+        }
+    } else {
+        (BTreeMap::new(), None)
+    };
+    let done_parts: Vec<u64> = mine.iter().copied().filter(|p| done.contains_key(p)).collect();
+    let todo: Vec<u64> = mine.iter().copied().filter(|p| !done.contains_key(p)).collect();
+    let chunks: Vec<u64> = todo.iter().flat_map(|&p| plan.part_chunks(p)).collect();
+    let n_sample = chunks.len().min(8);
+    let started = Instant::now();
+    let mut sampled = 0;
+    for k in 0..n_sample {
+        if k > 0 && started.elapsed() > budget {
+            break;
+        }
+        let c = chunks[k * chunks.len() / n_sample];
+        let mut table = TableBuilder::new(analysis::columns(&spec.analysis));
+        let mut counts = Counts::default();
+        analysis::run_chunk(&plan, c, &mut table, &mut counts, &|| {});
+        sampled += counts.points;
+    }
+    Ok(DryRun {
+        points: mine.iter().map(|&p| plan.part_len(p)).sum(),
+        parts: mine.len() as u64,
+        done_parts: done_parts.len() as u64,
+        done_points: done_parts.iter().map(|&p| plan.part_len(p)).sum(),
+        refused,
+        sampled_points: sampled,
+        sampled_seconds: started.elapsed().as_secs_f64(),
+        threads: opts.threads.unwrap_or_else(rayon::current_num_threads),
+    })
 }
 
 /// Runs (or resumes) a sweep.
@@ -319,6 +410,9 @@ pub fn run(spec: &Spec, opts: &RunOptions, progress: &dyn Progress) -> Result<Su
         let complete = m.parts.len() as u64 == plan.n_parts();
         let mut filled = false;
         if shard.count == 1 && m.flood.is_none() && complete {
+            if matches!(spec.analysis, Analysis::FixedPoints { flood: true, .. }) {
+                progress.stage("flood fill: retrying points without a gait from their grid neighbours' gaits");
+            }
             let meta = |p: u64| part_metadata(&plan, p);
             if crate::flood::flood_fill(&plan, &dir, &mut m, &meta)?.is_some() {
                 m.write(&dir, &manifest_name)?;
