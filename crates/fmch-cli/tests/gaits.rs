@@ -66,13 +66,15 @@ fn fixed_point_flags_set_the_controller_and_speed() {
     assert_eq!(v["options"]["fixed_point"]["sim"]["integrator"]["atol"], 1e-10, "the solver's default");
     assert_eq!(v["tool_version"], env!("CARGO_PKG_VERSION"));
     // A rest angle breaks the family: the isolated formulation, and no
-    // fake gait (either converged for real, or the evidence is given).
+    // fake gait: none exists that the search finds (crates/fmch-poincare
+    // tests/gaits.rs, broken symmetry), so the status says so, with the
+    // drifting walk as evidence (MODEL.md: the speed drifts down).
     let v = json(&dir.0, &["fixed-point", "--json", "--psi0", "-0.02"]);
     assert_eq!(v["formulation"], "isolated");
-    if v["status"] != "converged" {
-        assert!(v["evidence"]["steps_survived"].as_u64().unwrap() > 0, "{v}");
-        assert!(v["evidence"]["speed_drift_per_step"].as_f64().unwrap() < 0.0, "{v}");
-    }
+    assert_eq!(v["status"], "exhausted", "{v}");
+    assert_eq!(v["n_gaits"], 0);
+    assert!(v["evidence"]["steps_survived"].as_u64().unwrap() > 0, "{v}");
+    assert!(v["evidence"]["speed_drift_per_step"].as_f64().unwrap() < 0.0, "{v}");
     // Bad input: exit code 2 naming the field.
     let o = fmch(&dir.0, &["fixed-point", "--c", "1.5"]);
     assert_eq!(o.status.code(), Some(2));

@@ -73,22 +73,32 @@ fn killed_run_resumes_to_the_same_table() {
     let reference = part_files(&full.join("killme"));
     assert_eq!(reference.len(), 24);
 
-    // Start again elsewhere, kill (SIGKILL) once a few parts exist.
-    let mut child = Command::new(FMCH)
-        .args(["sweep", s(&spec), "--out", s(&killed), "--threads", "1"])
-        .stdout(Stdio::null())
-        .stderr(Stdio::null())
-        .spawn()
-        .unwrap();
+    // Start again elsewhere, kill (SIGKILL) once a few parts exist; a run
+    // that finished before the kill landed is tried again (up to 5 times),
+    // so that the resume below is always exercised.
     let dir = killed.join("killme");
-    let t0 = Instant::now();
-    while part_files(&dir).len() < 3 && t0.elapsed() < Duration::from_secs(60) {
-        std::thread::sleep(Duration::from_millis(5));
+    let mut before = 0;
+    for _attempt in 0..5 {
+        let _ = std::fs::remove_dir_all(&killed);
+        let mut child = Command::new(FMCH)
+            .args(["sweep", s(&spec), "--out", s(&killed), "--threads", "1"])
+            .stdout(Stdio::null())
+            .stderr(Stdio::null())
+            .spawn()
+            .unwrap();
+        let t0 = Instant::now();
+        while part_files(&dir).len() < 3 && t0.elapsed() < Duration::from_secs(60) {
+            std::thread::sleep(Duration::from_millis(1));
+        }
+        child.kill().unwrap();
+        child.wait().unwrap();
+        before = part_files(&dir).len();
+        assert!(before >= 3, "no part files after 60 s");
+        if before < 24 {
+            break;
+        }
     }
-    child.kill().unwrap();
-    child.wait().unwrap();
-    let before = part_files(&dir).len();
-    assert!(before >= 3, "no part files after 60 s");
+    assert!(before < 24, "the run finished before every kill: the resume was not exercised");
     // Whatever was written before the kill is complete and final.
     for (name, bytes) in part_files(&dir) {
         assert_eq!(&bytes, &reference[&name], "{name} differs from the uninterrupted run");
@@ -97,11 +107,16 @@ fn killed_run_resumes_to_the_same_table() {
     let o = sweep(&[s(&spec), "--out", s(&killed), "--threads", "2"]);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let summary = String::from_utf8_lossy(&o.stdout);
-    if before < 24 {
-        assert!(!summary.contains(" 0 resumed"), "{summary}");
-    } else {
-        eprintln!("note: the first run finished before it was killed; resume not exercised");
-    }
+    // Parts written before the kill are resumed (4 points each), except
+    // possibly the last one, killed between its rename and the manifest's
+    // update: it is recomputed, with the same bytes.
+    let resumed: usize = summary
+        .split(" resumed")
+        .next()
+        .and_then(|h| h.rsplit(' ').next())
+        .and_then(|n| n.parse().ok())
+        .unwrap_or_else(|| panic!("{summary}"));
+    assert!(resumed > 0 && resumed >= 4 * (before - 1) && resumed <= 4 * before, "{before} parts: {summary}");
     assert!(part_files(&dir) == reference, "resumed table differs from the uninterrupted run");
     let leftovers: Vec<String> = std::fs::read_dir(&dir)
         .unwrap()

@@ -856,3 +856,56 @@ pub fn walk<W: WalkObserver>(
     }
     Ok(out)
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::params::Params;
+
+    /// `events`, `event(k)` and `rhs_and_events` are three codings of the
+    /// same guards (the last two are the integrator's fast paths), and
+    /// `rhs_and_events` also codes `rhs`: they must agree to rounding at any
+    /// state of any phase, for every controller.
+    #[test]
+    fn the_three_event_codings_and_the_field_agree() {
+        let limits = Limits::default();
+        for hip in crate::HipKind::ALL {
+            let params = Params { hip, k_hip: 150.0, ..Params::default() };
+            let model = Model::new(&params);
+            for phase in [Phase::SingleSupportA, Phase::DoubleSupport, Phase::SingleSupportB] {
+                let p = PhaseProblem { model: &model, limits: &limits, phase, foot_a: 0.0, foot_b: 0.55 };
+                for k in 0..40 {
+                    // States around the paper's mid-stance state, hip from
+                    // behind foot A to beyond foot B.
+                    let s = k as f64 / 39.0;
+                    let z = SectionState {
+                        y_h: 0.93 + 0.06 * s,
+                        vx: 0.8 + 0.4 * s,
+                        vy: 0.05 * (7.0 * s).sin(),
+                        phi: FRAC_PI_2 + 0.1 * (5.0 * s).cos(),
+                        dphi: 0.3 * (3.0 * s).sin(),
+                    };
+                    let q = z.to_q(params.r_h, -0.2 + 0.9 * s);
+                    let all = p.events(0.0, &q);
+                    let (f, fused) = p.rhs_and_events(0.0, &q);
+                    let plain = p.rhs(0.0, &q);
+                    let close = |a: f64, b: f64| (a - b).abs() <= 1e-12 * (1.0 + a.abs().max(b.abs()));
+                    for i in 0..6 {
+                        assert!(close(f[i], plain[i]), "{hip:?} {phase:?} rhs[{i}]: {} vs {}", f[i], plain[i]);
+                    }
+                    for j in 0..5 {
+                        let one = p.event(j, 0.0, &q);
+                        assert!(all[j].is_finite(), "{hip:?} {phase:?} event {j} not finite");
+                        assert!(close(all[j], one), "{hip:?} {phase:?} event {j}: events {} event(k) {one}", all[j]);
+                        assert!(
+                            close(all[j], fused[j]),
+                            "{hip:?} {phase:?} event {j}: events {} fused {}",
+                            all[j],
+                            fused[j]
+                        );
+                    }
+                }
+            }
+        }
+    }
+}

@@ -72,11 +72,56 @@ fn trivial_multiplier_is_one_on_family_gaits() {
     }
 }
 
+/// The README's "FMCH against a linear hip spring" table: rows `(speed,
+/// controller, max nontrivial |lambda|, stable, step length, peak |total hip
+/// torque|, positive hip work)`, parsed from the README itself so that the
+/// published numbers are re-measured by every test run.
+fn readme_comparison_rows() -> Vec<(f64, bool, f64, bool, f64, f64, f64)> {
+    let doc = include_str!("../../../README.md");
+    let start = doc.find("### FMCH against a linear hip spring").expect("README section");
+    let num = |cell: &str| -> f64 {
+        cell.split_whitespace().next().and_then(|t| t.parse().ok()).unwrap_or_else(|| panic!("{cell}"))
+    };
+    doc[start..]
+        .lines()
+        .skip_while(|l| !l.starts_with("| speed"))
+        .skip(2)
+        .take_while(|l| l.starts_with('|'))
+        .map(|l| {
+            let c: Vec<&str> = l.split('|').map(str::trim).collect();
+            (num(c[1]), c[2].starts_with("linear"), num(c[3]), c[4] == "yes", num(c[5]), num(c[6]), num(c[7]))
+        })
+        .collect()
+}
+
 #[test]
-fn fmch_and_linear_spring_both_walk_and_are_compared() {
-    // The comparison the paper motivates: FMCH against a linear hip spring of
-    // similar stiffness (k_hip = 150 N m/rad ~ c m g / 1.4) at 0.8 and 1.0 m/s.
-    let mut rows = vec![];
+fn fmch_against_a_linear_spring_as_the_readme_states() {
+    // The comparison the paper motivates: FMCH (Table II) against a linear
+    // hip spring k_hip = 150 N m/rad at 0.8 and 1.0 m/s. Expected values:
+    // the README's table (as printed to its precision); the verdicts are
+    // the paper's (FMCH stable at these speeds) and the README's (the linear
+    // spring has the smaller multipliers, at about three times the torque).
+    let rows = readme_comparison_rows();
+    assert_eq!(rows.len(), 4, "{rows:?}");
+    for (v, linear, lam, stable, length, torque, work) in rows {
+        let params = if linear {
+            Params { hip: HipKind::Linear, k_hip: 150.0, ..Default::default() }
+        } else {
+            Params::default()
+        };
+        let fp = find_fixed_point(&params, v, &Seed::Paper, &opts()).unwrap();
+        assert_eq!(fp.status, NewtonStatus::Converged, "{v} {linear}");
+        let m = fp.metrics.expect("descriptors");
+        let row = format!(
+            "{v} linear={linear}: {} {} {} {} {}",
+            fp.max_nontrivial, fp.stable, m.step_length, m.peak_torque_total, m.hip_work_positive
+        );
+        assert!((fp.max_nontrivial - lam).abs() <= 5e-5, "{row}");
+        assert_eq!(fp.stable, stable, "{row}");
+        assert!((m.step_length - length).abs() <= 5e-4, "{row}");
+        assert!((m.peak_torque_total - torque).abs() <= 0.05, "{row}");
+        assert!((m.hip_work_positive - work).abs() <= 0.005, "{row}");
+    }
     for v in [0.8, 1.0] {
         let f = find_fixed_point(&Params::default(), v, &Seed::Paper, &opts()).unwrap();
         let l = find_fixed_point(
@@ -86,17 +131,11 @@ fn fmch_and_linear_spring_both_walk_and_are_compared() {
             &opts(),
         )
         .unwrap();
-        assert!(f.stable && l.stable, "{v}: {} {}", f.max_nontrivial, l.max_nontrivial);
-        let more = if f.max_nontrivial < l.max_nontrivial { "fmch" } else { "linear" };
-        rows.push(format!(
-            "{v:.1} m/s | fmch {:.4} | linear {:.4} | more stable: {more}",
-            f.max_nontrivial, l.max_nontrivial
-        ));
+        assert!(f.stable && l.stable);
+        assert!(l.max_nontrivial < f.max_nontrivial, "{v}");
+        let (tf, tl) = (f.metrics.unwrap().peak_torque_total, l.metrics.unwrap().peak_torque_total);
+        assert!(tl > 2.5 * tf, "{v}: {tl} vs {tf}");
     }
-    for r in &rows {
-        println!("{r}");
-    }
-    assert_eq!(rows.len(), 2);
 }
 
 fn assert_jacobians_agree(params: &Params, z: &SectionState) {
@@ -136,18 +175,20 @@ fn variational_jacobian_matches_finite_differences_for_every_controller() {
 fn broken_symmetry_reports_drift_not_a_fake_gait() {
     // MODEL.md: psi0 != 0 breaks the symmetry; the speed drifts by about
     // 0.008 m/s per step for psi0 = -0.02 (slowing down) and no fixed point
-    // need exist. The result must say so with the evidence.
+    // need exist. None is found at 1 m/s by the full search either (`fmch
+    // fixed-point --psi0 -0.02 --grid-starts 10000`: exhausted, 64 seeds),
+    // so the solver must fail and say why with the evidence.
     let params = Params { psi0: -0.02, ..Default::default() };
     let fp = find_fixed_point(&params, 1.0, &Seed::Paper, &opts()).unwrap();
     assert_eq!(fp.formulation, Formulation::Isolated);
-    if fp.status != NewtonStatus::Converged {
-        let ev = fp.evidence.expect("evidence");
-        assert!(ev.steps_survived >= 10);
-        assert!(ev.speed_drift_per_step < -0.004 && ev.speed_drift_per_step > -0.012, "{ev:?}");
-    } else {
-        // A converged isolated gait must really be one.
-        assert!(fp.residual < 1e-9);
-    }
+    assert_ne!(fp.status, NewtonStatus::Converged, "{fp:?}");
+    assert!(!fp.stable);
+    let ev = fp.evidence.expect("evidence");
+    assert!(ev.steps_survived >= 10);
+    assert!(ev.speed_drift_per_step < -0.004 && ev.speed_drift_per_step > -0.012, "{ev:?}");
+    let s =
+        search_gaits(&params, 1.0, &[], &SearchOptions { grid_starts: 10_000, ..SearchOptions::default() }).unwrap();
+    assert!(s.gaits.is_empty() && s.outcome == SearchOutcome::Exhausted, "{}", s.describe_failure());
 }
 
 #[test]
@@ -216,10 +257,9 @@ mod properties {
             // accurate; keep 5 mm of swing-foot clearance at the section.
             let model = fmch_model::Model::new(&params);
             let clearance = model.swing_foot_height(&z.to_q(params.r_h, 0.0));
-            let mut map = tight_map(&params);
-            if clearance > 0.005 && map.eval(&z.to_array()).is_ok() {
-                assert_jacobians_agree(&params, &z);
-            }
+            prop_assume!(clearance > 0.005);
+            prop_assume!(tight_map(&params).eval(&z.to_array()).is_ok());
+            assert_jacobians_agree(&params, &z);
         }
     }
 }

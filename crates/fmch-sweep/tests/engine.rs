@@ -94,6 +94,19 @@ fn strs(b: &RecordBatch, name: &str) -> Vec<Option<String>> {
     a.iter().map(|v| v.map(str::to_string)).collect()
 }
 
+/// The column names of the README's table under `heading`.
+fn readme_columns(heading: &str) -> Vec<&'static str> {
+    let doc = include_str!("../../../README.md");
+    let start = doc.find(heading).expect("README heading");
+    doc[start..]
+        .lines()
+        .skip_while(|l| !l.starts_with("| column"))
+        .skip(2)
+        .take_while(|l| l.starts_with('|'))
+        .map(|l| l.split('`').nth(1).expect("a `name` cell"))
+        .collect()
+}
+
 #[test]
 fn shipped_specs_are_valid() {
     let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("../..");
@@ -312,10 +325,11 @@ max_iter = 5
     let (batches, _) = read(&out.join("fp/part-000000-000000.parquet"));
     let b = &batches[0];
     assert_eq!(b.num_rows(), 2);
-    let cols = fmch_sweep::table::fixed_point_columns();
+    // The file's columns are the ones the README documents, in its order
+    // (the table under "Columns: `fixed-points`").
     let schema = b.schema();
     let names: Vec<&str> = schema.fields().iter().map(|f| f.name().as_str()).collect();
-    assert_eq!(names, cols.iter().map(|c| c.name.as_str()).collect::<Vec<_>>());
+    assert_eq!(names, readme_columns("#### Columns: `fixed-points`"));
     for n in ["mult1_re", "mult5_im", "trivial_re", "max_nontrivial", "step_length", "hip_work_negative"] {
         assert!(names.contains(&n), "{n}");
     }
@@ -334,13 +348,13 @@ max_iter = 5
     }
     // The first point has no neighbour: its gait (if any) comes from the
     // walk, the drift or the seed grid; the search effort is recorded.
+    // The paper's Table II gait at 1 m/s exists (Sec. III-A) and is found.
     let seed0 = strs(b, "seed")[0].clone();
-    if status[0].as_deref() == Some("converged") {
-        assert!(matches!(seed0.as_deref(), Some("walk" | "drift" | "grid")), "{seed0:?}");
-        // The converged gait has the prescribed speed (family formulation).
-        assert_eq!(f64s(b, "vx")[0], 1.0);
-        assert!(f64s(b, "mult1_re")[0].is_finite());
-    }
+    assert_eq!(status[0].as_deref(), Some("converged"));
+    assert!(matches!(seed0.as_deref(), Some("walk" | "drift" | "grid")), "{seed0:?}");
+    // The converged gait has the prescribed speed (family formulation).
+    assert_eq!(f64s(b, "vx")[0], 1.0);
+    assert!(f64s(b, "mult1_re")[0].is_finite());
     // A point without a gait tried the whole seed grid (63 states); one with
     // a stable gait may stop early.
     for (i, st) in status.iter().enumerate() {
@@ -402,9 +416,35 @@ fn all_branches_reports_each_distinct_gait_of_a_point() {
     let status = strs(b, "status");
     assert!(rows.iter().all(|&r| status[r].as_deref() == Some("converged")));
     let (dphi, vx) = (f64s(b, "dphi"), f64s(b, "vx"));
-    let mut rates = [dphi[r0], dphi[r1]];
-    rates.sort_by(f64::total_cmp);
-    assert!((rates[0] - 0.61).abs() < 0.03 && (rates[1] - 0.83).abs() < 0.03, "{rates:?}");
+    // Independently: the pseudo-arclength continuation of this family from
+    // 1 m/s passes a fold above 1.2 m/s; on each of its two branches the
+    // state at 1.2 m/s (interpolated between the bracketing branch points)
+    // seeds Newton, and the two gaits so found are the sweep's two rows.
+    let p = Params { k_n: 10.0, mu: 0.2, c: 0.4, ..Params::default() };
+    let c = fmch_poincare::continuation::continue_in_speed(&p, 1.0, &[1.3], &Default::default()).unwrap();
+    assert_eq!(c.folds.len(), 1, "{:?}", c.ends);
+    assert!(c.folds[0].speed > 1.2 && c.folds[0].speed < 1.21, "{:?}", c.folds);
+    let mut found = vec![];
+    for branch in [0, 1] {
+        let pts: Vec<_> = c.points.iter().filter(|q| q.branch == branch).collect();
+        let pair = pts.windows(2).find(|w| (w[0].speed - 1.2) * (w[1].speed - 1.2) <= 0.0).expect("brackets 1.2 m/s");
+        let f = (1.2 - pair[0].speed) / (pair[1].speed - pair[0].speed);
+        let (za, zb) = (pair[0].fixed_point.z.to_array(), pair[1].fixed_point.z.to_array());
+        let mut z = SectionState::from_array(std::array::from_fn(|k| za[k] + f * (zb[k] - za[k])));
+        z.vx = 1.2;
+        let fp =
+            fmch_poincare::find_fixed_point(&p, 1.2, &fmch_poincare::Seed::Neighbour(z), &Default::default()).unwrap();
+        assert_eq!(fp.status, fmch_poincare::NewtonStatus::Converged, "branch {branch}");
+        found.push(fp.z);
+    }
+    assert!((found[0].dphi - found[1].dphi).abs() > 0.1, "two different gaits: {found:?}");
+    for z in &found {
+        let row = [r0, r1].into_iter().find(|&r| {
+            let zr = SectionState::NAMES.map(|n| f64s(b, n)[r]);
+            fmch_poincare::same_gait(&SectionState::from_array(zr), z)
+        });
+        assert!(row.is_some(), "the continuation's gait {z:?} is not a row: {:?}", [dphi[r0], dphi[r1]]);
+    }
     let speed = f64s(b, "speed");
     assert_eq!((vx[r0], vx[r1]), (speed[r0], speed[r0]));
     // The grid value is the decimal the spec implies (linspace 0.5..1.3 in
@@ -413,7 +453,6 @@ fn all_branches_reports_each_distinct_gait_of_a_point() {
     assert_eq!(i64s(b, "i_speed")[r0], 7);
     assert_eq!(i64s(b, "i_mu")[r0], -1, "mu is not an axis: null");
     // Each row is a gait: an independent evaluation of the step map.
-    let p = Params { k_n: 10.0, mu: 0.2, c: 0.4, ..Params::default() };
     for &r in &rows {
         let res = gait_residual(&p, b, r);
         assert!(res < 1e-9, "row {r}: {res}");
