@@ -36,53 +36,44 @@ pub struct CycleWindow {
     pub label: String,
 }
 
-/// Touchdowns as `(sample index, global leg 0 or 1)`: the first sample of
-/// each double support. In step `k` the leg touching down is leg
-/// `(k + 1) % 2` (leg A of step `k` is `k % 2`).
-fn touchdowns(points: &[TrajectoryPoint]) -> Vec<(usize, usize)> {
-    let mut out = Vec::new();
-    for (i, p) in points.iter().enumerate() {
-        let starts = p.phase == Phase::DoubleSupport
-            && (i == 0 || points[i - 1].phase != Phase::DoubleSupport || points[i - 1].step != p.step);
-        if starts {
-            out.push((i, (p.step + 1) % 2));
-        }
-    }
-    out
+/// Touchdowns as `(time, global leg 0 or 1)`, from the events the model
+/// returns with each completed step. In step `k` the leg touching down is
+/// leg `(k + 1) % 2` (leg A of step `k` is `k % 2`).
+fn touchdowns(w: &Walk) -> Vec<(f64, usize)> {
+    w.steps.iter().map(|r| (r.t_start + r.step.events.t_td, (r.index + 1) % 2)).collect()
 }
 
 /// The last complete gait cycle (touchdown of a leg to just before its next
 /// touchdown), preferring cycles that start with leg 1; with fewer than two
 /// touchdowns of one leg, from the first touchdown (or the first sample) to
-/// the end.
-pub fn cycle_window(points: &[TrajectoryPoint]) -> Option<CycleWindow> {
+/// the end. `None` without samples.
+pub fn cycle_window(w: &Walk, points: &[TrajectoryPoint]) -> Option<CycleWindow> {
     let first = points.first()?;
     let last = points.last()?;
-    let tds = touchdowns(points);
+    let tds = touchdowns(w);
+    let step_of = |t: f64| w.steps.iter().rev().find(|r| r.t_start <= t).map_or(0, |r| r.index);
     let pair = |leg: Option<usize>| {
-        tds.windows(3).rev().find(|w| w[0].1 == w[2].1 && leg.is_none_or(|l| w[0].1 == l)).map(|w| (w[0], w[2]))
+        tds.windows(3).rev().find(|x| x[0].1 == x[2].1 && leg.is_none_or(|l| x[0].1 == l)).map(|x| (x[0], x[2]))
     };
-    if let Some(((i0, leg), (i1, _))) = pair(Some(0)).or_else(|| pair(None)) {
-        let (p0, p1) = (&points[i0], &points[i1]);
+    if let Some(((t0, leg), (t1, _))) = pair(Some(0)).or_else(|| pair(None)) {
         return Some(CycleWindow {
-            t0: p0.t,
-            t1: p1.t,
+            t0,
+            t1,
             include_end: false,
             label: format!(
                 "gait cycle from touchdown of leg {} (step {}, t = {:.3} s) to its next touchdown",
                 leg + 1,
-                p0.step,
-                p0.t
+                step_of(t0),
+                t0
             ),
         });
     }
-    if let Some(&(i0, leg)) = tds.first() {
-        let p0 = &points[i0];
+    if let Some(&(t0, leg)) = tds.first() {
         return Some(CycleWindow {
-            t0: p0.t,
+            t0,
             t1: last.t,
             include_end: true,
-            label: format!("from touchdown of leg {} (t = {:.3} s) to the end: no complete gait cycle", leg + 1, p0.t),
+            label: format!("from touchdown of leg {} (t = {:.3} s) to the end: no complete gait cycle", leg + 1, t0),
         });
     }
     Some(CycleWindow {
@@ -133,7 +124,7 @@ fn draw_to(file: &Path, setup: &RunSetup, w: &Walk, points: &[TrajectoryPoint]) 
     header.titled(&subtitle, (FONT_NAME, 17)).map_err(|x| e(&x))?;
     let (top, bottom) = body.split_vertically(470);
 
-    let Some(win) = cycle_window(points) else {
+    let Some(win) = cycle_window(w, points) else {
         top.titled("no trajectory: the walk failed before its first phase", (FONT_NAME, 20)).map_err(|x| e(&x))?;
         root.present().map_err(|x| e(&x))?;
         return Ok(());
@@ -273,7 +264,7 @@ mod tests {
         let mut rec = TrajectoryRecorder::new(Model::new(&p), 1e-3);
         let w = walk(&p, &SimOptions::default(), &SectionState::default(), 7, &mut rec).unwrap();
         assert_eq!(w.steps.len(), 7);
-        let win = cycle_window(&rec.points).unwrap();
+        let win = cycle_window(&w, &rec.points).unwrap();
         assert!(!win.include_end);
         // Leg 1 (index 0) touches down in odd steps; with steps 0..=6 the
         // last stride is from the touchdown in step 3 to the one in step 5.
@@ -281,6 +272,13 @@ mod tests {
         assert!((win.t0 - td(3)).abs() < 1e-12, "{} vs {}", win.t0, td(3));
         assert!((win.t1 - td(5)).abs() < 1e-12, "{} vs {}", win.t1, td(5));
         assert!(win.label.contains("leg 1"), "{}", win.label);
+        // Independently, the sampled trajectory: phase boundaries are
+        // sampled, so double support begins with a sample at t0.
+        // (the boundary appears as the last sample of single support and
+        // the first of double support, both at t0).
+        let i = rec.points.iter().position(|q| q.t >= win.t0 - 1e-12 && q.phase == Phase::DoubleSupport).unwrap();
+        assert!((rec.points[i].t - win.t0).abs() < 1e-12, "{} vs {}", rec.points[i].t, win.t0);
+        assert_ne!(rec.points[i - 1].phase, Phase::DoubleSupport);
     }
 
     #[test]
@@ -288,10 +286,10 @@ mod tests {
         let p = Params::default();
         let mut rec = TrajectoryRecorder::new(Model::new(&p), 1e-3);
         let w = walk(&p, &SimOptions::default(), &SectionState::default(), 1, &mut rec).unwrap();
-        let win = cycle_window(&rec.points).unwrap();
+        let win = cycle_window(&w, &rec.points).unwrap();
         assert!(win.include_end);
         assert!((win.t0 - w.steps[0].step.events.t_td).abs() < 1e-12);
-        assert_eq!(cycle_window(&[]), None);
+        assert_eq!(cycle_window(&w, &[]), None);
     }
 
     #[test]
