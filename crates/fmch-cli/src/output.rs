@@ -7,10 +7,7 @@ use anyhow::Context;
 use arrow_array::{ArrayRef, BooleanArray, Float64Array, Int64Array, RecordBatch, StringArray};
 use arrow_schema::{DataType, Field, Schema};
 use fmch_model::{TrajectoryPoint, Walk, idx};
-use parquet::arrow::ArrowWriter;
-use parquet::basic::Compression;
 use parquet::file::metadata::KeyValue;
-use parquet::file::properties::WriterProperties;
 use std::io::Write;
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
@@ -65,18 +62,13 @@ fn temp_path(path: &Path) -> PathBuf {
     parent_dir(path).join(name)
 }
 
-/// Writes a file by writing a temporary file in the same directory and
-/// renaming it over `path`, so an existing file is never left truncated.
+/// Writes a file through the tool's one atomic-write helper
+/// ([`fmch_sweep::output::write_file_atomic`]: temporary file in the same
+/// folder, fsync, rename, fsync of the folder), so an existing file is never
+/// left truncated.
 pub fn write_atomically(path: &Path, write: impl FnOnce(&Path) -> anyhow::Result<()>) -> anyhow::Result<()> {
-    let tmp = temp_path(path);
-    let result = write(&tmp).and_then(|()| {
-        std::fs::rename(&tmp, path)
-            .with_context(|| format!("cannot rename `{}` to `{}`", tmp.display(), path.display()))
-    });
-    if result.is_err() {
-        let _ = std::fs::remove_file(&tmp);
-    }
-    result
+    let io = |action: &str, p: &Path, e: std::io::Error| anyhow::anyhow!("cannot {action} `{}`: {e}", p.display());
+    fmch_sweep::output::write_file_atomic(path, &temp_path(path), write, io)
 }
 
 /// A column under construction.
@@ -164,18 +156,13 @@ pub fn write_trajectory_parquet(
     write_batch_parquet(path, &trajectory_batch(points)?, run_metadata(setup, w)?)
 }
 
-/// Writes one record batch to a Parquet file (snappy, atomically: a
-/// temporary file in the same folder, fsync, rename), with key-value metadata.
+/// Writes one record batch to a Parquet file with the tool's one Parquet
+/// writer ([`fmch_sweep::output::write_parquet_file`]), atomically, with
+/// key-value metadata.
 pub fn write_batch_parquet(path: &Path, batch: &RecordBatch, metadata: Vec<KeyValue>) -> anyhow::Result<()> {
-    let props =
-        WriterProperties::builder().set_compression(Compression::SNAPPY).set_key_value_metadata(Some(metadata)).build();
     write_atomically(path, |tmp| {
-        let file = std::fs::File::create(tmp).with_context(|| format!("cannot create `{}`", tmp.display()))?;
-        let mut writer = ArrowWriter::try_new(&file, batch.schema(), Some(props))?;
-        writer.write(batch)?;
-        writer.close()?;
-        file.sync_all()?;
-        Ok(())
+        let batches = std::iter::once(Ok(batch.clone()));
+        fmch_sweep::output::write_parquet_file(tmp, batch.schema(), metadata, batches).map_err(anyhow::Error::new)
     })
     .with_context(|| format!("writing `{}`", path.display()))
 }

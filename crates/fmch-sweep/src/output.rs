@@ -24,7 +24,6 @@ use parquet::file::metadata::KeyValue;
 use parquet::file::properties::WriterProperties;
 use serde::{Deserialize, Serialize};
 use std::fs::{self, File};
-use std::io::Write;
 use std::path::{Path, PathBuf};
 
 /// The version written to files and checked on resume.
@@ -50,43 +49,47 @@ pub fn temp_path(dir: &Path, name: &str) -> PathBuf {
     dir.join(format!(".{name}.tmp"))
 }
 
-fn sync_dir(dir: &Path) -> Result<(), SweepError> {
-    // Makes the rename durable; opening a folder read-only works on Unix.
-    #[cfg(unix)]
-    File::open(dir).and_then(|d| d.sync_all()).map_err(io("sync the folder", dir))?;
-    #[cfg(not(unix))]
-    let _ = dir;
-    Ok(())
-}
-
-/// Writes a file atomically: `fill` writes the content into the temporary
-/// file and returns it; on any failure the temporary file is removed.
-fn atomic<F>(dir: &Path, name: &str, fill: F) -> Result<(), SweepError>
-where
-    F: FnOnce(File, &Path) -> Result<File, SweepError>,
-{
-    let tmp = temp_path(dir, name);
-    let dest = dir.join(name);
+/// The one atomic-write helper of the tool (part files, manifests, the
+/// spec copy, and the CLI's tables and plots): `fill` writes the whole
+/// content to `tmp` (a path in the same folder as `dest`); then `tmp` is
+/// fsynced, renamed over `dest` and the folder fsynced, so that `dest` is
+/// either its old content or the complete new one, also after a crash. On
+/// any failure `tmp` is removed and `dest` is left as it was. `io` turns an
+/// I/O error (action, path, error) into the caller's error type.
+pub fn write_file_atomic<E>(
+    dest: &Path,
+    tmp: &Path,
+    fill: impl FnOnce(&Path) -> Result<(), E>,
+    io: impl Fn(&'static str, &Path, std::io::Error) -> E,
+) -> Result<(), E> {
+    let dir = match dest.parent() {
+        Some(p) if !p.as_os_str().is_empty() => p.to_path_buf(),
+        _ => PathBuf::from("."),
+    };
     let result = (|| {
-        let f = File::create(&tmp).map_err(io("create the temporary file", &tmp))?;
-        let f = fill(f, &tmp)?;
-        f.sync_all().map_err(io("flush to disk", &tmp))?;
-        drop(f);
-        fs::rename(&tmp, &dest).map_err(io("rename the temporary file to", &dest))?;
-        sync_dir(dir)
+        fill(tmp)?;
+        File::open(tmp).and_then(|f| f.sync_all()).map_err(|e| io("flush to disk", tmp, e))?;
+        fs::rename(tmp, dest).map_err(|e| io("rename the temporary file to", dest, e))?;
+        // Makes the rename durable; opening a folder read-only works on Unix.
+        #[cfg(unix)]
+        File::open(&dir).and_then(|d| d.sync_all()).map_err(|e| io("sync the folder", &dir, e))?;
+        Ok(())
     })();
     if result.is_err() {
-        let _ = fs::remove_file(&tmp);
+        let _ = fs::remove_file(tmp);
     }
     result
 }
 
+fn sweep_io(action: &'static str, path: &Path, source: std::io::Error) -> SweepError {
+    SweepError::Io { action, path: path.to_path_buf(), source }
+}
+
 /// Writes bytes atomically to `dir/name`.
 pub fn write_bytes_atomic(dir: &Path, name: &str, bytes: &[u8]) -> Result<(), SweepError> {
-    atomic(dir, name, |mut f, tmp| {
-        f.write_all(bytes).map_err(io("write", tmp))?;
-        Ok(f)
-    })
+    let tmp = temp_path(dir, name);
+    let fill = |t: &Path| fs::write(t, bytes).map_err(|e| sweep_io("write", t, e));
+    write_file_atomic(&dir.join(name), &tmp, fill, sweep_io)
 }
 
 /// Writes record batches as a Parquet file `dir/name`, atomically, with
@@ -108,20 +111,34 @@ pub fn write_parquet_atomic(
     kv: Vec<KeyValue>,
     batches: impl Iterator<Item = Result<RecordBatch, SweepError>>,
 ) -> Result<(), SweepError> {
-    atomic(dir, name, |f, tmp| {
-        let pq =
-            |e: parquet::errors::ParquetError| SweepError::Parquet { path: tmp.to_path_buf(), message: e.to_string() };
-        let props = WriterProperties::builder()
-            .set_compression(Compression::SNAPPY)
-            .set_created_by(format!("fmch-sweep {TOOL_VERSION} (parquet-rs)"))
-            .set_key_value_metadata(Some(kv))
-            .build();
-        let mut w = ArrowWriter::try_new(f, schema, Some(props)).map_err(pq)?;
-        for batch in batches {
-            w.write(&batch?).map_err(pq)?;
-        }
-        w.into_inner().map_err(pq)
-    })
+    let tmp = temp_path(dir, name);
+    write_file_atomic(&dir.join(name), &tmp, |t| write_parquet_file(t, schema, kv, batches), sweep_io)
+}
+
+/// The one Parquet writer of the tool (sweep parts, `_points.parquet`, the
+/// CLI's trajectory and continuation tables): snappy, `created_by` naming
+/// the tool version, key-value metadata `kv`, the batches written one at a
+/// time to `path` (not atomic by itself: see [`write_file_atomic`]).
+pub fn write_parquet_file(
+    path: &Path,
+    schema: arrow_schema::SchemaRef,
+    kv: Vec<KeyValue>,
+    batches: impl Iterator<Item = Result<RecordBatch, SweepError>>,
+) -> Result<(), SweepError> {
+    let pq =
+        |e: parquet::errors::ParquetError| SweepError::Parquet { path: path.to_path_buf(), message: e.to_string() };
+    let f = File::create(path).map_err(|e| sweep_io("create the temporary file", path, e))?;
+    let props = WriterProperties::builder()
+        .set_compression(Compression::SNAPPY)
+        .set_created_by(format!("fmch {TOOL_VERSION} (parquet-rs)"))
+        .set_key_value_metadata(Some(kv))
+        .build();
+    let mut w = ArrowWriter::try_new(f, schema, Some(props)).map_err(pq)?;
+    for batch in batches {
+        w.write(&batch?).map_err(pq)?;
+    }
+    w.close().map_err(pq)?;
+    Ok(())
 }
 
 /// Reads the record batches of a part file: all columns, or only those
