@@ -97,26 +97,38 @@ pub(crate) fn guarded<T>(f: impl FnOnce() -> Result<T, fmch_model::ParamError>) 
 /// The columns every table starts with: the point's identity, parameters
 /// and grid indices ([`table::points_columns`] and the analyses' tables).
 pub(crate) fn write_prefix(t: &mut TableBuilder, pt: &Point) {
-    t.count(Some(pt.id));
-    t.count(Some(pt.chunk));
-    t.str(Some(pt.hip.name()));
-    t.str(Some(pt.params.leg.name()));
+    t.count("point_id", Some(pt.id));
+    t.count("chunk_id", Some(pt.chunk));
+    t.str("hip", Some(pt.hip.name()));
+    t.str("leg", Some(pt.params.leg.name()));
     for name in fmch_model::PARAM_NAMES {
-        t.f64(pt.params.get(name));
+        t.f64(name, pt.params.get(name));
     }
-    t.f64(pt.speed);
-    for i in pt.axis_index {
-        t.count(i.map(u64::from));
+    t.f64("speed", pt.speed);
+    for (name, i) in table::AXIS_INDEX_NAMES.iter().zip(pt.axis_index) {
+        t.count(name, i.map(u64::from));
     }
-    t.count(pt.sample_index.map(u64::from));
+    t.count("i_sample", pt.sample_index.map(u64::from));
 }
 
-fn write_state(t: &mut TableBuilder, z: Option<&SectionState>) {
-    match z {
-        Some(z) => z.to_array().into_iter().for_each(|v| t.f64(v)),
-        None => (0..5).for_each(|_| t.f64(None)),
+/// The five cells of a section state, under the column names `names`.
+fn write_state(t: &mut TableBuilder, names: &[&str; 5], z: Option<&SectionState>) {
+    let v = z.map(SectionState::to_array);
+    for (k, name) in names.iter().enumerate() {
+        t.f64(name, v.map(|v| v[k]));
     }
 }
+
+/// The columns of the last failed iterate.
+const LAST_NAMES: [&str; 5] = ["last_y_h", "last_vx", "last_vy", "last_phi", "last_dphi"];
+/// The multiplier columns, real and imaginary parts interleaved.
+const MULT_NAMES: [[&str; 2]; 5] = [
+    ["mult1_re", "mult1_im"],
+    ["mult2_re", "mult2_im"],
+    ["mult3_re", "mult3_im"],
+    ["mult4_re", "mult4_im"],
+    ["mult5_re", "mult5_im"],
+];
 
 /// The seeds a point's search starts from: the spec's `[seed]` (with the
 /// point's speed) and the gait of the previous point of the chunk (with
@@ -291,29 +303,29 @@ struct Row<'a> {
 /// [`table::fixed_point_columns`].
 fn fixed_point_row(t: &mut TableBuilder, pt: &Point, r: &Row<'_>) {
     write_prefix(t, pt);
-    t.str(Some(r.status));
-    t.str(r.seed);
-    t.count(Some(r.gait as u64));
-    t.count(Some(r.n_gaits as u64));
-    t.str(r.formulation);
-    write_state(t, r.gait_state.as_ref());
-    t.f64(r.residual);
-    t.count(r.iterations);
+    t.str("status", Some(r.status));
+    t.str("seed", r.seed);
+    t.count("gait", Some(r.gait as u64));
+    t.count("n_gaits", Some(r.n_gaits as u64));
+    t.str("formulation", r.formulation);
+    write_state(t, &SectionState::NAMES, r.gait_state.as_ref());
+    t.f64("residual", r.residual);
+    t.count("iterations", r.iterations);
     let fp = r.fixed_point;
-    for k in 0..5 {
-        t.f64(fp.map(|f| f.multipliers[k].re));
-        t.f64(fp.map(|f| f.multipliers[k].im));
+    for (k, [re, im]) in MULT_NAMES.iter().enumerate() {
+        t.f64(re, fp.map(|f| f.multipliers[k].re));
+        t.f64(im, fp.map(|f| f.multipliers[k].im));
     }
     let trivial = fp.and_then(|f| f.trivial_multiplier);
-    t.f64(trivial.map(|m| m.re));
-    t.f64(trivial.map(|m| m.im));
-    t.f64(fp.and_then(|f| f.trivial_deviation));
-    t.bool(fp.and_then(|f| f.trivial_deviation.map(|_| f.trivial_suspect)));
-    t.f64(fp.map(|f| f.max_nontrivial));
-    t.bool(fp.map(|f| f.stable));
+    t.f64("trivial_re", trivial.map(|m| m.re));
+    t.f64("trivial_im", trivial.map(|m| m.im));
+    t.f64("trivial_deviation", fp.and_then(|f| f.trivial_deviation));
+    t.bool("trivial_suspect", fp.and_then(|f| f.trivial_deviation.map(|_| f.trivial_suspect)));
+    t.f64("max_nontrivial", fp.map(|f| f.max_nontrivial));
+    t.bool("stable", fp.map(|f| f.stable));
     match fp.and_then(|f| f.metrics.as_ref()) {
         Some(m) => {
-            for v in [
+            for (v, name) in [
                 m.step_length,
                 m.step_time,
                 m.t_touchdown,
@@ -332,25 +344,28 @@ fn fixed_point_row(t: &mut TableBuilder, pt: &Point, r: &Row<'_>) {
                 m.hip_work,
                 m.hip_work_positive,
                 m.hip_work_negative,
-            ] {
-                t.f64(v);
+            ]
+            .into_iter()
+            .zip(table::METRICS)
+            {
+                t.f64(name.0, v);
             }
         }
-        None => (0..table::METRICS.len()).for_each(|_| t.f64(None)),
+        None => table::METRICS.iter().for_each(|m| t.f64(m.0, None)),
     }
-    t.str(fp.and_then(|f| f.metrics_failure).map(|f| f.name()));
-    t.str(r.failure);
-    t.count(r.steps_survived);
-    t.f64(r.drift);
-    t.str(r.best_status);
-    write_state(t, r.last.as_ref());
+    t.str("descriptors_failure", fp.and_then(|f| f.metrics_failure).map(|f| f.name()));
+    t.str("failure_reason", r.failure);
+    t.count("steps_survived", r.steps_survived);
+    t.f64("speed_drift_per_step", r.drift);
+    t.str("best_status", r.best_status);
+    write_state(t, &LAST_NAMES, r.last.as_ref());
     let e = r.search.map(|s| s.effort);
-    t.count(e.map(|e| e.seeds as u64));
-    t.count(e.map(|e| e.neighbours as u64));
-    t.count(e.map(|e| e.newton_starts as u64));
-    t.count(e.map(|e| e.map_evaluations as u64));
-    t.count(e.map(|e| e.rhs_evaluations));
-    t.str(r.error);
+    t.count("seeds_tried", e.map(|e| e.seeds as u64));
+    t.count("neighbours_tried", e.map(|e| e.neighbours as u64));
+    t.count("newton_starts", e.map(|e| e.newton_starts as u64));
+    t.count("map_evaluations", e.map(|e| e.map_evaluations as u64));
+    t.count("rhs_evaluations", e.map(|e| e.rhs_evaluations));
+    t.str("error", r.error);
     t.end_row();
 }
 
@@ -377,16 +392,9 @@ fn survival_row(
         Outcome::Invalid(msg) | Outcome::Panicked(msg) => {
             let status = if matches!(out, Outcome::Invalid(_)) { "invalid_params" } else { "internal_error" };
             counts.fail(status);
-            t.str(Some(status));
-            t.i64(None);
-            t.str(None);
-            t.str(None);
-            write_state(t, None);
-            t.f64(None);
-            t.f64(None);
-            t.i64(None);
-            t.i64(None);
-            t.str(Some(msg));
+            t.str("status", Some(status));
+            t.nulls_until("error");
+            t.str("error", Some(msg));
             t.end_row();
             return;
         }
@@ -399,21 +407,21 @@ fn survival_row(
         }
         _ => counts.fail(failure.map_or("failed", |f| f.reason.name())),
     }
-    t.str(Some(if failure.is_none() && n == steps { "survived" } else { "failed" }));
-    t.count(Some(n as u64));
-    t.str(failure.map(|f| f.reason.name()));
-    t.str(failure.map(|f| phase_name(f.phase)));
+    t.str("status", Some(if failure.is_none() && n == steps { "survived" } else { "failed" }));
+    t.count("steps_survived", Some(n as u64));
+    t.str("failure_reason", failure.map(|f| f.reason.name()));
+    t.str("failure_phase", failure.map(|f| phase_name(f.phase)));
     let last = w.last_state(z0);
-    write_state(t, Some(&last));
+    write_state(t, &SectionState::NAMES, Some(&last));
     let (dist, time) = w
         .steps
         .iter()
         .fold((0.0, 0.0), |(d, tt), s| (d + s.metrics.mean_speed * s.metrics.step_time, tt + s.metrics.step_time));
-    t.f64((n > 0).then(|| dist / time));
-    t.f64((n > 0).then(|| (last.vx - z0.vx) / n as f64));
-    t.count(Some(w.stats.rhs_evals));
-    t.count(Some(w.stats.accepted + w.stats.rejected));
-    t.str(None);
+    t.f64("mean_speed", (n > 0).then(|| dist / time));
+    t.f64("speed_drift_per_step", (n > 0).then(|| (last.vx - z0.vx) / n as f64));
+    t.count("rhs_evaluations", Some(w.stats.rhs_evals));
+    t.count("integrator_steps", Some(w.stats.accepted + w.stats.rejected));
+    t.str("error", None);
     t.end_row();
 }
 
@@ -422,6 +430,25 @@ mod tests {
     use super::*;
     use arrow_array::Array;
     use fmch_poincare::{Multiplier, NewtonStatus, NoFixedPointEvidence, SearchEffort, SearchOutcome};
+
+    #[test]
+    fn refused_and_panicked_points_get_whole_rows() {
+        // The rows of points the model refused or that panicked, in both
+        // analyses: every column named and filled (nulls where nothing is
+        // known), the status and the message in `error`.
+        let pt = pt();
+        let mut t = TableBuilder::new(table::survival_columns());
+        let mut c = Counts::default();
+        survival_row(&mut t, &pt, &SectionState::default(), 3, &Outcome::Invalid("k_n: bad".into()), &mut c);
+        survival_row(&mut t, &pt, &SectionState::default(), 3, &Outcome::Panicked("boom".into()), &mut c);
+        let b = t.finish().unwrap();
+        let col =
+            |n: &str| b.column_by_name(n).unwrap().as_any().downcast_ref::<arrow_array::StringArray>().unwrap().clone();
+        assert_eq!((col("status").value(0), col("status").value(1)), ("invalid_params", "internal_error"));
+        assert_eq!((col("error").value(0), col("error").value(1)), ("k_n: bad", "boom"));
+        assert_eq!(b.column_by_name("steps_survived").unwrap().null_count(), 2);
+        assert_eq!(c.failed.get("invalid_params"), Some(&1));
+    }
 
     /// A synthetic converged solve at `z`.
     fn fp(z: SectionState, stable: bool) -> FixedPoint {

@@ -49,14 +49,14 @@ impl Acc {
     fn flush(&mut self, plan: &Plan<'_>, t: &mut TableBuilder) {
         let Some(id) = self.id.take() else { return };
         write_prefix(t, &plan.point(id));
-        t.str(Some(if self.n_gaits > 0 { "converged" } else { &self.status }));
-        t.count(Some(self.n_gaits));
-        t.count(Some(self.n_stable));
-        t.bool((self.n_gaits > 0).then_some(self.n_stable > 0));
-        t.i64(self.best.as_ref().map(|b| b.1));
-        t.f64(self.best.as_ref().map(|b| b.0));
-        t.str(self.best.as_ref().and_then(|b| b.2.as_deref()));
-        t.str(if self.n_gaits > 0 { None } else { self.failure.as_deref() });
+        t.str("status", Some(if self.n_gaits > 0 { "converged" } else { &self.status }));
+        t.count("n_gaits", Some(self.n_gaits));
+        t.count("n_stable", Some(self.n_stable));
+        t.bool("stable", (self.n_gaits > 0).then_some(self.n_stable > 0));
+        t.i64("best_gait", self.best.as_ref().map(|b| b.1));
+        t.f64("best_max_nontrivial", self.best.as_ref().map(|b| b.0));
+        t.str("best_seed", self.best.as_ref().and_then(|b| b.2.as_deref()));
+        t.str("failure_reason", if self.n_gaits > 0 { None } else { self.failure.as_deref() });
         t.end_row();
         *self = Acc::default();
     }

@@ -108,6 +108,13 @@ pub const METRICS: [(&str, &str, &str); 18] = [
     ("hip_work_negative", "J", "negative hip work (<= 0)"),
 ];
 
+/// The grid index columns `i_<variable>`, in the order of
+/// [`crate::spec::variable_names`].
+pub const AXIS_INDEX_NAMES: [&str; crate::plan::N_VARIABLES] = [
+    "i_m", "i_j", "i_r_h", "i_l0", "i_g", "i_k_n", "i_c", "i_psi0", "i_k0", "i_f_n", "i_k_hip", "i_r_vpp", "i_gamma",
+    "i_mu", "i_alpha0", "i_speed",
+];
+
 fn prefix() -> Vec<Column> {
     let mut c = vec![
         col("point_id", Kind::I64, false, "-", "canonical index of the point (row-major over hip, sample, axes)"),
@@ -120,9 +127,9 @@ fn prefix() -> Vec<Column> {
         c.push(col(p, Kind::F64, false, unit, doc));
     }
     c.push(col("speed", Kind::F64, false, "m/s", "section speed x' asked for (the seed's vx)"));
-    for v in crate::spec::variable_names() {
+    for name in AXIS_INDEX_NAMES {
         c.push(col(
-            format!("i_{v}"),
+            name,
             Kind::I64,
             true,
             "-",
@@ -419,43 +426,77 @@ impl TableBuilder {
         }
     }
 
-    /// Next cell: a float (or null). A value that is not finite is written
-    /// as null: tables never hold NaN or infinities, so SQL aggregates skip
-    /// missing values instead of returning NaN.
-    pub fn f64(&mut self, v: impl Into<Option<f64>>) {
+    /// Checks that the next cell is column `name`: a cell written to the
+    /// wrong column (a swapped or skipped cell) is an error of `finish`.
+    fn at(&mut self, name: &str) {
+        let here = self.columns.get(self.cursor).map(|c| c.name.as_str());
+        if here != Some(name) && self.error.is_none() {
+            self.error = Some(format!(
+                "row {}: cell `{name}` written where the schema has `{}`",
+                self.rows,
+                here.unwrap_or("<past the end>")
+            ));
+        }
+    }
+
+    /// Cell `name` (the next column): a float (or null). A value that is
+    /// not finite is written as null: tables never hold NaN or infinities,
+    /// so SQL aggregates skip missing values instead of returning NaN.
+    pub fn f64(&mut self, name: &str, v: impl Into<Option<f64>>) {
+        self.at(name);
         match self.bufs.get_mut(self.cursor) {
             Some(Buf::F64(b)) => b.push(v.into().filter(|x| x.is_finite())),
             _ => self.mismatch("float"),
         }
         self.cursor += 1;
     }
-    /// Next cell: an integer (or null).
-    pub fn i64(&mut self, v: impl Into<Option<i64>>) {
+    /// Cell `name`: an integer (or null).
+    pub fn i64(&mut self, name: &str, v: impl Into<Option<i64>>) {
+        self.at(name);
         match self.bufs.get_mut(self.cursor) {
             Some(Buf::I64(b)) => b.push(v.into()),
             _ => self.mismatch("integer"),
         }
         self.cursor += 1;
     }
-    /// Next cell: a count (or null), stored as i64.
-    pub fn count(&mut self, v: Option<u64>) {
-        self.i64(v.map(|x| i64::try_from(x).unwrap_or(i64::MAX)));
+    /// Cell `name`: a count (or null), stored as i64.
+    pub fn count(&mut self, name: &str, v: Option<u64>) {
+        self.i64(name, v.map(|x| i64::try_from(x).unwrap_or(i64::MAX)));
     }
-    /// Next cell: a string (or null).
-    pub fn str(&mut self, v: Option<&str>) {
+    /// Cell `name`: a string (or null).
+    pub fn str(&mut self, name: &str, v: Option<&str>) {
+        self.at(name);
         match self.bufs.get_mut(self.cursor) {
             Some(Buf::Str(b)) => b.push(v.map(str::to_string)),
             _ => self.mismatch("string"),
         }
         self.cursor += 1;
     }
-    /// Next cell: a boolean (or null).
-    pub fn bool(&mut self, v: impl Into<Option<bool>>) {
+    /// Cell `name`: a boolean (or null).
+    pub fn bool(&mut self, name: &str, v: impl Into<Option<bool>>) {
+        self.at(name);
         match self.bufs.get_mut(self.cursor) {
             Some(Buf::Bool(b)) => b.push(v.into()),
             _ => self.mismatch("boolean"),
         }
         self.cursor += 1;
+    }
+    /// Nulls in every column from the next one up to (not including)
+    /// column `name`, which must follow.
+    pub fn nulls_until(&mut self, name: &str) {
+        if !self.columns[self.cursor.min(self.columns.len())..].iter().any(|c| c.name == name) {
+            self.at(name);
+            return;
+        }
+        while self.columns.get(self.cursor).is_some_and(|c| c.name != name) {
+            match &mut self.bufs[self.cursor] {
+                Buf::F64(b) => b.push(None),
+                Buf::I64(b) => b.push(None),
+                Buf::Str(b) => b.push(None),
+                Buf::Bool(b) => b.push(None),
+            }
+            self.cursor += 1;
+        }
     }
     /// Ends the current row.
     pub fn end_row(&mut self) {
@@ -498,6 +539,12 @@ mod tests {
     use super::*;
 
     #[test]
+    fn axis_index_names_follow_the_variables() {
+        let want: Vec<String> = crate::spec::variable_names().map(|v| format!("i_{v}")).collect();
+        assert_eq!(AXIS_INDEX_NAMES.to_vec(), want);
+    }
+
+    #[test]
     fn column_names_are_unique() {
         for cols in [fixed_point_columns(), survival_columns(), points_columns()] {
             let mut names: Vec<&str> = cols.iter().map(|c| c.name.as_str()).collect();
@@ -533,16 +580,35 @@ mod tests {
     }
 
     #[test]
-    fn builder_refuses_a_wrong_cell_type() {
+    fn builder_refuses_a_wrong_cell_type_a_swapped_or_skipped_cell() {
         let mut t = TableBuilder::new(vec![col("a", Kind::F64, false, "-", "")]);
-        t.str(Some("x"));
+        t.str("a", Some("x"));
         t.end_row();
         assert!(matches!(t.finish(), Err(SweepError::Internal(_))));
-        let mut t = TableBuilder::new(vec![col("a", Kind::F64, false, "-", ""), col("b", Kind::Bool, true, "-", "")]);
-        t.f64(1.0);
-        t.bool(None);
+        let two = || vec![col("a", Kind::F64, true, "-", ""), col("b", Kind::F64, true, "-", "")];
+        let mut t = TableBuilder::new(two());
+        t.f64("a", 1.0);
+        t.f64("b", None);
         t.end_row();
         let b = t.finish().unwrap();
         assert_eq!((b.num_rows(), b.num_columns()), (1, 2));
+        // Two cells of one type swapped: the names catch it.
+        let mut t = TableBuilder::new(two());
+        t.f64("b", 2.0);
+        t.f64("a", 1.0);
+        t.end_row();
+        let e = t.finish().unwrap_err().to_string();
+        assert!(e.contains("cell `b` written where the schema has `a`"), "{e}");
+        // A skipped cell.
+        let mut t = TableBuilder::new(two());
+        t.f64("b", 2.0);
+        t.end_row();
+        assert!(t.finish().is_err());
+        // Nulls up to a named column.
+        let mut t = TableBuilder::new(two());
+        t.nulls_until("b");
+        t.f64("b", 2.0);
+        t.end_row();
+        assert_eq!(t.finish().unwrap().column(0).null_count(), 1);
     }
 }
