@@ -7,8 +7,9 @@
 #
 # Re-submitting the same array after a timeout or preemption resumes: each
 # task skips the parts it (or any earlier run) already finished. To start
-# over after changing the spec, delete the result folder first (do not pass
-# --fresh to array tasks: each would delete the others' results).
+# over after changing the spec, delete the result folder first (--fresh on a
+# task only deletes that task's own parts). A task resubmitted while its old
+# run still writes is refused (the shard's lock) instead of racing it.
 # When all tasks are done, run the spec once without --shard (a fixed-points
 # sweep's flood fill retries points without a gait from their neighbours'
 # gaits, which needs every shard's parts; for other analyses it only checks

@@ -162,7 +162,10 @@ fn bar(name: &str, every: u64) -> Bar {
 /// Errors the user can fix exit with 2, the others with 1.
 fn classify(e: SweepError) -> anyhow::Error {
     match e {
-        SweepError::Spec(_) | SweepError::SpecChanged { .. } | SweepError::BadOption { .. } => user(e.to_string()),
+        SweepError::Spec(_)
+        | SweepError::SpecChanged { .. }
+        | SweepError::BadOption { .. }
+        | SweepError::Busy { .. } => user(e.to_string()),
         SweepError::Io { action: "create the output folder", .. } => user(e.to_string()),
         other => anyhow::Error::new(other),
     }

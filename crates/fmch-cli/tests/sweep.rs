@@ -205,3 +205,76 @@ fn options_and_dry_run() {
     assert!(o.status.success());
     assert!(String::from_utf8_lossy(&o.stdout).contains("2 points (2 computed, 0 resumed)"));
 }
+
+#[test]
+fn four_shards_at_once_into_one_folder_give_the_single_runs_files() {
+    // The documented SLURM pattern: `for i in 0 1 2 3; do fmch sweep S --out
+    // R --shard $i/4 & done; wait`, repeated; every round's union is the
+    // single run's files, byte for byte, and nothing is left behind.
+    let base = scratch("concurrent");
+    let spec = write_spec(&base, SLOW);
+    let single = base.join("single");
+    let o = sweep(&[s(&spec), "--out", s(&single), "--threads", "1"]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let reference = part_files(&single.join("killme"));
+    let spec_copy = std::fs::read(single.join("killme/_spec.toml")).unwrap();
+    for round in 0..5 {
+        let out = base.join(format!("round{round}"));
+        let children: Vec<_> = (0..4)
+            .map(|i| {
+                Command::new(FMCH)
+                    .args(["sweep", s(&spec), "--out", s(&out), "--threads", "1", "--shard", &format!("{i}/4")])
+                    .stdout(Stdio::null())
+                    .stderr(Stdio::piped())
+                    .spawn()
+                    .unwrap()
+            })
+            .collect();
+        for c in children {
+            let o = c.wait_with_output().unwrap();
+            assert!(o.status.success(), "round {round}: {}", String::from_utf8_lossy(&o.stderr));
+        }
+        let dir = out.join("killme");
+        assert!(part_files(&dir) == reference, "round {round}: the union differs from the single run");
+        assert_eq!(std::fs::read(dir.join("_spec.toml")).unwrap(), spec_copy);
+        let names: Vec<String> =
+            std::fs::read_dir(&dir).unwrap().map(|e| e.unwrap().file_name().into_string().unwrap()).collect();
+        assert!(!names.iter().any(|n| n.ends_with(".tmp")), "round {round}: {names:?}");
+        // The unsharded run afterwards finds everything done.
+        let o = sweep(&[s(&spec), "--out", s(&out)]);
+        assert!(String::from_utf8_lossy(&o.stdout).contains("(0 computed, 96 resumed)"), "{o:?}");
+    }
+    // --fresh on one shard removes only that shard's parts.
+    let out = base.join("round0");
+    let o = sweep(&[s(&spec), "--out", s(&out), "--shard", "1/4", "--fresh"]);
+    assert!(o.status.success());
+    assert!(String::from_utf8_lossy(&o.stdout).contains("(24 computed, 0 resumed)"), "{o:?}");
+    assert!(part_files(&out.join("killme")) == reference);
+}
+
+#[test]
+fn a_second_run_of_the_same_shard_is_refused_while_the_first_runs() {
+    let base = scratch("busy");
+    let spec = write_spec(&base, &SLOW.replace("steps = 100", "steps = 400"));
+    let out = base.join("out");
+    let mut first = Command::new(FMCH)
+        .args(["sweep", s(&spec), "--out", s(&out), "--threads", "1"])
+        .stdout(Stdio::null())
+        .stderr(Stdio::null())
+        .spawn()
+        .unwrap();
+    // Wait until the first run holds the folder (its spec copy exists).
+    let t0 = Instant::now();
+    while !out.join("killme/_spec.toml").exists() && t0.elapsed() < Duration::from_secs(30) {
+        std::thread::sleep(Duration::from_millis(1));
+    }
+    let o = sweep(&[s(&spec), "--out", s(&out)]);
+    let still_running = first.try_wait().unwrap().is_none();
+    let err = String::from_utf8_lossy(&o.stderr);
+    if still_running {
+        assert_eq!(o.status.code(), Some(2), "{err}");
+        assert!(err.contains("another `fmch sweep` is writing into"), "{err}");
+    }
+    assert!(first.wait().unwrap().success());
+    assert!(still_running, "the first run ended before the second started: nothing was tested");
+}

@@ -88,6 +88,17 @@ pub enum SweepError {
         /// The value of this run.
         expected: String,
     },
+    /// Another run holds the folder (or this shard of it).
+    #[error(
+        "another `fmch sweep` is writing into `{}` ({holder}); wait for it to finish, or use another --out",
+        folder.display()
+    )]
+    Busy {
+        /// The result folder.
+        folder: PathBuf,
+        /// What holds it: `an unsharded run`, `shard 2/4`, `a sharded run`.
+        holder: String,
+    },
     /// A manifest file could not be parsed.
     #[error("manifest `{}` is not readable: {message}; pass --fresh to start over", path.display())]
     BadManifest {

@@ -44,9 +44,36 @@ fn io<'a>(action: &'static str, path: &'a Path) -> impl FnOnce(std::io::Error) -
     move |source| SweepError::Io { action, path: path.to_path_buf(), source }
 }
 
-/// The temporary name of a file of `dir`.
+/// A fresh temporary name for file `name` of `dir`:
+/// `.<name>.<pid>-<n>.tmp`, unique per process and write, so that runs
+/// writing the same file at once (shards creating `_spec.toml`) never share
+/// one; it never matches `*.parquet`.
 pub fn temp_path(dir: &Path, name: &str) -> PathBuf {
-    dir.join(format!(".{name}.tmp"))
+    static SEQ: std::sync::atomic::AtomicU64 = std::sync::atomic::AtomicU64::new(0);
+    let n = SEQ.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+    dir.join(format!(".{name}.{}-{n}.tmp", std::process::id()))
+}
+
+/// The file a temporary name is for, and the process that wrote it (`None`
+/// for the older `.<name>.tmp`): `None` when `name` is not a temporary name.
+pub fn temp_owner(name: &str) -> Option<(&str, Option<u32>)> {
+    let inner = name.strip_prefix('.')?.strip_suffix(".tmp")?;
+    if let Some((file, tag)) = inner.rsplit_once('.')
+        && let Some((pid, n)) = tag.split_once('-')
+        && !pid.is_empty()
+        && pid.bytes().all(|b| b.is_ascii_digit())
+        && !n.is_empty()
+        && n.bytes().all(|b| b.is_ascii_digit())
+    {
+        return Some((file, pid.parse().ok()));
+    }
+    Some((inner, None))
+}
+
+/// Whether process `pid` may still be running (Linux: `/proc/<pid>`
+/// exists; elsewhere assumed alive, so its files are left alone).
+pub fn process_alive(pid: u32) -> bool {
+    if cfg!(target_os = "linux") { Path::new("/proc").join(pid.to_string()).exists() } else { true }
 }
 
 /// The one atomic-write helper of the tool (part files, manifests, the
@@ -67,6 +94,13 @@ pub fn write_file_atomic<E>(
         _ => PathBuf::from("."),
     };
     let result = (|| {
+        // Created here, never opened through an existing name: a file or
+        // symlink planted at the temporary name makes the write fail.
+        fs::OpenOptions::new()
+            .write(true)
+            .create_new(true)
+            .open(tmp)
+            .map_err(|e| io("create the temporary file", tmp, e))?;
         fill(tmp)?;
         File::open(tmp).and_then(|f| f.sync_all()).map_err(|e| io("flush to disk", tmp, e))?;
         fs::rename(tmp, dest).map_err(|e| io("rename the temporary file to", dest, e))?;
@@ -90,6 +124,86 @@ pub fn write_bytes_atomic(dir: &Path, name: &str, bytes: &[u8]) -> Result<(), Sw
     let tmp = temp_path(dir, name);
     let fill = |t: &Path| fs::write(t, bytes).map_err(|e| sweep_io("write", t, e));
     write_file_atomic(&dir.join(name), &tmp, fill, sweep_io)
+}
+
+/// Writes `dir/name` with `bytes` unless it exists (then it is left as it
+/// is, whoever wrote it): a temporary file, fsynced, hard-linked to the
+/// name (which fails when the name exists), then removed. Returns whether
+/// this call created it. Filesystems without hard links fall back to a
+/// rename.
+pub fn write_bytes_once(dir: &Path, name: &str, bytes: &[u8]) -> Result<bool, SweepError> {
+    let tmp = temp_path(dir, name);
+    let dest = dir.join(name);
+    let result = (|| {
+        let mut f = fs::OpenOptions::new()
+            .write(true)
+            .create_new(true)
+            .open(&tmp)
+            .map_err(|e| sweep_io("create the temporary file", &tmp, e))?;
+        std::io::Write::write_all(&mut f, bytes).map_err(|e| sweep_io("write", &tmp, e))?;
+        f.sync_all().map_err(|e| sweep_io("flush to disk", &tmp, e))?;
+        match fs::hard_link(&tmp, &dest) {
+            Ok(()) => Ok(true),
+            Err(e) if e.kind() == std::io::ErrorKind::AlreadyExists => Ok(false),
+            Err(_) => {
+                fs::rename(&tmp, &dest).map(|()| true).map_err(|e| sweep_io("rename the temporary file to", &dest, e))
+            }
+        }
+    })();
+    let _ = fs::remove_file(&tmp);
+    #[cfg(unix)]
+    if result.is_ok() {
+        File::open(dir).and_then(|d| d.sync_all()).map_err(|e| sweep_io("sync the folder", dir, e))?;
+    }
+    result
+}
+
+/// The advisory locks a run holds on its folder while it writes (released
+/// when dropped, also when the process dies): the folder lock `.lock`,
+/// exclusive for an unsharded run and shared for shards, and the shard's
+/// own `.lock-shard-I-of-N`, exclusive. So two runs of one shard, or an
+/// unsharded run next to shards, never write at once; shards run together.
+#[derive(Debug)]
+pub struct FolderLock {
+    _files: Vec<File>,
+}
+
+/// Takes the locks of `shard` on `dir`, or says who holds them.
+pub fn lock_folder(dir: &Path, shard: Shard) -> Result<FolderLock, SweepError> {
+    let open = |name: &str| {
+        let p = dir.join(name);
+        fs::OpenOptions::new()
+            .create(true)
+            .truncate(false)
+            .write(true)
+            .open(&p)
+            .map_err(|e| sweep_io("open the lock file", &p, e))
+    };
+    let busy = |holder: String| SweepError::Busy { folder: dir.to_path_buf(), holder };
+    let folder = open(".lock")?;
+    let taken = if shard.count == 1 { folder.try_lock() } else { folder.try_lock_shared() };
+    match taken {
+        Ok(()) => {}
+        Err(fs::TryLockError::WouldBlock) => {
+            return Err(busy(if shard.count == 1 {
+                "another run holds it".into()
+            } else {
+                "an unsharded run holds it".into()
+            }));
+        }
+        Err(fs::TryLockError::Error(e)) => return Err(sweep_io("lock", &dir.join(".lock"), e)),
+    }
+    let mut files = vec![folder];
+    if shard.count > 1 {
+        let name = format!(".lock-shard-{}-of-{}", shard.index, shard.count);
+        let f = open(&name)?;
+        match f.try_lock() {
+            Ok(()) => files.push(f),
+            Err(fs::TryLockError::WouldBlock) => return Err(busy(format!("shard {shard} is running"))),
+            Err(fs::TryLockError::Error(e)) => return Err(sweep_io("lock", &dir.join(name), e)),
+        }
+    }
+    Ok(FolderLock { _files: files })
 }
 
 /// Writes record batches as a Parquet file `dir/name`, atomically, with
@@ -287,7 +401,7 @@ pub enum OwnFile {
 
 /// Classifies a file name of a result folder; `None` for foreign files.
 pub fn classify(name: &str) -> Option<OwnFile> {
-    if let Some(inner) = name.strip_prefix('.').and_then(|n| n.strip_suffix(".tmp")) {
+    if let Some((inner, _)) = temp_owner(name) {
         return classify(inner).map(|_| OwnFile::Temp);
     }
     if name.starts_with("part-") && name.ends_with(".parquet") {
@@ -338,6 +452,51 @@ mod tests {
     use super::*;
 
     #[test]
+    fn a_planted_temporary_file_or_symlink_is_never_written_through() {
+        let dir = std::env::temp_dir().join(format!("fmch-output-plant-{}", std::process::id()));
+        let _ = fs::remove_dir_all(&dir);
+        fs::create_dir_all(&dir).unwrap();
+        let victim = dir.join("victim.txt");
+        fs::write(&victim, b"precious").unwrap();
+        let tmp = dir.join(".x.tmp");
+        #[cfg(unix)]
+        std::os::unix::fs::symlink(&victim, &tmp).unwrap();
+        #[cfg(not(unix))]
+        fs::write(&tmp, b"planted").unwrap();
+        let r = write_file_atomic(
+            &dir.join("x"),
+            &tmp,
+            |t| fs::write(t, b"new").map_err(|e| sweep_io("write", t, e)),
+            sweep_io,
+        );
+        assert!(r.is_err());
+        assert_eq!(fs::read(&victim).unwrap(), b"precious");
+        assert!(!dir.join("x").exists());
+        fs::remove_dir_all(&dir).unwrap();
+    }
+
+    #[test]
+    fn the_locks_keep_runs_of_one_shard_and_unsharded_runs_apart() {
+        let dir = std::env::temp_dir().join(format!("fmch-output-lock-{}", std::process::id()));
+        let _ = fs::remove_dir_all(&dir);
+        fs::create_dir_all(&dir).unwrap();
+        let s = |index, count| Shard { index, count };
+        let a = lock_folder(&dir, s(0, 2)).unwrap();
+        let b = lock_folder(&dir, s(1, 2)).unwrap();
+        // The same shard again, or an unsharded run: refused, saying why.
+        let e = lock_folder(&dir, s(0, 2)).unwrap_err();
+        assert!(e.to_string().contains("shard 0/2 is running"), "{e}");
+        let e = lock_folder(&dir, s(0, 1)).unwrap_err();
+        assert!(matches!(e, SweepError::Busy { .. }), "{e}");
+        drop((a, b));
+        let whole = lock_folder(&dir, s(0, 1)).unwrap();
+        assert!(lock_folder(&dir, s(1, 2)).unwrap_err().to_string().contains("unsharded run"));
+        assert!(lock_folder(&dir, s(0, 1)).is_err());
+        drop(whole);
+        fs::remove_dir_all(&dir).unwrap();
+    }
+
+    #[test]
     fn shard_parsing() {
         assert_eq!("1/4".parse::<Shard>().unwrap(), Shard { index: 1, count: 4 });
         for bad in ["4/4", "1/0", "1", "a/b", "-1/2", ""] {
@@ -357,5 +516,13 @@ mod tests {
         assert_eq!(classify("._points.parquet.tmp"), Some(OwnFile::Temp));
         assert_eq!(classify("notes.txt"), None);
         assert_eq!(classify(".notes.tmp"), None);
+        assert_eq!(classify("._spec.toml.4242-7.tmp"), Some(OwnFile::Temp));
+        assert_eq!(temp_owner("._spec.toml.4242-7.tmp"), Some(("_spec.toml", Some(4242))));
+        assert_eq!(temp_owner(".part-000001-000002.parquet.tmp"), Some(("part-000001-000002.parquet", None)));
+        assert_eq!(temp_owner("part-1.parquet"), None);
+        let t = temp_path(Path::new("d"), "_spec.toml");
+        let n = t.file_name().unwrap().to_str().unwrap();
+        assert_eq!(temp_owner(n), Some(("_spec.toml", Some(std::process::id()))));
+        assert_ne!(temp_path(Path::new("d"), "x"), temp_path(Path::new("d"), "x"), "unique per call");
     }
 }

@@ -234,41 +234,56 @@ fn read_folder(plan: &Plan<'_>, dir: &Path) -> Result<(BTreeMap<u64, PartRecord>
 }
 
 /// Checks the folder against the spec and returns the parts already done.
+/// The caller holds the folder locks ([`output::lock_folder`]).
 fn prepare(plan: &Plan<'_>, dir: &Path, opts: &RunOptions) -> Result<BTreeMap<u64, PartRecord>, SweepError> {
     let spec = plan.spec();
+    let shard = opts.shard;
+    let remove = |name: &str| {
+        let p = dir.join(name);
+        match std::fs::remove_file(&p) {
+            Err(e) if e.kind() != std::io::ErrorKind::NotFound => {
+                Err(SweepError::Io { action: "remove", path: p, source: e })
+            }
+            _ => Ok(()),
+        }
+    };
     if opts.fresh {
-        output::clear(dir)?;
+        if shard.count == 1 {
+            output::clear(dir)?;
+        } else {
+            // Only this shard's parts and manifest (and the points file,
+            // which summarised them); the other shards' work stays.
+            for p in (0..plan.n_parts()).filter(|p| shard.owns(*p)) {
+                remove(&plan.part_file_name(p))?;
+            }
+            remove(&shard.manifest_name())?;
+            remove(crate::points::POINTS_FILE)?;
+        }
+    }
+    // The spec copy is written once (by whichever run comes first) and then
+    // checked like any existing one.
+    if !dir.join(SPEC_COPY).exists() && !output::list(dir)?.iter().any(|n| output::classify(n) == Some(OwnFile::Part)) {
+        output::write_bytes_once(dir, SPEC_COPY, spec.text.as_bytes())?;
     }
     let (done, names) = read_folder(plan, dir)?;
-    let has_copy = names.iter().any(|n| n == SPEC_COPY);
-    // Leftover temporary files of this shard's parts (and its manifest).
-    let mut own_temps: HashSet<String> = (0..plan.n_parts())
-        .filter(|p| opts.shard.owns(*p))
-        .map(|p| format!(".{}.tmp", plan.part_file_name(p)))
-        .collect();
-    own_temps.insert(format!(".{}.tmp", opts.shard.manifest_name()));
-    for name in names.iter().filter(|n| own_temps.contains(*n)) {
-        let p = dir.join(name);
-        std::fs::remove_file(&p).map_err(|source| SweepError::Io { action: "remove", path: p.clone(), source })?;
-    }
-    if !has_copy {
-        output::write_bytes_atomic(dir, SPEC_COPY, spec.text.as_bytes())?;
-    }
-    if !names.iter().any(|n| n == output::SCHEMA_FILE) {
-        let mut tables = serde_json::Map::new();
-        tables.insert("parts".into(), crate::table::columns_json(&analysis::columns(&spec.analysis)));
-        if matches!(spec.analysis, Analysis::FixedPoints { .. }) {
-            tables.insert("points".into(), crate::table::columns_json(&crate::table::points_columns()));
+    // Leftover temporary files: of this shard's parts and manifest (this run
+    // holds the shard's lock, so nobody is writing them), and of the shared
+    // files when the process that wrote them is gone.
+    let mut own: HashSet<String> =
+        (0..plan.n_parts()).filter(|p| shard.owns(*p)).map(|p| plan.part_file_name(p)).collect();
+    own.insert(shard.manifest_name());
+    for name in &names {
+        let Some((file, pid)) = output::temp_owner(name) else { continue };
+        if output::classify(file).is_none() {
+            continue;
         }
-        let doc = serde_json::json!({
-            "format": output::MANIFEST_FORMAT,
-            "analysis": spec.analysis.name(),
-            "tables": tables,
-        });
-        let mut text = serde_json::to_string_pretty(&doc).map_err(|e| SweepError::Internal(e.to_string()))?;
-        text.push('\n');
-        output::write_bytes_atomic(dir, output::SCHEMA_FILE, text.as_bytes())?;
+        let gone = pid.is_none_or(|p| p != std::process::id() && !output::process_alive(p));
+        if own.contains(file) || gone {
+            remove(name)?;
+        }
     }
+    let schema = crate::table::schema_document(&spec.analysis);
+    output::write_bytes_once(dir, output::SCHEMA_FILE, schema.as_bytes())?;
     Ok(done)
 }
 
@@ -364,6 +379,7 @@ pub fn run(spec: &Spec, opts: &RunOptions, progress: &dyn Progress) -> Result<Su
         path: dir.clone(),
         source,
     })?;
+    let _locks = output::lock_folder(&dir, opts.shard)?;
     let done = prepare(&plan, &dir, opts)?;
 
     let shard = opts.shard;

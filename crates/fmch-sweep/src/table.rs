@@ -388,6 +388,24 @@ pub fn columns_json(columns: &[Column]) -> serde_json::Value {
         .collect()
 }
 
+/// The text of `_schema.json` for a sweep of `analysis`: the part table's
+/// columns and, for `fixed-points`, the points table's.
+pub fn schema_document(analysis: &crate::spec::Analysis) -> String {
+    let mut tables = serde_json::Map::new();
+    tables.insert("parts".into(), columns_json(&crate::analysis::columns(analysis)));
+    if matches!(analysis, crate::spec::Analysis::FixedPoints { .. }) {
+        tables.insert("points".into(), columns_json(&points_columns()));
+    }
+    let doc = serde_json::json!({
+        "format": crate::output::MANIFEST_FORMAT,
+        "analysis": analysis.name(),
+        "tables": tables,
+    });
+    let mut text = serde_json::to_string_pretty(&doc).unwrap_or_default();
+    text.push('\n');
+    text
+}
+
 enum Buf {
     F64(Vec<Option<f64>>),
     I64(Vec<Option<i64>>),
