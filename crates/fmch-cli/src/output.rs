@@ -62,11 +62,34 @@ fn temp_path(path: &Path) -> PathBuf {
     parent_dir(path).join(name)
 }
 
+/// Removes the temporary files an earlier, killed write of `path` left
+/// (`.<stem>.tmp-<pid>.<ext>` of a process that is gone), saying so on
+/// stderr.
+fn remove_stale_temps(path: &Path) {
+    let stem = path.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default();
+    let ext = path.extension().map(|s| format!(".{}", s.to_string_lossy())).unwrap_or_default();
+    let prefix = format!(".{stem}.tmp-");
+    let Ok(entries) = std::fs::read_dir(parent_dir(path)) else { return };
+    for e in entries.flatten() {
+        let name = e.file_name().to_string_lossy().into_owned();
+        let Some(pid) = name.strip_prefix(&prefix).and_then(|r| r.strip_suffix(&ext)) else { continue };
+        let Ok(pid) = pid.parse::<u32>() else { continue };
+        if pid != std::process::id()
+            && !fmch_sweep::output::process_alive(pid)
+            && e.path().is_file()
+            && std::fs::remove_file(e.path()).is_ok()
+        {
+            eprintln!("removed `{}`, left by an earlier run that was killed while writing", e.path().display());
+        }
+    }
+}
+
 /// Writes a file through the tool's one atomic-write helper
 /// ([`fmch_sweep::output::write_file_atomic`]: temporary file in the same
 /// folder, fsync, rename, fsync of the folder), so an existing file is never
 /// left truncated.
 pub fn write_atomically(path: &Path, write: impl FnOnce(&Path) -> anyhow::Result<()>) -> anyhow::Result<()> {
+    remove_stale_temps(path);
     let io = |action: &str, p: &Path, e: std::io::Error| anyhow::anyhow!("cannot {action} `{}`: {e}", p.display());
     fmch_sweep::output::write_file_atomic(path, &temp_path(path), write, io)
 }

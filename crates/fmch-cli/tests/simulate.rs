@@ -392,3 +392,24 @@ fn json_lines_carry_every_step_and_what_the_walk_ran_with() {
     assert_eq!(last["outcome"], "failed");
     assert!(last["failure"]["reason"].is_string(), "{last}");
 }
+
+#[test]
+fn temporaries_of_a_killed_write_are_cleaned_up() {
+    // A write killed between creating its temporary file and the rename
+    // leaves `.<stem>.tmp-<pid>.<ext>`; the next write of the same output
+    // removes it (its process is gone) and says so.
+    let dir = TempDir::new("stale-temp");
+    let mut child = std::process::Command::new(env!("CARGO_BIN_EXE_fmch")).arg("--version").spawn().unwrap();
+    let dead = child.id();
+    child.wait().unwrap();
+    let stale = dir.path(&format!(".w.tmp-{dead}.parquet"));
+    std::fs::write(&stale, vec![0u8; 1000]).unwrap();
+    let other = dir.path(".other.tmp-1.parquet");
+    std::fs::write(&other, b"not ours").unwrap();
+    let o = fmch(&dir.0, &["simulate", "--steps", "1", "--out", "w.parquet"]);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    assert!(!stale.exists(), "the stale temporary file is still there");
+    assert!(stderr(&o).contains("left by an earlier run"), "{}", stderr(&o));
+    assert!(other.exists(), "a temporary file of another output was removed");
+    assert!(dir.path("w.parquet").is_file());
+}

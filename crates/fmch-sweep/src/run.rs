@@ -366,6 +366,50 @@ pub fn dry_run(spec: &Spec, opts: &RunOptions, budget: Duration) -> Result<DryRu
     })
 }
 
+/// A run on a folder it cannot write: the summary of the finished shard
+/// (nothing computed, nothing written), or an error saying what is missing.
+fn complete_read_only(plan: &Plan<'_>, dir: &Path, opts: &RunOptions, started: Instant) -> Result<Summary, SweepError> {
+    let spec = plan.spec();
+    let shard = opts.shard;
+    let (done, _) = read_folder(plan, dir)?;
+    let mine: Vec<u64> = (0..plan.n_parts()).filter(|p| shard.owns(*p)).collect();
+    let missing = mine.iter().filter(|p| !done.contains_key(p)).count();
+    let flood = Manifest::read(&dir.join(shard.manifest_name())).ok().and_then(|m| m.flood);
+    let wants_fill = shard.count == 1 && matches!(spec.analysis, Analysis::FixedPoints { flood: true, .. });
+    let points_missing = shard.count == 1
+        && matches!(spec.analysis, Analysis::FixedPoints { .. })
+        && !dir.join(crate::points::POINTS_FILE).exists();
+    if missing > 0 || (wants_fill && flood.is_none()) || points_missing {
+        let what = if missing > 0 {
+            format!("{missing} of its {} parts are not done", mine.len())
+        } else {
+            "its flood fill or points file is not done".to_string()
+        };
+        return Err(SweepError::Io {
+            action: "write into (it is read-only, and the sweep is not complete:",
+            path: dir.to_path_buf(),
+            source: std::io::Error::new(std::io::ErrorKind::PermissionDenied, format!("{what})")),
+        });
+    }
+    let mut counts = Counts::default();
+    for p in &mine {
+        counts.add(&done[p].counts);
+    }
+    Ok(Summary {
+        sweep: spec.name.clone(),
+        analysis: spec.analysis.name(),
+        folder: dir.to_path_buf(),
+        shard,
+        computed: 0,
+        resumed: counts.points,
+        counts,
+        parts_written: 0,
+        flood,
+        flood_pending: shard.count > 1 && matches!(spec.analysis, Analysis::FixedPoints { flood: true, .. }),
+        wall: started.elapsed(),
+    })
+}
+
 /// Runs (or resumes) a sweep.
 pub fn run(spec: &Spec, opts: &RunOptions, progress: &dyn Progress) -> Result<Summary, SweepError> {
     let started = Instant::now();
@@ -379,7 +423,20 @@ pub fn run(spec: &Spec, opts: &RunOptions, progress: &dyn Progress) -> Result<Su
         path: dir.clone(),
         source,
     })?;
-    let _locks = output::lock_folder(&dir, opts.shard)?;
+    let _locks = match output::lock_folder(&dir, opts.shard) {
+        Ok(l) => l,
+        // A folder this user cannot write: fine when it is complete.
+        Err(SweepError::Io { source, .. })
+            if !opts.fresh
+                && matches!(
+                    source.kind(),
+                    std::io::ErrorKind::PermissionDenied | std::io::ErrorKind::ReadOnlyFilesystem
+                ) =>
+        {
+            return complete_read_only(&plan, &dir, opts, started);
+        }
+        Err(e) => return Err(e),
+    };
     let done = prepare(&plan, &dir, opts)?;
 
     let shard = opts.shard;
@@ -483,4 +540,44 @@ pub fn run(spec: &Spec, opts: &RunOptions, progress: &dyn Progress) -> Result<Su
         flood_pending: shard.count > 1 && matches!(spec.analysis, Analysis::FixedPoints { flood: true, .. }),
         wall: started.elapsed(),
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The read-only path (taken when the folder's lock file cannot be
+    /// created; not reachable as root, so tested here directly): a complete
+    /// folder gives the finished summary without writing, an incomplete one
+    /// an error saying what is missing.
+    #[test]
+    fn a_read_only_folder_is_fine_when_complete() {
+        let text = "name = \"ro\"\nanalysis = \"survival\"\nhips = [\"fmch\"]\n\
+                    [[axis]]\nname = \"mu\"\nvalues = [0.3, 0.34]\n[survival]\nsteps = 1\n\
+                    [layout]\nchunk_size = 1\nchunks_per_part = 1\n";
+        let spec = Spec::parse("ro.toml", text).unwrap();
+        let out = std::env::temp_dir().join(format!("fmch-run-ro-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&out);
+        let opts = RunOptions { out: out.clone(), threads: Some(1), ..Default::default() };
+        let first = run(&spec, &opts, &NoProgress).unwrap();
+        let plan = Plan::new(&spec);
+        let dir = out.join("ro");
+        let before: Vec<(String, Vec<u8>)> = output::list(&dir)
+            .unwrap()
+            .into_iter()
+            .map(|n| (n.clone(), std::fs::read(dir.join(&n)).unwrap()))
+            .collect();
+        let s = complete_read_only(&plan, &dir, &opts, Instant::now()).unwrap();
+        assert_eq!((s.computed, s.resumed, s.counts.clone()), (0, 2, first.counts.clone()));
+        let after: Vec<(String, Vec<u8>)> = output::list(&dir)
+            .unwrap()
+            .into_iter()
+            .map(|n| (n.clone(), std::fs::read(dir.join(&n)).unwrap()))
+            .collect();
+        assert_eq!(before, after, "nothing written");
+        std::fs::remove_file(dir.join(plan.part_file_name(1))).unwrap();
+        let e = complete_read_only(&plan, &dir, &opts, Instant::now()).unwrap_err().to_string();
+        assert!(e.contains("1 of its 2 parts are not done"), "{e}");
+        std::fs::remove_dir_all(&out).unwrap();
+    }
 }
