@@ -185,9 +185,6 @@ fn human(s: f64) -> String {
 /// Runs `fmch sweep`.
 pub fn run(args: SweepArgs) -> anyhow::Result<()> {
     let spec = Spec::from_file(&args.spec).map_err(|e| classify(e.into()))?;
-    if args.threads == Some(0) {
-        return Err(user("--threads: expected an integer >= 1, found `0`"));
-    }
     let shard = args.shard.unwrap_or_default();
     let opts = RunOptions { out: args.out, threads: args.threads, shard, fresh: args.fresh };
     if args.dry_run {

@@ -167,6 +167,17 @@ fn options_and_dry_run() {
     assert!(String::from_utf8_lossy(&o.stderr).contains("--shard"));
     let o = sweep(&[s(&spec), "--out", s(&out), "--threads", "0"]);
     assert_eq!(o.status.code(), Some(2));
+    // Bounded thread count; only regular files are read as specs.
+    let o = sweep(&[s(&spec), "--out", s(&out), "--threads", "100000"]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("[1, 1024]"));
+    #[cfg(unix)]
+    {
+        let o = sweep(&["/dev/zero", "--out", s(&out)]);
+        assert_eq!(o.status.code(), Some(2));
+        assert!(String::from_utf8_lossy(&o.stderr).contains("not a regular file"));
+    }
+    assert!(!out.exists(), "work started for refused options");
     let o = sweep(&[s(&spec), "--dry-run", "--out", s(&out)]);
     assert!(o.status.success());
     let text = String::from_utf8_lossy(&o.stdout);

@@ -322,10 +322,25 @@ impl DryRun {
     }
 }
 
+/// The most worker threads a run may ask for.
+pub const MAX_THREADS: usize = 1024;
+
+fn check_threads(threads: Option<usize>) -> Result<(), SweepError> {
+    match threads {
+        Some(n) if n == 0 || n > MAX_THREADS => Err(SweepError::BadOption {
+            option: "--threads",
+            expected: "an integer in [1, 1024]",
+            found: n.to_string(),
+        }),
+        _ => Ok(()),
+    }
+}
+
 /// `--dry-run`: reads the folder (if any) without writing, and times the
 /// analysis on up to 8 chunks spread evenly over the shard's remaining parts
 /// (at most about `budget` of computing, one thread), to estimate the run.
 pub fn dry_run(spec: &Spec, opts: &RunOptions, budget: Duration) -> Result<DryRun, SweepError> {
+    check_threads(opts.threads)?;
     let plan = Plan::new(spec);
     let dir = opts.out.join(&spec.name);
     let mine: Vec<u64> = (0..plan.n_parts()).filter(|p| opts.shard.owns(*p)).collect();
@@ -413,9 +428,7 @@ fn complete_read_only(plan: &Plan<'_>, dir: &Path, opts: &RunOptions, started: I
 /// Runs (or resumes) a sweep.
 pub fn run(spec: &Spec, opts: &RunOptions, progress: &dyn Progress) -> Result<Summary, SweepError> {
     let started = Instant::now();
-    if opts.threads == Some(0) {
-        return Err(SweepError::BadOption { option: "--threads", expected: "an integer >= 1", found: "0".into() });
-    }
+    check_threads(opts.threads)?;
     let plan = Plan::new(spec);
     let dir = opts.out.join(&spec.name);
     std::fs::create_dir_all(&dir).map_err(|source| SweepError::Io {

@@ -38,11 +38,14 @@
 use crate::error::SpecError;
 use crate::hash;
 use crate::sample::{self, SampleMethod};
-use fmch_model::{HipKind, LegKind, PARAM_NAMES, Params, SectionState, SimOptions};
+use fmch_model::{HipKind, LegKind, PARAM_NAMES, ParamError, Params, SectionState, SimOptions};
 use fmch_poincare::{FixedPointMode, FixedPointOptions, JacobianMethod, SearchOptions};
 use serde::Deserialize;
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
+
+/// The largest spec file read, bytes (1 MiB; the shipped specs are ~1 kB).
+pub const MAX_SPEC_BYTES: u64 = 1 << 20;
 
 /// The name of the section-speed variable (not a [`Params`] field).
 pub const SPEED: &str = "speed";
@@ -372,8 +375,19 @@ impl Spec {
     /// Reads and validates a spec file.
     pub fn from_file(path: impl AsRef<Path>) -> Result<Spec, SpecError> {
         let path = path.as_ref();
-        let text =
-            std::fs::read_to_string(path).map_err(|source| SpecError::Read { file: path.to_path_buf(), source })?;
+        let read = |source| SpecError::Read { file: path.to_path_buf(), source };
+        // Only a regular file of a sane size (`/dev/zero` or a FIFO would
+        // never end).
+        let meta = std::fs::metadata(path).map_err(read)?;
+        if !meta.is_file() || meta.len() > MAX_SPEC_BYTES {
+            let why = if meta.is_file() {
+                format!("{} bytes, more than the {MAX_SPEC_BYTES} a spec may have", meta.len())
+            } else {
+                "not a regular file".to_string()
+            };
+            return Err(read(std::io::Error::new(std::io::ErrorKind::InvalidInput, why)));
+        }
+        let text = std::fs::read_to_string(path).map_err(read)?;
         Spec::parse(path, &text)
     }
 
@@ -636,6 +650,12 @@ impl Spec {
                         return Err(cx.bad("options.grid_starts", "an integer in [0, 10000]", v));
                     }
                 }
+                // Every option against the solver's own ranges, before any
+                // work (a value out of range would otherwise turn every point
+                // into an `invalid_params` row).
+                let solver = |e: ParamError| cx.bad(format!("options.{}", e.field), e.expected, short(e.value));
+                options.validate(base.l0).map_err(solver)?;
+                SearchOptions { fixed_point: options, ..search }.validate(base.l0).map_err(solver)?;
                 let seed = raw.seed.as_ref().map(|r| section_state(&cx, r, "seed")).transpose()?;
                 Analysis::FixedPoints {
                     options,
@@ -724,6 +744,11 @@ impl Spec {
     pub fn total_points(&self) -> u64 {
         self.hips.iter().map(|&h| self.points_of(h)).sum()
     }
+}
+
+/// A number for a message: `1e308`, not 309 digits.
+fn short(v: f64) -> String {
+    if v != 0.0 && v.is_finite() && !(1e-4..1e16).contains(&v.abs()) { format!("{v:e}") } else { format!("{v}") }
 }
 
 /// `num` evenly spaced values from `start` to `stop`, both included (as
@@ -815,8 +840,8 @@ fn validate_ranges(
     // Speed.
     let (s_lo, s_hi) = ext.iter().find(|e| e.0 == SPEED).map_or((base_speed, base_speed), |e| (e.1, e.2));
     for v in [s_lo, s_hi] {
-        if !(v.is_finite() && v > 0.0) {
-            return Err(cx.bad(origin(SPEED, axes, sample), "a section speed > 0 (m/s)", v));
+        if !(v.is_finite() && v > 0.0 && v < 20.0) {
+            return Err(cx.bad(origin(SPEED, axes, sample), "a section speed in (0, 20) m/s", short(v)));
         }
     }
     // Parameters: each extreme alone, then every corner of the box (the
@@ -1039,6 +1064,23 @@ steps = 5
         assert_eq!(e.key(), Some("options.tol"), "{e}");
         let e = err(&OK.replace("steps = 5", "steps = 5\n[options]\ny_h_min = 2.0"));
         assert_eq!(e.key(), Some("options.y_h_min"), "{e}");
+        // Fixed-points options against the solver's ranges, before any work.
+        let fp =
+            OK.replace("analysis = \"survival\"", "analysis = \"fixed-points\"").replace("[survival]\nsteps = 5\n", "");
+        for (opt, key, range) in [
+            ("tol = 2.0", "options.tol", "(0, 1)"),
+            ("max_iter = 1001", "options.max_iter", "[1, 1000]"),
+            ("seed_steps = 1000000000", "options.seed_steps", "[0, 10000]"),
+            ("fd_step = 1e308", "options.fd_step", "(0, 0.1)"),
+        ] {
+            let e = err(&format!("{fp}[options]\n{opt}\n"));
+            assert_eq!(e.key(), Some(key), "{e}");
+            assert!(e.to_string().contains(range), "{e}");
+        }
+        let e = err(&format!("{fp}[options]\nfd_step = 1e308\n"));
+        assert!(e.to_string().contains("found 1e308"), "a short number: {e}");
+        let e = err(&OK.replace("start = 0.8", "start = 1e308"));
+        assert_eq!(e.key(), Some("axis[speed]"), "{e}");
     }
 
     #[test]
