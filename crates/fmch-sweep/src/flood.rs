@@ -239,7 +239,7 @@ pub fn flood_fill(
             (!ids.is_empty()).then(|| (k, ids.into_iter().collect()))
         })
         .collect();
-    let records: Vec<(usize, Counts)> = rewrites
+    let records: Vec<(usize, output::PartRecord)> = rewrites
         .par_iter()
         .map(|(k, ids)| {
             let whole = output::read_part(&dir.join(&parts[*k].1), None)?;
@@ -249,11 +249,12 @@ pub fn flood_fill(
             let mut kv = metadata(*p);
             kv.push(KeyValue::new("fmch.flood_points".to_string(), ids.len().to_string()));
             output::write_part_atomic(dir, file, &batches, kv)?;
-            Ok((*k, counts))
+            let rows = batches.iter().map(|b| b.num_rows() as u64).sum();
+            Ok((*k, output::PartRecord::of_file(dir, *p, file.clone(), counts, rows)?))
         })
         .collect::<Result<_, SweepError>>()?;
-    for (k, counts) in records {
-        manifest.parts[k].counts = counts;
+    for (k, record) in records {
+        manifest.parts[k] = record;
     }
     manifest.flood = Some(stats);
     Ok(Some(stats))

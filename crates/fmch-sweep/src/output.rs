@@ -335,6 +335,34 @@ pub struct PartRecord {
     /// Its tallies.
     #[serde(flatten)]
     pub counts: Counts,
+    /// The file as written: size in bytes, rows, and FNV-1a 64 of its
+    /// bytes (hex). A resume counts the part as done only when the file
+    /// still has this size and checksum; otherwise it is recomputed.
+    pub bytes: u64,
+    /// Rows of the file (points and gaits).
+    pub rows: u64,
+    /// FNV-1a 64 of the file's bytes, hex.
+    pub fnv1a64: String,
+}
+
+impl PartRecord {
+    /// The record of the part file `dir/file` just written.
+    pub fn of_file(dir: &Path, part: u64, file: String, counts: Counts, rows: u64) -> Result<Self, SweepError> {
+        let (bytes, fnv1a64) = file_digest(&dir.join(&file))?;
+        Ok(PartRecord { part, file, counts, bytes, rows, fnv1a64 })
+    }
+    /// Whether `dir/file` is still the file this record describes.
+    pub fn matches_file(&self, dir: &Path) -> bool {
+        let path = dir.join(&self.file);
+        fs::symlink_metadata(&path).is_ok_and(|m| m.is_file() && m.len() == self.bytes)
+            && file_digest(&path).is_ok_and(|(_, h)| h == self.fnv1a64)
+    }
+}
+
+/// Size and FNV-1a 64 (hex) of a file's bytes.
+pub fn file_digest(path: &Path) -> Result<(u64, String), SweepError> {
+    let bytes = fs::read(path).map_err(io("read", path))?;
+    Ok((bytes.len() as u64, crate::hash::hex(crate::hash::fnv1a64(&bytes))))
 }
 
 /// The record of the parts a shard has finished.

@@ -82,6 +82,9 @@ pub struct Summary {
     /// folder finds every part done and runs the fill over their union
     /// (the files are then those of a single unsharded run).
     pub flood_pending: bool,
+    /// Part files a manifest listed whose bytes no longer matched its
+    /// record (truncated, emptied, replaced): recomputed by this run.
+    pub damaged: Vec<String>,
 }
 
 impl std::fmt::Display for Summary {
@@ -112,6 +115,9 @@ impl std::fmt::Display for Summary {
         }
         if let Some(fl) = &self.flood {
             write!(f, "; flood fill {} passes, {} retries, {} points gained a gait", fl.passes, fl.retried, fl.gained)?;
+        }
+        if !self.damaged.is_empty() {
+            write!(f, "; {} damaged part files recomputed ({})", self.damaged.len(), self.damaged.join(", "))?;
         }
         if self.flood_pending {
             write!(
@@ -170,12 +176,13 @@ fn run_part(plan: &Plan<'_>, dir: &Path, p: u64, progress: &dyn Progress) -> Res
     }
     let file = plan.part_file_name(p);
     output::write_part_atomic(dir, &file, &batches, part_metadata(plan, p))?;
-    Ok(PartRecord { part: p, file, counts })
+    let rows = batches.iter().map(|b| b.num_rows() as u64).sum();
+    PartRecord::of_file(dir, p, file, counts, rows)
 }
 
 /// Checks the folder against the spec (without writing anything) and
 /// returns the parts already done and the folder's file names.
-fn read_folder(plan: &Plan<'_>, dir: &Path) -> Result<(BTreeMap<u64, PartRecord>, Vec<String>), SweepError> {
+fn read_folder(plan: &Plan<'_>, dir: &Path) -> Result<Folder, SweepError> {
     let spec = plan.spec();
     let names = output::list(dir)?;
     let changed = |what, found: String, expected: String| SweepError::SpecChanged {
@@ -199,6 +206,7 @@ fn read_folder(plan: &Plan<'_>, dir: &Path) -> Result<(BTreeMap<u64, PartRecord>
         }
     }
     let mut done = BTreeMap::new();
+    let mut listed: BTreeMap<u64, Vec<PartRecord>> = BTreeMap::new();
     let mut manifests = 0;
     for name in names.iter().filter(|n| output::classify(n) == Some(OwnFile::Manifest)) {
         let m = Manifest::read(&dir.join(name))?;
@@ -222,20 +230,45 @@ fn read_folder(plan: &Plan<'_>, dir: &Path) -> Result<(BTreeMap<u64, PartRecord>
         }
         for r in m.parts {
             if r.part < plan.n_parts() && r.file == plan.part_file_name(r.part) && names.contains(&r.file) {
-                done.insert(r.part, r);
+                listed.entry(r.part).or_default().push(r);
             }
+        }
+    }
+    // A part is done when a record of it (any manifest's) matches its file
+    // byte for byte; a truncated, emptied or replaced file is recomputed.
+    let mut damaged = Vec::new();
+    for (part, records) in listed {
+        match records.into_iter().find(|r| r.matches_file(dir)) {
+            Some(r) => {
+                done.insert(part, r);
+            }
+            None => damaged.push(plan.part_file_name(part)),
         }
     }
     let has_parts = names.iter().any(|n| output::classify(n) == Some(OwnFile::Part));
     if !has_copy && (has_parts || manifests > 0) {
         return Err(changed("spec", "results without _spec.toml".into(), format!("spec hash {}", spec.hash_hex())));
     }
-    Ok((done, names))
+    Ok(Folder { done, names, damaged })
+}
+
+/// What [`read_folder`] found.
+struct Folder {
+    /// The parts done (their file matches a manifest's record).
+    done: BTreeMap<u64, PartRecord>,
+    /// The folder's file names.
+    names: Vec<String>,
+    /// Part files listed in a manifest that no longer match the record.
+    damaged: Vec<String>,
 }
 
 /// Checks the folder against the spec and returns the parts already done.
 /// The caller holds the folder locks ([`output::lock_folder`]).
-fn prepare(plan: &Plan<'_>, dir: &Path, opts: &RunOptions) -> Result<BTreeMap<u64, PartRecord>, SweepError> {
+fn prepare(
+    plan: &Plan<'_>,
+    dir: &Path,
+    opts: &RunOptions,
+) -> Result<(BTreeMap<u64, PartRecord>, Vec<String>), SweepError> {
     let spec = plan.spec();
     let shard = opts.shard;
     let remove = |name: &str| {
@@ -265,7 +298,7 @@ fn prepare(plan: &Plan<'_>, dir: &Path, opts: &RunOptions) -> Result<BTreeMap<u6
     if !dir.join(SPEC_COPY).exists() && !output::list(dir)?.iter().any(|n| output::classify(n) == Some(OwnFile::Part)) {
         output::write_bytes_once(dir, SPEC_COPY, spec.text.as_bytes())?;
     }
-    let (done, names) = read_folder(plan, dir)?;
+    let Folder { done, names, damaged } = read_folder(plan, dir)?;
     // Leftover temporary files: of this shard's parts and manifest (this run
     // holds the shard's lock, so nobody is writing them), and of the shared
     // files when the process that wrote them is gone.
@@ -284,7 +317,7 @@ fn prepare(plan: &Plan<'_>, dir: &Path, opts: &RunOptions) -> Result<BTreeMap<u6
     }
     let schema = crate::table::schema_document(&spec.analysis);
     output::write_bytes_once(dir, output::SCHEMA_FILE, schema.as_bytes())?;
-    Ok(done)
+    Ok((done, damaged))
 }
 
 /// What `fmch sweep --dry-run` reports about a shard: how much is done and
@@ -346,7 +379,7 @@ pub fn dry_run(spec: &Spec, opts: &RunOptions, budget: Duration) -> Result<DryRu
     let mine: Vec<u64> = (0..plan.n_parts()).filter(|p| opts.shard.owns(*p)).collect();
     let (done, refused) = if dir.is_dir() && !opts.fresh {
         match read_folder(&plan, &dir) {
-            Ok((d, _)) => (d, None),
+            Ok(f) => (f.done, None),
             Err(e @ SweepError::SpecChanged { .. }) => (BTreeMap::new(), Some(e.to_string())),
             Err(e) => return Err(e),
         }
@@ -386,7 +419,7 @@ pub fn dry_run(spec: &Spec, opts: &RunOptions, budget: Duration) -> Result<DryRu
 fn complete_read_only(plan: &Plan<'_>, dir: &Path, opts: &RunOptions, started: Instant) -> Result<Summary, SweepError> {
     let spec = plan.spec();
     let shard = opts.shard;
-    let (done, _) = read_folder(plan, dir)?;
+    let done = read_folder(plan, dir)?.done;
     let mine: Vec<u64> = (0..plan.n_parts()).filter(|p| shard.owns(*p)).collect();
     let missing = mine.iter().filter(|p| !done.contains_key(p)).count();
     let flood = Manifest::read(&dir.join(shard.manifest_name())).ok().and_then(|m| m.flood);
@@ -421,6 +454,7 @@ fn complete_read_only(plan: &Plan<'_>, dir: &Path, opts: &RunOptions, started: I
         parts_written: 0,
         flood,
         flood_pending: shard.count > 1 && matches!(spec.analysis, Analysis::FixedPoints { flood: true, .. }),
+        damaged: vec![],
         wall: started.elapsed(),
     })
 }
@@ -450,7 +484,7 @@ pub fn run(spec: &Spec, opts: &RunOptions, progress: &dyn Progress) -> Result<Su
         }
         Err(e) => return Err(e),
     };
-    let done = prepare(&plan, &dir, opts)?;
+    let (done, damaged) = prepare(&plan, &dir, opts)?;
 
     let shard = opts.shard;
     let mine: Vec<u64> = (0..plan.n_parts()).filter(|p| shard.owns(*p)).collect();
@@ -551,6 +585,7 @@ pub fn run(spec: &Spec, opts: &RunOptions, progress: &dyn Progress) -> Result<Su
         parts_written: todo.len() as u64,
         flood: manifest.flood,
         flood_pending: shard.count > 1 && matches!(spec.analysis, Analysis::FixedPoints { flood: true, .. }),
+        damaged: damaged.into_iter().filter(|f| mine.iter().any(|&p| plan.part_file_name(p) == *f)).collect(),
         wall: started.elapsed(),
     })
 }

@@ -750,3 +750,40 @@ y_h = 0.945
     .unwrap_err();
     assert_eq!(e.key(), Some("seed"), "{e}");
 }
+
+#[test]
+fn damaged_part_files_are_recomputed_not_trusted() {
+    // A resume counts a listed part as done only when its file still has
+    // the size and checksum the manifest recorded: a truncated part, an
+    // emptied one, and one copied over another are recomputed (and the
+    // summary names them), and the folder ends as an intact run's.
+    let spec = Spec::parse("tiny.toml", TINY).unwrap();
+    let (good, bad) = (scratch("damage-ref"), scratch("damage"));
+    run(&spec, &opts(&good, 1), &NoProgress).unwrap();
+    run(&spec, &opts(&bad, 1), &NoProgress).unwrap();
+    let dir = bad.join("tiny");
+    let reference = parts(&good.join("tiny"));
+    let names: Vec<String> = reference.keys().cloned().collect();
+    let p0 = dir.join(&names[0]);
+    let bytes = std::fs::read(&p0).unwrap();
+    std::fs::write(&p0, &bytes[..bytes.len() / 2]).unwrap();
+    std::fs::write(dir.join(&names[1]), b"").unwrap();
+    std::fs::copy(dir.join(&names[3]), dir.join(&names[2])).unwrap();
+    let s = run(&spec, &opts(&bad, 2), &NoProgress).unwrap();
+    assert_eq!(s.damaged, names[..3].to_vec(), "{s}");
+    assert!(s.to_string().contains("3 damaged part files recomputed"), "{s}");
+    assert_eq!(s.computed, 9, "three parts of 3 points: {s}");
+    assert_eq!(parts(&dir), reference);
+    // An intact folder: nothing damaged, nothing computed.
+    let s = run(&spec, &opts(&bad, 1), &NoProgress).unwrap();
+    assert!(s.damaged.is_empty() && s.computed == 0, "{s}");
+    // The manifest records what it checks.
+    let m: fmch_sweep::Manifest =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("_manifest.json")).unwrap()).unwrap();
+    for r in &m.parts {
+        let b = std::fs::read(dir.join(&r.file)).unwrap();
+        assert_eq!(r.bytes, b.len() as u64);
+        assert_eq!(r.fnv1a64, format!("{:016x}", fmch_sweep::hash::fnv1a64(&b)));
+        assert_eq!(r.rows, r.counts.points, "survival: one row per point");
+    }
+}
