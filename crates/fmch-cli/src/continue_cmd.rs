@@ -124,8 +124,11 @@ pub fn run(args: ContinueArgs) -> anyhow::Result<()> {
         ..Default::default()
     };
     let t0 = std::time::Instant::now();
-    let c = continue_along(&params, parameter, speed, seed, &targets, &opts)
-        .map_err(|e| user(describe_param_error("value", &e, &format!("--{}", e.field.replace('_', "-")))))?;
+    let c = continue_along(&params, parameter, speed, seed, &targets, &opts).map_err(|e| {
+        // The start speed comes from --from (or --vx) in continue.
+        let flag = if e.field == "speed" { "--from".to_string() } else { format!("--{}", e.field.replace('_', "-")) };
+        user(describe_param_error("value", &e, &flag))
+    })?;
     let wall = t0.elapsed().as_secs_f64();
     print_stdout(&summary(&c, parameter, &params, speed, wall));
     let meta = vec![

@@ -216,4 +216,14 @@ fn bad_parameters_are_refused_with_the_reason() {
     refused(&["--param", "mu", "--to", "1.5"], &["`mu`", "1.5", "--to"]);
     refused(&["--param", "c", "--from", "1.5", "--to", "0.3"], &["`c`", "--from"]);
     refused(&["--param", "c", "--psi0", "0.02", "--to", "0.3"], &["`psi0`"]);
+    // Steps below the corrector's resolution, or not finite, name the flag
+    // (a 1e-16 step reported the gait as ceasing to exist at its start; an
+    // infinite max step moved the stability boundary).
+    refused(&["--step", "1e-16", "--min-step", "1e-16", "--max-step", "1e-16"], &["`min_step`", "--min-step", "1e-6"]);
+    refused(&["--max-step", "inf"], &["`max_step`", "--max-step"]);
+    refused(&["--min-step", "NaN"], &["`min_step`", "--min-step"]);
+    refused(&["--min-step", "0.03"], &["min_step <= step"]);
+    // The start speed of continue is --from, and a bad l0 is l0's fault.
+    refused(&["--from", "NaN"], &["`speed`", "--from"]);
+    refused(&["--l0", "NaN"], &["`l0`", "--l0"]);
 }

@@ -243,7 +243,9 @@ impl Params {
     /// Checks every field; the first violation is returned, naming the
     /// field, its value and the allowed range.
     pub fn validate(&self) -> Result<(), ParamError> {
-        for name in PARAM_NAMES {
+        // l0 first: the bounds of r_h and c are relative to it, so a bad l0
+        // must be reported as l0, not as the r_h it makes look wrong.
+        for name in std::iter::once("l0").chain(PARAM_NAMES.into_iter().filter(|n| *n != "l0")) {
             let v = self.get(name).unwrap_or(f64::NAN);
             let ok = v.is_finite()
                 && match name {

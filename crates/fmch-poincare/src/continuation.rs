@@ -283,6 +283,11 @@ impl Parameter {
     }
 }
 
+/// The smallest arclength step accepted (scaled unknowns).
+pub const MIN_ARCLENGTH_STEP: f64 = 1e-6;
+/// The largest arclength step accepted (scaled unknowns).
+pub const MAX_ARCLENGTH_STEP: f64 = 0.5;
+
 /// Options of [`continue_in_speed`] and [`continue_along`].
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
@@ -1043,8 +1048,16 @@ pub fn continue_along(
     }
     let bad =
         |field: &str, value: f64, expected: &str| ParamError { field: field.into(), value, expected: expected.into() };
-    if !(opts.min_step > 0.0 && opts.min_step <= opts.step && opts.step <= opts.max_step) {
-        return Err(bad("step", opts.step, "0 < min_step <= step <= max_step"));
+    // Each step finite and above a resolution the corrector can resolve
+    // (1e-6 in the scaled unknowns; below it a branch "ends" at its start),
+    // at most 0.5 (larger steps jump between branches), and ordered.
+    for (field, v) in [("min_step", opts.min_step), ("step", opts.step), ("max_step", opts.max_step)] {
+        if !(v.is_finite() && (MIN_ARCLENGTH_STEP..=MAX_ARCLENGTH_STEP).contains(&v)) {
+            return Err(bad(field, v, "finite, in [1e-6, 0.5]"));
+        }
+    }
+    if !(opts.min_step <= opts.step && opts.step <= opts.max_step) {
+        return Err(bad("step", opts.step, "min_step <= step <= max_step"));
     }
     if parameter != Parameter::Speed {
         validate_speed(speed)?;
