@@ -134,6 +134,12 @@ pub fn run(args: FixedPointArgs) -> anyhow::Result<()> {
     Ok(())
 }
 
+/// The speed drift per step for people: `+0.00700 m/s per step`, or why
+/// there is none (no step completed), never `NaN`.
+fn drift_text(d: f64) -> String {
+    if d.is_finite() { format!("{d:+.5} m/s per step") } else { "unknown (no step completed)".to_string() }
+}
+
 /// A JSON number, or null when not finite (JSON has no NaN).
 fn num(x: f64) -> serde_json::Value {
     if x.is_finite() { serde_json::json!(x) } else { serde_json::Value::Null }
@@ -203,10 +209,10 @@ fn search_text(s: &GaitSearch, wall: f64) -> String {
         let e = s.walk;
         let _ = writeln!(
             out,
-            "  walk        from the paper's seed: survived {} steps{}; speed drift {} m/s per step",
+            "  walk        from the paper's seed: survived {} steps{}; speed drift {}",
             e.steps_survived,
             e.failure.map(|r| format!(" and ended: {r}")).unwrap_or_default(),
-            if e.speed_drift_per_step.is_finite() { format!("{:+.5}", e.speed_drift_per_step) } else { "n/a".into() }
+            drift_text(e.speed_drift_per_step)
         );
     }
     for (k, g) in gaits.iter().enumerate() {
@@ -286,7 +292,11 @@ fn text(fp: &FixedPoint, speed: f64) -> String {
         "  z           y_h = {:.9} m, vx = {:.9} m/s, vy = {:.3e} m/s, phi = {:.9} rad, dphi = {:.9} rad/s",
         z.y_h, z.vx, z.vy, z.phi, z.dphi
     );
-    let _ = writeln!(s, "  residual    {:.3e} (max |P(z) - z| over all five components)", fp.residual);
+    if fp.residual.is_finite() {
+        let _ = writeln!(s, "  residual    {:.3e} (max |P(z) - z| over all five components)", fp.residual);
+    } else {
+        let _ = writeln!(s, "  residual    none: the step from z failed, so P(z) is not defined");
+    }
     if fp.status == NewtonStatus::Converged {
         let _ = writeln!(s, "  multipliers");
         for (k, m) in fp.multipliers.iter().enumerate() {
@@ -314,10 +324,10 @@ fn text(fp: &FixedPoint, speed: f64) -> String {
     } else if let Some(e) = fp.evidence {
         let _ = writeln!(
             s,
-            "  no gait     a walk from the seed survived {} steps{}; speed drift {:+.5} m/s per step",
+            "  no gait     a walk from the seed survived {} steps{}; speed drift {}",
             e.steps_survived,
             e.failure.map(|r| format!(" and ended: {r}")).unwrap_or_default(),
-            e.speed_drift_per_step
+            drift_text(e.speed_drift_per_step)
         );
     }
     let _ = writeln!(

@@ -111,3 +111,16 @@ fn continue_writes_the_branch_table_and_plot() {
     assert!(speeds.windows(2).all(|w| w[1] > w[0]));
     assert!((speeds[0] - 0.9).abs() < 1e-12 && (speeds[speeds.len() - 1] - 1.1).abs() < 1e-12, "{speeds:?}");
 }
+
+#[test]
+fn a_point_where_nothing_walks_prints_no_nan() {
+    // A steep VBLA with a soft leg (MODEL.md): no seed completes a step,
+    // so there is no speed drift to print; the text says so, never NaN.
+    let dir = TempDir::new("fp-nowalk");
+    let o = fmch(&dir.0, &["fixed-point", "--mu", "0.9", "--k-n", "5"]);
+    let out = String::from_utf8_lossy(&o.stdout);
+    assert_eq!(o.status.code(), Some(0), "{}", String::from_utf8_lossy(&o.stderr));
+    assert!(out.contains("no gait"), "{out}");
+    assert!(out.contains("speed drift unknown (no step completed)"), "{out}");
+    assert!(!out.contains("NaN"), "{out}");
+}
