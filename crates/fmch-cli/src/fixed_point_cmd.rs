@@ -3,6 +3,7 @@
 
 use crate::args::{InitialArgs, ModelArgs, describe_param_error};
 use crate::error::user;
+use crate::output::json_num as num;
 use crate::output::print_stdout;
 use clap::{Args, ValueEnum};
 use fmch_model::SectionState;
@@ -138,11 +139,6 @@ pub fn run(args: FixedPointArgs) -> anyhow::Result<()> {
 /// there is none (no step completed), never `NaN`.
 fn drift_text(d: f64) -> String {
     if d.is_finite() { format!("{d:+.5} m/s per step") } else { "unknown (no step completed)".to_string() }
-}
-
-/// A JSON number, or null when not finite (JSON has no NaN).
-fn num(x: f64) -> serde_json::Value {
-    if x.is_finite() { serde_json::json!(x) } else { serde_json::Value::Null }
 }
 
 /// The JSON object of a search: the top-level fields are those of the

@@ -12,6 +12,11 @@ use std::io::Write;
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
+/// A JSON number, or null when not finite (JSON has no NaN).
+pub fn json_num(x: f64) -> serde_json::Value {
+    if x.is_finite() { serde_json::json!(x) } else { serde_json::Value::Null }
+}
+
 /// Prints to standard output; a closed pipe (`fmch simulate | head`) is
 /// not an error.
 pub fn print_stdout(text: &str) {

@@ -4,6 +4,7 @@
 
 use crate::args::{InitialArgs, ModelArgs};
 use crate::error::user;
+use crate::output::json_num as num;
 use crate::{output, plot};
 use clap::Args;
 use fmch_model::{
@@ -145,11 +146,6 @@ pub fn phase_name(p: Phase) -> &'static str {
         Phase::DoubleSupport => "double_support",
         Phase::SingleSupportB => "single_support_b",
     }
-}
-
-/// A JSON number, or null when not finite (JSON has no NaN).
-fn num(x: f64) -> serde_json::Value {
-    if x.is_finite() { serde_json::json!(x) } else { serde_json::Value::Null }
 }
 
 fn state_json(z: &SectionState) -> serde_json::Value {

@@ -26,7 +26,7 @@
 
 use crate::analysis::{self, Counts, Outcome};
 use crate::error::SweepError;
-use crate::output::{self, Manifest};
+use crate::output::{self, Manifest, column};
 use crate::plan::Plan;
 use crate::spec::{Analysis, Branches};
 use crate::table::TableBuilder;
@@ -56,12 +56,6 @@ type Gait = (SectionState, Formulation);
 /// The columns the base is read from (the parts are read whole only when
 /// rewritten, so memory stays at one part per thread).
 const BASE_COLUMNS: [&str; 9] = ["point_id", "status", "seed", "formulation", "y_h", "vx", "vy", "phi", "dphi"];
-
-fn column<'a, T: 'static>(b: &'a RecordBatch, name: &str) -> Result<&'a T, SweepError> {
-    b.column_by_name(name)
-        .and_then(|c| c.as_any().downcast_ref::<T>())
-        .ok_or_else(|| SweepError::Internal(format!("part file lacks column `{name}`")))
-}
 
 /// Adds the gaits of a part's converged rows that are not flood rows to
 /// `out` (by point, in row order) and every point id to `all`.
@@ -147,10 +141,10 @@ pub fn flood_fill(
     metadata: &(dyn Fn(u64) -> Vec<KeyValue> + Sync),
 ) -> Result<Option<FloodStats>, SweepError> {
     let spec = plan.spec();
-    let Analysis::FixedPoints { options, search, branches, flood, .. } = &spec.analysis else {
+    let Analysis::FixedPoints { options, search, branches, .. } = &spec.analysis else {
         return Ok(None);
     };
-    if !flood {
+    if !spec.analysis.wants_flood() {
         return Ok(None);
     }
     let sopts = SearchOptions {

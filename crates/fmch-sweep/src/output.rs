@@ -255,6 +255,15 @@ pub fn write_parquet_file(
     Ok(())
 }
 
+/// Column `name` of a part file's batch as Arrow array type `T`, or an
+/// internal error naming it (the flood fill and the points file read
+/// parts back).
+pub(crate) fn column<'a, T: 'static>(b: &'a RecordBatch, name: &str) -> Result<&'a T, SweepError> {
+    b.column_by_name(name)
+        .and_then(|c| c.as_any().downcast_ref::<T>())
+        .ok_or_else(|| SweepError::Internal(format!("part file lacks column `{name}`")))
+}
+
 /// Reads the record batches of a part file: all columns, or only those
 /// named.
 pub fn read_part(path: &Path, only: Option<&[&str]>) -> Result<Vec<RecordBatch>, SweepError> {

@@ -15,7 +15,7 @@
 
 use crate::analysis::write_prefix;
 use crate::error::SweepError;
-use crate::output::{self, Manifest};
+use crate::output::{self, Manifest, column};
 use crate::plan::Plan;
 use crate::table::{self, TableBuilder};
 use arrow_array::{Array, BooleanArray, Float64Array, Int64Array, RecordBatch, StringArray};
@@ -27,12 +27,6 @@ pub const POINTS_FILE: &str = "_points.parquet";
 
 const COLUMNS: [&str; 8] =
     ["point_id", "status", "gait", "n_gaits", "stable", "max_nontrivial", "seed", "failure_reason"];
-
-fn column<'a, T: 'static>(b: &'a RecordBatch, name: &str) -> Result<&'a T, SweepError> {
-    b.column_by_name(name)
-        .and_then(|c| c.as_any().downcast_ref::<T>())
-        .ok_or_else(|| SweepError::Internal(format!("part file lacks column `{name}`")))
-}
 
 /// One point's summary, accumulated over its rows.
 #[derive(Default)]

@@ -423,7 +423,7 @@ fn complete_read_only(plan: &Plan<'_>, dir: &Path, opts: &RunOptions, started: I
     let mine: Vec<u64> = (0..plan.n_parts()).filter(|p| shard.owns(*p)).collect();
     let missing = mine.iter().filter(|p| !done.contains_key(p)).count();
     let flood = Manifest::read(&dir.join(shard.manifest_name())).ok().and_then(|m| m.flood);
-    let wants_fill = shard.count == 1 && matches!(spec.analysis, Analysis::FixedPoints { flood: true, .. });
+    let wants_fill = shard.count == 1 && spec.analysis.wants_flood();
     let points_missing = shard.count == 1
         && matches!(spec.analysis, Analysis::FixedPoints { .. })
         && !dir.join(crate::points::POINTS_FILE).exists();
@@ -453,7 +453,7 @@ fn complete_read_only(plan: &Plan<'_>, dir: &Path, opts: &RunOptions, started: I
         counts,
         parts_written: 0,
         flood,
-        flood_pending: shard.count > 1 && matches!(spec.analysis, Analysis::FixedPoints { flood: true, .. }),
+        flood_pending: shard.count > 1 && spec.analysis.wants_flood(),
         damaged: vec![],
         wall: started.elapsed(),
     })
@@ -530,7 +530,7 @@ pub fn run(spec: &Spec, opts: &RunOptions, progress: &dyn Progress) -> Result<Su
         let complete = m.parts.len() as u64 == plan.n_parts();
         let mut filled = false;
         if shard.count == 1 && m.flood.is_none() && complete {
-            if matches!(spec.analysis, Analysis::FixedPoints { flood: true, .. }) {
+            if spec.analysis.wants_flood() {
                 progress.stage("flood fill: retrying points without a gait from their grid neighbours' gaits");
             }
             let meta = |p: u64| part_metadata(&plan, p);
@@ -584,7 +584,7 @@ pub fn run(spec: &Spec, opts: &RunOptions, progress: &dyn Progress) -> Result<Su
         counts,
         parts_written: todo.len() as u64,
         flood: manifest.flood,
-        flood_pending: shard.count > 1 && matches!(spec.analysis, Analysis::FixedPoints { flood: true, .. }),
+        flood_pending: shard.count > 1 && spec.analysis.wants_flood(),
         damaged: damaged.into_iter().filter(|f| mine.iter().any(|&p| plan.part_file_name(p) == *f)).collect(),
         wall: started.elapsed(),
     })

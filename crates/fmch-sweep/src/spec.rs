@@ -166,6 +166,12 @@ pub enum Analysis {
 }
 
 impl Analysis {
+    /// Whether the spec asks for the flood fill (a `fixed-points` sweep
+    /// without `flood = false`).
+    pub fn wants_flood(&self) -> bool {
+        matches!(self, Analysis::FixedPoints { flood: true, .. })
+    }
+
     /// Name in specs and metadata: `fixed-points` or `survival`.
     pub fn name(&self) -> &'static str {
         match self {
