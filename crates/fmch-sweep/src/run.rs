@@ -315,8 +315,10 @@ fn prepare(
             remove(name)?;
         }
     }
-    let schema = crate::table::schema_document(&spec.analysis);
-    output::write_bytes_once(dir, output::SCHEMA_FILE, schema.as_bytes())?;
+    if !names.iter().any(|n| n == output::SCHEMA_FILE) {
+        let schema = crate::table::schema_document(&spec.analysis);
+        output::write_bytes_once(dir, output::SCHEMA_FILE, schema.as_bytes())?;
+    }
     Ok((done, damaged))
 }
 
