@@ -23,6 +23,8 @@
 //! * [`fixed_point`]: damped Newton in the family (speed prescribed) and
 //!   isolated formulations, multipliers, probes of failed solves.
 //! * [`search`]: the thorough multi-start gait search used by every command.
+//! * [`basin`]: iterating the map until a trajectory settles, walks on or
+//!   fails; the smallest perturbation that makes a gait fail.
 //! * [`continuation`]: following the gait family in speed or in a model
 //!   parameter at a fixed speed, passing folds, with detection of
 //!   multipliers leaving the unit circle.
@@ -38,6 +40,7 @@
 // loops say that more plainly than zipped iterators.
 #![allow(clippy::needless_range_loop)]
 
+pub mod basin;
 pub mod continuation;
 pub mod fixed_point;
 pub mod linalg;

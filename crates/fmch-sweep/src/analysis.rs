@@ -17,10 +17,12 @@
 //! overnight sweep: it is caught, and the point's row has status
 //! `internal_error` with the panic message in `error`.
 
+use crate::basin::{self, BasinMap, BasinSpec, GaitChoice, Robustness};
 use crate::plan::{Plan, Point};
 use crate::spec::{Analysis, Branches};
 use crate::table::{self, TableBuilder};
-use fmch_model::{NoObserver, Phase, SectionState, walk};
+use fmch_model::{Model, NoObserver, Phase, SectionState, SimOptions, walk};
+use fmch_poincare::basin::{Critical, NAMED_DIRECTIONS, Settled};
 use fmch_poincare::{FixedPoint, Formulation, FoundGait, GaitSearch, SearchOptions, SeedSource, search_gaits};
 pub use fmch_poincare::{SAME_GAIT_TOL, same_gait};
 use std::collections::BTreeMap;
@@ -39,6 +41,9 @@ pub struct Counts {
     /// `branches = "all"` only).
     #[serde(default)]
     pub several_gaits: u64,
+    /// Cells (or samples) of the maps (basin only).
+    #[serde(default)]
+    pub cells: u64,
     /// The other points by reason: a `FailureReason` name when one is
     /// known, else the status (`max_iterations`, `singular`, ...).
     pub failed: BTreeMap<String, u64>,
@@ -51,6 +56,7 @@ impl Counts {
         self.ok += o.ok;
         self.stable += o.stable;
         self.several_gaits += o.several_gaits;
+        self.cells += o.cells;
         for (k, v) in &o.failed {
             *self.failed.entry(k.clone()).or_default() += v;
         }
@@ -64,6 +70,7 @@ impl Counts {
 pub fn columns(a: &Analysis) -> Vec<table::Column> {
     match a {
         Analysis::FixedPoints { .. } => table::fixed_point_columns(),
+        Analysis::Basin { .. } => table::basin_columns(),
         Analysis::Survival { .. } => table::survival_columns(),
     }
 }
@@ -156,12 +163,24 @@ fn followed(search: &GaitSearch) -> Option<&FoundGait> {
     search.gaits.iter().find(|g| g.source == SeedSource::Neighbour).or(search.gaits.first())
 }
 
+/// The integrator options of the basin and robustness trajectories: the
+/// spec's, with the tolerances of the search's walks (`rtol = atol =
+/// max(walk_rtol, rtol)`, 1e-8 by default): these trajectories are
+/// labelled by where they go, to a convergence tolerance of 1e-6 or
+/// looser, not solved to Newton accuracy.
+pub fn walk_sim(options: &fmch_poincare::FixedPointOptions) -> SimOptions {
+    let mut sim = options.sim;
+    sim.integrator.rtol = options.walk_rtol.max(sim.integrator.rtol);
+    sim.integrator.atol = options.walk_rtol.max(sim.integrator.atol);
+    sim
+}
+
 /// Computes the rows of chunk `c` into `t`; `on_point` is called after
 /// each point.
 pub fn run_chunk(plan: &Plan<'_>, c: u64, t: &mut TableBuilder, counts: &mut Counts, on_point: &dyn Fn()) {
     let spec = plan.spec();
     match &spec.analysis {
-        Analysis::FixedPoints { options, search, seed, branches, .. } => {
+        Analysis::FixedPoints { options, search, seed, branches, robustness, .. } => {
             let sopts = SearchOptions { fixed_point: *options, ..**search };
             let mut last: Option<(SectionState, Formulation)> = None;
             for id in plan.chunk_points(c) {
@@ -173,7 +192,25 @@ pub fn run_chunk(plan: &Plan<'_>, c: u64, t: &mut TableBuilder, counts: &mut Cou
                 } else {
                     last = None;
                 }
-                point_rows(t, &pt, &out, *branches, counts);
+                let sim = walk_sim(options);
+                let rob = robustness.as_ref().map(|r| (r, &sim));
+                point_rows(t, &pt, &out, *branches, rob, counts);
+                on_point();
+            }
+        }
+        Analysis::Basin { options, search, seed, basin, robustness } => {
+            let sopts = SearchOptions { fixed_point: *options, ..**search };
+            let mut last: Option<(SectionState, Formulation)> = None;
+            for id in plan.chunk_points(c) {
+                let pt = plan.point(id);
+                let seeds = point_seeds(seed.as_ref(), last, pt.speed);
+                let out = guarded(|| search_gaits(&pt.params, pt.speed, &seeds, &sopts));
+                if let Outcome::Done(s) = &out {
+                    last = followed(s).map(|g| (g.fixed_point.z, g.fixed_point.formulation));
+                } else {
+                    last = None;
+                }
+                basin_rows(t, &pt, &out, &walk_sim(options), basin, robustness.as_ref(), counts);
                 on_point();
             }
         }
@@ -205,6 +242,7 @@ pub(crate) fn point_rows(
     pt: &Point,
     out: &Outcome<GaitSearch>,
     branches: Branches,
+    robustness: Option<(&Robustness, &SimOptions)>,
     counts: &mut Counts,
 ) {
     counts.points += 1;
@@ -249,8 +287,18 @@ pub(crate) fn point_rows(
     if n_gaits > 1 {
         counts.several_gaits += 1;
     }
+    let model = Model::new(&pt.params);
     for (k, g) in gaits.iter().enumerate() {
         let fp = &g.fixed_point;
+        let critical = robustness.map(|(r, sim)| match guarded(|| Ok(basin::robustness(&model, sim, &fp.z, r))) {
+            Outcome::Done(c) => Ok((r, c)),
+            Outcome::Invalid(e) | Outcome::Panicked(e) => Err(e),
+        });
+        let (critical, error) = match critical {
+            Some(Ok(c)) => (Some(c), None),
+            Some(Err(e)) => (None, Some(format!("robustness: {e}"))),
+            None => (None, None),
+        };
         fixed_point_row(
             t,
             pt,
@@ -265,6 +313,8 @@ pub(crate) fn point_rows(
                 iterations: Some(fp.iterations as u64),
                 fixed_point: Some(fp),
                 search: Some(s),
+                critical: critical.as_ref().map(|(r, c)| (*r, c.as_slice())),
+                error: error.as_deref(),
                 ..Row::default()
             },
         );
@@ -296,6 +346,8 @@ struct Row<'a> {
     best_status: Option<&'a str>,
     last: Option<SectionState>,
     search: Option<&'a GaitSearch>,
+    /// Critical perturbations, in the order of the robustness directions.
+    critical: Option<(&'a Robustness, &'a [Critical])>,
     error: Option<&'a str>,
 }
 
@@ -365,9 +417,170 @@ fn fixed_point_row(t: &mut TableBuilder, pt: &Point, r: &Row<'_>) {
     t.count("newton_starts", e.map(|e| e.newton_starts as u64));
     t.count("map_evaluations", e.map(|e| e.map_evaluations as u64));
     t.count("rhs_evaluations", e.map(|e| e.rhs_evaluations));
+    write_critical(t, r.critical);
     t.str("error", r.error);
     t.end_row();
 }
+
+/// The robustness cells (`crit_<d>`, `crit_<d>_failure` for every named
+/// direction; null where not computed).
+fn write_critical(t: &mut TableBuilder, critical: Option<(&Robustness, &[Critical])>) {
+    for (name, _) in NAMED_DIRECTIONS {
+        let c = critical.and_then(|(r, c)| r.directions.iter().position(|d| d.0 == name).map(|i| &c[i]));
+        t.f64(&format!("crit_{name}"), c.and_then(|c| c.size));
+        t.str(&format!("crit_{name}_failure"), c.map(|c| c.failure.map_or("none", |f| f.name())));
+    }
+}
+
+/// The cells of the point columns of a basin row.
+struct BasinHead<'a> {
+    status: &'a str,
+    failure: Option<&'a str>,
+    n_gaits: Option<usize>,
+    gait: Option<(usize, &'a FoundGait)>,
+    critical: Option<(&'a Robustness, &'a [Critical])>,
+}
+
+fn basin_head(t: &mut TableBuilder, pt: &Point, h: &BasinHead<'_>) {
+    write_prefix(t, pt);
+    t.str("status", Some(h.status));
+    t.str("failure_reason", h.failure);
+    t.count("n_gaits", h.n_gaits.map(|n| n as u64));
+    t.count("gait", h.gait.map(|g| g.0 as u64));
+    t.str("seed", h.gait.map(|g| g.1.source.name()));
+    let fp = h.gait.map(|g| &g.1.fixed_point);
+    for (k, name) in ["gait_y_h", "gait_vx", "gait_vy", "gait_phi", "gait_dphi"].iter().enumerate() {
+        t.f64(name, fp.map(|f| f.z.to_array()[k]));
+    }
+    t.f64("gait_max_nontrivial", fp.map(|f| f.max_nontrivial));
+    t.bool("gait_stable", fp.map(|f| f.stable));
+    write_critical(t, h.critical);
+}
+
+/// A basin row without a map: the point's columns, then its error.
+fn basin_failure_row(t: &mut TableBuilder, pt: &Point, h: &BasinHead<'_>, error: Option<&str>) {
+    basin_head(t, pt, h);
+    t.nulls_until("error");
+    t.str("error", error);
+    t.end_row();
+}
+
+/// The rows of one basin point and its tallies: a row per cell of the map
+/// around the chosen gait, or one row that says why there is no map.
+pub(crate) fn basin_rows(
+    t: &mut TableBuilder,
+    pt: &Point,
+    out: &Outcome<GaitSearch>,
+    sim: &SimOptions,
+    spec: &BasinSpec,
+    robustness: Option<&Robustness>,
+    counts: &mut Counts,
+) {
+    counts.points += 1;
+    let head = |status| BasinHead { status, failure: None, n_gaits: None, gait: None, critical: None };
+    let s = match out {
+        Outcome::Done(s) => s,
+        Outcome::Invalid(msg) | Outcome::Panicked(msg) => {
+            let status = if matches!(out, Outcome::Invalid(_)) { "invalid_params" } else { "internal_error" };
+            counts.fail(status);
+            basin_failure_row(t, pt, &head(status), Some(msg));
+            return;
+        }
+    };
+    let n_gaits = Some(s.gaits.len());
+    if s.gaits.is_empty() {
+        counts.fail(&failure_label(s));
+        let h = BasinHead { failure: s.failure.map(|r| r.name()), n_gaits, ..head(s.outcome.name()) };
+        basin_failure_row(t, pt, &h, None);
+        return;
+    }
+    let chosen = match spec.gait {
+        GaitChoice::Best => s.gaits_stable_first().first().copied(),
+        GaitChoice::Index(k) => s.gaits.get(k),
+    };
+    let Some(g) = chosen else {
+        counts.fail("no_such_gait");
+        let msg = format!(
+            "the spec's basin.gait asks for gait {}; the search found {} (indices 0 to {})",
+            match spec.gait {
+                GaitChoice::Index(k) => k,
+                GaitChoice::Best => 0,
+            },
+            s.gaits.len(),
+            s.gaits.len() - 1
+        );
+        basin_failure_row(t, pt, &BasinHead { n_gaits, ..head("no_such_gait") }, Some(&msg));
+        return;
+    };
+    let index = s.gaits.iter().position(|x| std::ptr::eq(x, g)).unwrap_or(0);
+    let z = g.fixed_point.z;
+    let gait = Some((index, g));
+    if let Some(off) = spec.map.lowest_y_h_offset()
+        && z.y_h + off <= 0.0
+    {
+        counts.fail("invalid_map");
+        let msg = format!(
+            "the map puts the hip at or below the ground: the gait's y_h is {:.6} m and the lowest cell starts at \
+             y_h = {:.6} m; narrow the y_h range of [basin]",
+            z.y_h,
+            z.y_h + off
+        );
+        basin_failure_row(t, pt, &BasinHead { n_gaits, gait, ..head("invalid_map") }, Some(&msg));
+        return;
+    }
+    let model = Model::new(&pt.params);
+    let work = guarded(|| {
+        let critical = robustness.map(|r| basin::robustness(&model, sim, &z, r));
+        Ok((critical, basin::run_map(&model, sim, &z, spec)))
+    });
+    let (critical, map) = match work {
+        Outcome::Done(v) => v,
+        Outcome::Invalid(msg) | Outcome::Panicked(msg) => {
+            counts.fail("internal_error");
+            basin_failure_row(t, pt, &BasinHead { n_gaits, gait, ..head("internal_error") }, Some(&msg));
+            return;
+        }
+    };
+    counts.ok += 1;
+    counts.cells += map.cells.len() as u64;
+    if g.fixed_point.stable {
+        counts.stable += 1;
+    }
+    let h = BasinHead { n_gaits, gait, critical: robustness.zip(critical.as_deref()), ..head("ok") };
+    let za = z.to_array();
+    let (names, axes) = match &spec.map {
+        BasinMap::Grid { x, y, .. } => ([Some(x.coord), Some(y.coord)], Some((x, y))),
+        BasinMap::Sample(smp) => ([smp.dims.first().map(|d| d.0), smp.dims.get(1).map(|d| d.0)], None),
+    };
+    for cell in &map.cells {
+        basin_head(t, pt, &h);
+        let start = cell.start.to_array();
+        t.str("basin_x_name", names[0].map(|k| basin::COORDS[k]));
+        t.f64("basin_x", names[0].map(|k| start[k]));
+        t.str("basin_y_name", names[1].map(|k| basin::COORDS[k]));
+        t.f64("basin_y", names[1].map(|k| start[k]));
+        t.f64("gait_x", names[0].map(|k| za[k]));
+        t.f64("gait_y", names[1].map(|k| za[k]));
+        t.f64("cell_dx", axes.map(|(x, _)| x.width_at(cell.level)));
+        t.f64("cell_dy", axes.map(|(_, y)| y.width_at(cell.level)));
+        t.count("level", axes.map(|_| u64::from(cell.level)));
+        t.count("i_cell_x", axes.map(|_| cell.ix));
+        t.count("i_cell_y", axes.map(|_| cell.iy));
+        t.count("i_cell", cell.sample);
+        t.f64("weight", cell.weight);
+        write_state(t, &START_NAMES, Some(&cell.start));
+        let st = &cell.settling;
+        t.str("label", Some(st.outcome.name()));
+        t.count("steps", Some(st.steps as u64));
+        t.f64("settled_speed", (st.outcome == Settled::Converged).then_some(st.last.vx));
+        write_state(t, &FINAL_NAMES, Some(&st.last));
+        t.str("error", None);
+        t.end_row();
+    }
+}
+
+const START_NAMES: [&str; 5] = ["start_y_h", "start_vx", "start_vy", "start_phi", "start_dphi"];
+const FINAL_NAMES: [&str; 5] = ["final_y_h", "final_vx", "final_vy", "final_phi", "final_dphi"];
 
 fn phase_name(p: Phase) -> &'static str {
     match p {
@@ -539,11 +752,11 @@ mod tests {
         let mut t = TableBuilder::new(table::fixed_point_columns());
         let mut counts = Counts::default();
         let s = search(vec![g(SeedSource::Neighbour, 0.6), g(SeedSource::Grid, 0.8)]);
-        point_rows(&mut t, &pt(), &Outcome::Done(s), Branches::All, &mut counts);
+        point_rows(&mut t, &pt(), &Outcome::Done(s), Branches::All, None, &mut counts);
         assert_eq!((counts.points, counts.ok, counts.stable, counts.several_gaits), (1, 1, 1, 1));
         // A point without a gait: one row, no state in y_h.., the tally
         // labelled by the outcome.
-        point_rows(&mut t, &pt(), &Outcome::Done(search(vec![])), Branches::All, &mut counts);
+        point_rows(&mut t, &pt(), &Outcome::Done(search(vec![])), Branches::All, None, &mut counts);
         assert_eq!(counts.failed.get("exhausted"), Some(&1));
         assert_eq!(t.rows(), 3);
         let b = t.finish().unwrap();

@@ -141,7 +141,7 @@ pub fn flood_fill(
     metadata: &(dyn Fn(u64) -> Vec<KeyValue> + Sync),
 ) -> Result<Option<FloodStats>, SweepError> {
     let spec = plan.spec();
-    let Analysis::FixedPoints { options, search, branches, .. } = &spec.analysis else {
+    let Analysis::FixedPoints { options, search, branches, robustness, .. } = &spec.analysis else {
         return Ok(None);
     };
     if !spec.analysis.wants_flood() {
@@ -237,7 +237,9 @@ pub fn flood_fill(
         .par_iter()
         .map(|(k, ids)| {
             let whole = output::read_part(&dir.join(&parts[*k].1), None)?;
-            let batches = replace_rows(plan, &whole, ids, &gained, *branches)?;
+            let sim = analysis::walk_sim(options);
+            let rob = robustness.as_ref().map(|r| (r, &sim));
+            let batches = replace_rows(plan, &whole, ids, &gained, *branches, rob)?;
             let counts = counts_of(&batches)?;
             let (p, file) = &parts[*k];
             let mut kv = metadata(*p);
@@ -262,6 +264,7 @@ fn replace_rows(
     ids: &[u64],
     gained: &BTreeMap<u64, Outcome<GaitSearch>>,
     branches: Branches,
+    robustness: Option<(&crate::basin::Robustness, &fmch_model::SimOptions)>,
 ) -> Result<Vec<RecordBatch>, SweepError> {
     let mut out = Vec::new();
     for b in batches {
@@ -283,7 +286,7 @@ fn replace_rows(
             }
             let mut t = TableBuilder::new(analysis::columns(&plan.spec().analysis));
             let mut counts = Counts::default();
-            analysis::point_rows(&mut t, &plan.point(id), &gained[&id], branches, &mut counts);
+            analysis::point_rows(&mut t, &plan.point(id), &gained[&id], branches, robustness, &mut counts);
             out.push(t.finish()?);
             start = end;
             i = end;

@@ -45,6 +45,7 @@
 #![warn(missing_docs)]
 
 pub mod analysis;
+pub mod basin;
 pub mod error;
 pub mod flood;
 pub mod hash;

@@ -33,7 +33,8 @@ pub const TOOL_VERSION: &str = env!("CARGO_PKG_VERSION");
 /// `fixed-points` columns `gait` and `n_gaits`, and `several_gaits` in the
 /// manifest. 3: grid values as exact decimals, the `i_<variable>` and
 /// `i_sample` index columns, the gait search's columns and `_points.parquet`.
-pub const MANIFEST_FORMAT: u32 = 3;
+/// 4: the robustness columns `crit_*` and the `basin` analysis.
+pub const MANIFEST_FORMAT: u32 = 4;
 /// The name of the spec copy.
 pub const SPEC_COPY: &str = "_spec.toml";
 /// The name of the schema file: every table's columns with type, unit and
@@ -447,7 +448,7 @@ pub fn classify(name: &str) -> Option<OwnFile> {
         Some(OwnFile::Manifest)
     } else if name == SPEC_COPY {
         Some(OwnFile::SpecCopy)
-    } else if name == crate::points::POINTS_FILE {
+    } else if name == crate::points::POINTS_FILE || name == crate::basin::BASINS_FILE {
         Some(OwnFile::Points)
     } else if name == SCHEMA_FILE {
         Some(OwnFile::Schema)

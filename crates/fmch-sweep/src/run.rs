@@ -103,6 +103,13 @@ impl std::fmt::Display for Summary {
                     write!(f, ", {} with several gaits", c.several_gaits)?;
                 }
             }
+            "basin" => {
+                write!(f, "{} mapped ({} around a stable gait), {} cells", c.ok, c.stable, c.cells)?;
+                let secs = self.wall.as_secs_f64();
+                if self.computed > 0 && secs > 0.0 {
+                    write!(f, " ({:.0} cells/s)", c.cells as f64 / secs)?;
+                }
+            }
             _ => write!(f, "{} survived", c.ok)?,
         }
         let failed: u64 = c.failed.values().sum();
@@ -291,6 +298,7 @@ fn prepare(
             }
             remove(&shard.manifest_name())?;
             remove(crate::points::POINTS_FILE)?;
+            remove(crate::basin::BASINS_FILE)?;
         }
     }
     // The spec copy is written once (by whichever run comes first) and then
@@ -426,9 +434,7 @@ fn complete_read_only(plan: &Plan<'_>, dir: &Path, opts: &RunOptions, started: I
     let missing = mine.iter().filter(|p| !done.contains_key(p)).count();
     let flood = Manifest::read(&dir.join(shard.manifest_name())).ok().and_then(|m| m.flood);
     let wants_fill = shard.count == 1 && spec.analysis.wants_flood();
-    let points_missing = shard.count == 1
-        && matches!(spec.analysis, Analysis::FixedPoints { .. })
-        && !dir.join(crate::points::POINTS_FILE).exists();
+    let points_missing = shard.count == 1 && summary_file(&spec.analysis).is_some_and(|f| !dir.join(f).exists());
     if missing > 0 || (wants_fill && flood.is_none()) || points_missing {
         let what = if missing > 0 {
             format!("{missing} of its {} parts are not done", mine.len())
@@ -459,6 +465,16 @@ fn complete_read_only(plan: &Plan<'_>, dir: &Path, opts: &RunOptions, started: I
         damaged: vec![],
         wall: started.elapsed(),
     })
+}
+
+/// The per-point summary file an unsharded, complete run writes:
+/// `_points.parquet` (fixed-points) or `_basins.parquet` (basin).
+fn summary_file(a: &Analysis) -> Option<&'static str> {
+    match a {
+        Analysis::FixedPoints { .. } => Some(crate::points::POINTS_FILE),
+        Analysis::Basin { .. } => Some(crate::basin::BASINS_FILE),
+        Analysis::Survival { .. } => None,
+    }
 }
 
 /// Runs (or resumes) a sweep.
@@ -543,13 +559,19 @@ pub fn run(spec: &Spec, opts: &RunOptions, progress: &dyn Progress) -> Result<Su
         }
         // The per-point summary, from every part (after the fill); a shard
         // that changed parts removes one that no longer matches them.
-        if matches!(spec.analysis, Analysis::FixedPoints { .. }) {
-            let points = dir.join(crate::points::POINTS_FILE);
+        if let Some(file) = summary_file(&spec.analysis) {
+            let points = dir.join(file);
             if shard.count == 1 && complete && (filled || !todo.is_empty() || !points.exists()) {
                 let mut kv = part_metadata(&plan, 0);
                 kv.retain(|k| !matches!(k.key.as_str(), "fmch.part" | "fmch.chunks" | "fmch.points"));
-                kv.push(KeyValue::new("fmch.table".to_string(), "points".to_string()));
-                crate::points::write_points(&plan, &dir, &m, kv)?;
+                kv.push(KeyValue::new(
+                    "fmch.table".to_string(),
+                    file.trim_start_matches('_').trim_end_matches(".parquet").to_string(),
+                ));
+                match &spec.analysis {
+                    Analysis::Basin { basin, .. } => crate::basin::write_summary(&plan, basin, &dir, &m, kv)?,
+                    _ => crate::points::write_points(&plan, &dir, &m, kv)?,
+                }
             } else if shard.count > 1 && !todo.is_empty() && points.exists() {
                 std::fs::remove_file(&points).map_err(|source| SweepError::Io {
                     action: "remove the stale",

@@ -35,10 +35,12 @@
 //! branches = "all"              # fixed-points: report every gait found ("follow": one)
 //! ```
 
+use crate::basin::{BasinMap, BasinSample, BasinSpec, GaitChoice, GridAxis, Robustness, SampleKind, coord_index};
 use crate::error::SpecError;
 use crate::hash;
 use crate::sample::{self, SampleMethod};
 use fmch_model::{HipKind, LegKind, PARAM_NAMES, ParamError, Params, SectionState, SimOptions};
+use fmch_poincare::basin::{CriticalOptions, NAMED_DIRECTIONS, SettleOptions, default_max};
 use fmch_poincare::{FixedPointMode, FixedPointOptions, JacobianMethod, SearchOptions};
 use serde::Deserialize;
 use std::collections::BTreeMap;
@@ -152,6 +154,22 @@ pub enum Analysis {
         /// Run the flood fill after the first pass (option `flood`, default
         /// true; unsharded runs only).
         flood: bool,
+        /// Critical perturbations of every gait (`[robustness]`), if asked.
+        robustness: Option<Robustness>,
+    },
+    /// Basins of attraction: per point the gait search, then a map of
+    /// initial states around one gait ([`crate::basin`]).
+    Basin {
+        /// Solver options of the gait search.
+        options: FixedPointOptions,
+        /// The gait search.
+        search: Box<SearchOptions>,
+        /// A user's seed, tried first.
+        seed: Option<SectionState>,
+        /// The map.
+        basin: BasinSpec,
+        /// Critical perturbations of the mapped gait, if asked.
+        robustness: Option<Robustness>,
     },
     /// A walk of up to `steps` steps from `initial` (with `vx` = the
     /// point's speed).
@@ -172,10 +190,11 @@ impl Analysis {
         matches!(self, Analysis::FixedPoints { flood: true, .. })
     }
 
-    /// Name in specs and metadata: `fixed-points` or `survival`.
+    /// Name in specs and metadata: `fixed-points`, `basin` or `survival`.
     pub fn name(&self) -> &'static str {
         match self {
             Analysis::FixedPoints { .. } => "fixed-points",
+            Analysis::Basin { .. } => "basin",
             Analysis::Survival { .. } => "survival",
         }
     }
@@ -244,7 +263,60 @@ struct RawSpec {
     #[serde(default)]
     seed: Option<RawInitial>,
     #[serde(default)]
+    basin: Option<RawBasin>,
+    #[serde(default)]
+    robustness: Option<RawRobustness>,
+    #[serde(default)]
     layout: RawLayout,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawBasin {
+    #[serde(default)]
+    gait: Option<toml::Value>,
+    steps: Option<i64>,
+    tol: Option<f64>,
+    x: Option<RawGridAxis>,
+    y: Option<RawGridAxis>,
+    refine: Option<i64>,
+    entropy_box: Option<i64>,
+    sample: Option<RawBasinSample>,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawGridAxis {
+    coord: String,
+    from: f64,
+    to: f64,
+    num: i64,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawBasinSample {
+    method: String,
+    n: i64,
+    #[serde(default)]
+    seed: i64,
+    #[serde(default, rename = "box")]
+    bounds: Option<BTreeMap<String, Vec<f64>>>,
+    #[serde(default)]
+    sigma: Option<BTreeMap<String, f64>>,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawRobustness {
+    directions: Option<Vec<String>>,
+    steps: Option<i64>,
+    tol: Option<f64>,
+    scan: Option<i64>,
+    rtol: Option<f64>,
+    max_dphi: Option<f64>,
+    max_vx: Option<f64>,
+    max_y_h: Option<f64>,
 }
 
 #[derive(Deserialize)]
@@ -617,9 +689,25 @@ impl Spec {
         // Options and analysis.
         let o = &raw.options;
         let analysis = match raw.analysis.as_str() {
-            "fixed-points" | "fixed_points" => {
+            kind @ ("fixed-points" | "fixed_points" | "basin") => {
+                let is_basin = kind == "basin";
+                let kind = if is_basin { "basin" } else { "fixed-points" };
                 if raw.survival.is_some() {
-                    return Err(cx.bad("survival", "no [survival] table with analysis = \"fixed-points\"", "one"));
+                    return Err(cx.bad("survival", format!("no [survival] table with analysis = \"{kind}\""), "one"));
+                }
+                if !is_basin && raw.basin.is_some() {
+                    return Err(cx.bad("basin", "a [basin] table only with analysis = \"basin\"", "one"));
+                }
+                if is_basin {
+                    for (k, set) in [("branches", o.branches.is_some()), ("flood", o.flood.is_some())] {
+                        if set {
+                            return Err(cx.bad(
+                                format!("options.{k}"),
+                                "a key of analysis \"fixed-points\" only (a basin maps one gait per point)",
+                                "it with analysis = \"basin\"",
+                            ));
+                        }
+                    }
                 }
                 let mut options = FixedPointOptions { seed_steps: DEFAULT_SEED_STEPS, ..Default::default() };
                 apply_sim(&cx, o, &mut options.sim)?;
@@ -663,12 +751,22 @@ impl Spec {
                 options.validate(base.l0).map_err(solver)?;
                 SearchOptions { fixed_point: options, ..search }.validate(base.l0).map_err(solver)?;
                 let seed = raw.seed.as_ref().map(|r| section_state(&cx, r, "seed")).transpose()?;
-                Analysis::FixedPoints {
-                    options,
-                    search: Box::new(search),
-                    seed,
-                    branches: o.branches.unwrap_or(DEFAULT_BRANCHES),
-                    flood: o.flood.unwrap_or(true),
+                let robustness = raw.robustness.as_ref().map(|r| parse_robustness(&cx, r)).transpose()?;
+                if is_basin {
+                    let Some(b) = &raw.basin else {
+                        return Err(cx.bad("basin", "a [basin] table for analysis = \"basin\"", "none"));
+                    };
+                    let basin = parse_basin(&cx, b, total)?;
+                    Analysis::Basin { options, search: Box::new(search), seed, basin, robustness }
+                } else {
+                    Analysis::FixedPoints {
+                        options,
+                        search: Box::new(search),
+                        seed,
+                        branches: o.branches.unwrap_or(DEFAULT_BRANCHES),
+                        flood: o.flood.unwrap_or(true),
+                        robustness,
+                    }
                 }
             }
             "survival" => {
@@ -684,10 +782,16 @@ impl Spec {
                     ("grid_starts", o.grid_starts.is_some()),
                     ("flood", o.flood.is_some()),
                     ("seed", raw.seed.is_some()),
+                    ("basin", raw.basin.is_some()),
+                    ("robustness", raw.robustness.is_some()),
                 ];
                 if let Some((k, _)) = fp_only.iter().find(|(_, set)| *set) {
                     return Err(cx.bad(
-                        if *k == "seed" { "seed".to_string() } else { format!("options.{k}") },
+                        if ["seed", "basin", "robustness"].contains(k) {
+                            k.to_string()
+                        } else {
+                            format!("options.{k}")
+                        },
                         "a key of analysis \"fixed-points\" only (survival takes the integrator and limit keys)",
                         "it with analysis = \"survival\"",
                     ));
@@ -710,7 +814,7 @@ impl Spec {
                 Analysis::Survival { sim, steps, initial }
             }
             other => {
-                return Err(cx.bad("analysis", "\"fixed-points\" or \"survival\"", format!("{other:?}")));
+                return Err(cx.bad("analysis", "\"fixed-points\", \"basin\" or \"survival\"", format!("{other:?}")));
             }
         };
 
@@ -919,6 +1023,242 @@ fn apply_sim(cx: &Ctx<'_>, o: &RawOptions, sim: &mut SimOptions) -> Result<(), S
         l.t_max = cx.positive("options.t_max", v)?;
     }
     Ok(())
+}
+
+/// The largest painted grid of a refined map (cells at the finest level).
+pub const MAX_MAP_CELLS: u64 = 1 << 26;
+/// The most cells (or samples) in all the maps of a spec.
+pub const MAX_TOTAL_CELLS: u64 = 1 << 34;
+
+fn coord(cx: &Ctx<'_>, key: &str, name: &str) -> Result<usize, SpecError> {
+    coord_index(name).ok_or_else(|| {
+        cx.bad(key, "a section coordinate: y_h, vx, vy, phi or dphi (phi' is accepted for dphi)", format!("{name:?}"))
+    })
+}
+
+fn settle_options(
+    cx: &Ctx<'_>,
+    table: &str,
+    steps: Option<i64>,
+    tol: Option<f64>,
+    d: SettleOptions,
+) -> Result<SettleOptions, SpecError> {
+    let mut o = d;
+    if let Some(v) = steps {
+        if !(1..=100_000).contains(&v) {
+            return Err(cx.bad(format!("{table}.steps"), "an integer in [1, 100000]", v));
+        }
+        o.steps = v as usize;
+    }
+    if let Some(v) = tol {
+        if !(v > 0.0 && v <= 1.0) {
+            return Err(cx.bad(format!("{table}.tol"), "a number in (0, 1]", short(v)));
+        }
+        o.tol = v;
+    }
+    Ok(o)
+}
+
+/// `[basin]`: the map, the gait and the trajectories; `points` is the
+/// spec's number of points (for the total-cells bound).
+fn parse_basin(cx: &Ctx<'_>, b: &RawBasin, points: u64) -> Result<BasinSpec, SpecError> {
+    let gait = match &b.gait {
+        None => GaitChoice::Best,
+        Some(toml::Value::String(s)) if s == "best" => GaitChoice::Best,
+        Some(toml::Value::Integer(i)) if (0..=1000).contains(i) => GaitChoice::Index(*i as usize),
+        Some(v) => return Err(cx.bad("basin.gait", "\"best\" or a gait index in [0, 1000]", v)),
+    };
+    let settle = settle_options(cx, "basin", b.steps, b.tol, SettleOptions::default())?;
+    let map = match (&b.x, &b.y, &b.sample) {
+        (Some(x), Some(y), None) => {
+            let axis = |key: &str, a: &RawGridAxis| -> Result<GridAxis, SpecError> {
+                let c = coord(cx, &format!("basin.{key}.coord"), &a.coord)?;
+                let from = cx.finite(&format!("basin.{key}.from"), a.from)?;
+                let to = cx.finite(&format!("basin.{key}.to"), a.to)?;
+                if from >= to {
+                    return Err(cx.bad(format!("basin.{key}"), "from < to", format!("from = {from}, to = {to}")));
+                }
+                if !(2..=100_000).contains(&a.num) {
+                    return Err(cx.bad(format!("basin.{key}.num"), "an integer in [2, 100000]", a.num));
+                }
+                Ok(GridAxis { coord: c, from, to, num: a.num as usize })
+            };
+            let (x, y) = (axis("x", x)?, axis("y", y)?);
+            if x.coord == y.coord {
+                return Err(cx.bad(
+                    "basin.y.coord",
+                    "a coordinate other than basin.x.coord",
+                    crate::basin::COORDS[y.coord],
+                ));
+            }
+            let refine = match b.refine {
+                None => 0,
+                Some(r) if (0..=6).contains(&r) => r as u32,
+                Some(r) => return Err(cx.bad("basin.refine", "an integer in [0, 6]", r)),
+            };
+            let finest = ((x.num as u64) << refine).saturating_mul((y.num as u64) << refine);
+            if finest > MAX_MAP_CELLS {
+                return Err(cx.bad(
+                    "basin",
+                    format!("at most {MAX_MAP_CELLS} cells at the finest level (x.num 2^refine * y.num 2^refine)"),
+                    finest,
+                ));
+            }
+            let smaller = x.num.min(y.num);
+            let entropy_box = match b.entropy_box {
+                None => 5.min(smaller),
+                Some(e) if e >= 2 && e as usize <= smaller => e as usize,
+                Some(e) => {
+                    return Err(cx.bad(
+                        "basin.entropy_box",
+                        format!("an integer in [2, {smaller}] (the smaller num)"),
+                        e,
+                    ));
+                }
+            };
+            BasinMap::Grid { x, y, refine, entropy_box }
+        }
+        (None, None, Some(s)) => {
+            if b.refine.is_some() || b.entropy_box.is_some() {
+                return Err(cx.bad("basin.refine", "refine and entropy_box only with a grid (x and y)", "a sample"));
+            }
+            let kind = match s.method.as_str() {
+                "uniform" => SampleKind::Uniform,
+                "gaussian" | "normal" => SampleKind::Gaussian,
+                other => {
+                    return Err(cx.bad("basin.sample.method", "\"uniform\" or \"gaussian\"", format!("{other:?}")));
+                }
+            };
+            if !(1..=100_000_000).contains(&s.n) {
+                return Err(cx.bad("basin.sample.n", "an integer in [1, 100000000]", s.n));
+            }
+            let seed = u64::try_from(s.seed).map_err(|_| cx.bad("basin.sample.seed", "an integer >= 0", s.seed))?;
+            let mut dims = Vec::new();
+            match (kind, &s.bounds, &s.sigma) {
+                (SampleKind::Uniform, Some(bounds), None) => {
+                    for (key, v) in bounds {
+                        let k = format!("basin.sample.box.{key}");
+                        let c = coord(cx, &k, key)?;
+                        let [lo, hi] = v[..] else {
+                            return Err(cx.bad(
+                                &k,
+                                "[lo, hi] (offsets from the gait)",
+                                format!("an array of {} numbers", v.len()),
+                            ));
+                        };
+                        let (lo, hi) = (cx.finite(&format!("{k}[0]"), lo)?, cx.finite(&format!("{k}[1]"), hi)?);
+                        if lo >= hi {
+                            return Err(cx.bad(&k, "lo < hi", format!("[{lo}, {hi}]")));
+                        }
+                        dims.push((c, lo, hi));
+                    }
+                }
+                (SampleKind::Gaussian, None, Some(sigma)) => {
+                    for (key, v) in sigma {
+                        let k = format!("basin.sample.sigma.{key}");
+                        let c = coord(cx, &k, key)?;
+                        dims.push((c, cx.positive(&k, *v)?, 0.0));
+                    }
+                }
+                (SampleKind::Uniform, _, _) => {
+                    return Err(cx.bad(
+                        "basin.sample",
+                        "method = \"uniform\" with a `box` (and no `sigma`)",
+                        "no box, or a sigma",
+                    ));
+                }
+                (SampleKind::Gaussian, _, _) => {
+                    return Err(cx.bad(
+                        "basin.sample",
+                        "method = \"gaussian\" with a `sigma` (and no `box`)",
+                        "no sigma, or a box",
+                    ));
+                }
+            }
+            if dims.is_empty() {
+                return Err(cx.bad("basin.sample", "at least one coordinate", "an empty table"));
+            }
+            dims.sort_by_key(|d| d.0);
+            BasinMap::Sample(BasinSample { kind, n: s.n as usize, seed, dims })
+        }
+        (None, None, None) => {
+            return Err(cx.bad("basin", "a grid (`x` and `y`) or a `[basin.sample]`", "neither"));
+        }
+        (Some(_), None, _) | (None, Some(_), _) => {
+            return Err(cx.bad("basin", "both `x` and `y` for a grid map", "one of them"));
+        }
+        (_, _, Some(_)) => return Err(cx.bad("basin", "a grid (`x` and `y`) or a `[basin.sample]`, not both", "both")),
+    };
+    let cells = match &map {
+        BasinMap::Grid { x, y, .. } => (x.num * y.num) as u64,
+        BasinMap::Sample(s) => s.n as u64,
+    };
+    let total = cells.saturating_mul(points);
+    if total > MAX_TOTAL_CELLS {
+        return Err(cx.bad(
+            "basin",
+            format!("at most {MAX_TOTAL_CELLS} cells in all the maps (points x cells)"),
+            total,
+        ));
+    }
+    Ok(BasinSpec { gait, map, settle })
+}
+
+/// `[robustness]`: which named directions, their bounds and the walks.
+fn parse_robustness(cx: &Ctx<'_>, r: &RawRobustness) -> Result<Robustness, SpecError> {
+    let mut critical = CriticalOptions::default();
+    critical.settle = settle_options(cx, "robustness", r.steps, r.tol, critical.settle)?;
+    if let Some(v) = r.scan {
+        if !(2..=60).contains(&v) {
+            return Err(cx.bad("robustness.scan", "an integer in [2, 60]", v));
+        }
+        critical.scan = v as usize;
+    }
+    if let Some(v) = r.rtol {
+        if !(v > 0.0 && v <= 0.5) {
+            return Err(cx.bad("robustness.rtol", "a number in (0, 0.5]", short(v)));
+        }
+        critical.rtol = v;
+    }
+    let max = |key: &str, v: Option<f64>, d: f64, limit: f64| -> Result<f64, SpecError> {
+        match v {
+            None => Ok(d),
+            Some(x) if x.is_finite() && x > 0.0 && x <= limit => Ok(x),
+            Some(x) => Err(cx.bad(format!("robustness.{key}"), format!("a number in (0, {limit}]"), short(x))),
+        }
+    };
+    let m_dphi = max("max_dphi", r.max_dphi, default_max("dphi_pos"), 100.0)?;
+    let m_vx = max("max_vx", r.max_vx, default_max("vx_pos"), 10.0)?;
+    let m_yh = max("max_y_h", r.max_y_h, default_max("y_h_pos"), 1.0)?;
+    let names: Vec<&str> = NAMED_DIRECTIONS.iter().map(|d| d.0).collect();
+    let wanted: Vec<String> = r.directions.clone().unwrap_or_else(|| names.iter().map(|s| s.to_string()).collect());
+    if wanted.is_empty() {
+        return Err(cx.bad("robustness.directions", format!("a non-empty list of {}", names.join(", ")), "[]"));
+    }
+    let mut directions = Vec::new();
+    for (i, w) in wanted.iter().enumerate() {
+        let Some(&(name, d)) = NAMED_DIRECTIONS.iter().find(|d| d.0 == w) else {
+            return Err(cx.bad(
+                format!("robustness.directions[{i}]"),
+                format!("one of {}", names.join(", ")),
+                format!("{w:?}"),
+            ));
+        };
+        if directions.iter().any(|x: &(&str, [f64; 5], f64)| x.0 == name) {
+            return Err(cx.bad(format!("robustness.directions[{i}]"), "each direction once", format!("{w:?} twice")));
+        }
+        let m = if name.starts_with("dphi") {
+            m_dphi
+        } else if name.starts_with("vx") {
+            m_vx
+        } else {
+            m_yh
+        };
+        directions.push((name, d, m));
+    }
+    // Canonical order (the column order), whatever the order given.
+    directions.sort_by_key(|d| NAMED_DIRECTIONS.iter().position(|n| n.0 == d.0));
+    Ok(Robustness { critical, directions })
 }
 
 /// Checks the simulation options against the smallest `l0` of the sweep.

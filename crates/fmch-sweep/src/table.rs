@@ -318,7 +318,174 @@ pub fn fixed_point_columns() -> Vec<Column> {
         "step-map evaluations of the point's search, seeding included",
     ));
     c.push(col("rhs_evaluations", Kind::I64, true, "-", "right-hand-side evaluations of the integrator"));
+    c.extend(robustness_columns());
     c.push(col("error", Kind::Str, true, "-", "message for invalid_params or internal_error"));
+    c
+}
+
+/// The robustness columns: per named direction `d` of
+/// [`fmch_poincare::basin::NAMED_DIRECTIONS`], `crit_<d>` and
+/// `crit_<d>_failure`.
+pub fn robustness_columns() -> Vec<Column> {
+    let mut c = Vec::new();
+    for (name, _) in fmch_poincare::basin::NAMED_DIRECTIONS {
+        let (unit, doc) = match name {
+            "dphi_pos" => (
+                "rad/s",
+                "robustness: smallest trunk-rate kick +dphi at the section after which the gait fails within \
+                 [robustness] steps (scan, then bisection to rtol); null when none up to max_dphi, or not computed",
+            ),
+            "dphi_neg" => ("rad/s", "robustness: the same for a kick -dphi (size > 0)"),
+            "vx_pos" => ("m/s", "robustness: the same for a forward push +vx"),
+            "vx_neg" => ("m/s", "robustness: the same for a backward push -vx (size > 0)"),
+            "y_h_pos" => ("m", "robustness: the same for a hip-height raise +y_h"),
+            _ => ("m", "robustness: the same for a hip-height drop -y_h (size > 0)"),
+        };
+        c.push(col(format!("crit_{name}"), Kind::F64, true, unit, doc));
+        c.push(col(
+            format!("crit_{name}_failure"),
+            Kind::Str,
+            true,
+            "-",
+            "how the walk at that size failed (FailureReason name); `none` when nothing up to the max failed; null \
+             when not computed",
+        ));
+    }
+    c
+}
+
+/// Where a trajectory went, the columns of a basin cell after the point's.
+fn basin_cell_columns() -> Vec<Column> {
+    let mut c = vec![
+        col(
+            "basin_x_name",
+            Kind::Str,
+            true,
+            "-",
+            "section coordinate of the map's first axis (grid), or the first sampled one",
+        ),
+        col("basin_x", Kind::F64, true, "coord", "its value at the cell centre (absolute, in its unit)"),
+        col("basin_y_name", Kind::Str, true, "-", "section coordinate of the second axis, or the second sampled one"),
+        col("basin_y", Kind::F64, true, "coord", "its value at the cell centre (absolute)"),
+        col("gait_x", Kind::F64, true, "coord", "the gait's value of basin_x_name (mark the gait on the map)"),
+        col("gait_y", Kind::F64, true, "coord", "the gait's value of basin_y_name"),
+        col("cell_dx", Kind::F64, true, "coord", "grid: cell width along basin_x (halves with each refinement level)"),
+        col("cell_dy", Kind::F64, true, "coord", "grid: cell height along basin_y"),
+        col("level", Kind::I64, true, "-", "grid: refinement level of the cell (0: base grid)"),
+        col("i_cell_x", Kind::I64, true, "-", "grid: column of the cell at its level (num * 2^level columns)"),
+        col("i_cell_y", Kind::I64, true, "-", "grid: row of the cell at its level"),
+        col("i_cell", Kind::I64, true, "-", "sample: index of the sample (from 0)"),
+        col("weight", Kind::F64, true, "-", "share of the map: cell area over map area, or 1/n; sums to 1 per point"),
+    ];
+    for (k, unit) in [("y_h", "m"), ("vx", "m/s"), ("vy", "m/s"), ("phi", "rad"), ("dphi", "rad/s")] {
+        c.push(col(format!("start_{k}"), Kind::F64, true, unit, "initial section state of the cell"));
+    }
+    c.push(col(
+        "label",
+        Kind::Str,
+        true,
+        "-",
+        "where it went: converged (|P(z) - z| < tol), walking (neither converged nor failed in `steps`), or the \
+         failure (FailureReason name: fell, flight, stalled, ...)",
+    ));
+    c.push(col(
+        "steps",
+        Kind::I64,
+        true,
+        "-",
+        "steps to convergence (converged), steps completed before the failing one (failures), or `steps`",
+    ));
+    c.push(col(
+        "settled_speed",
+        Kind::F64,
+        true,
+        "m/s",
+        "converged: the section speed vx it settled at (which member of the gait family); null otherwise",
+    ));
+    for (k, unit) in [("y_h", "m"), ("vx", "m/s"), ("vy", "m/s"), ("phi", "rad"), ("dphi", "rad/s")] {
+        c.push(col(format!("final_{k}"), Kind::F64, true, unit, "last section state reached"));
+    }
+    c
+}
+
+/// The columns of the `basin` table: one row per cell (or sample) of each
+/// point's map; a point without a map has one row saying why.
+pub fn basin_columns() -> Vec<Column> {
+    let mut c = prefix();
+    c.push(col(
+        "status",
+        Kind::Str,
+        false,
+        "-",
+        "ok (a map); exhausted or no_step (no gait, see failure_reason); no_such_gait (fewer gaits than the spec's \
+         `gait` index); invalid_map (the map puts the hip at or below the ground); invalid_params or \
+         internal_error (see error)",
+    ));
+    c.push(col("failure_reason", Kind::Str, true, "-", "no gait: the model failure that best explains it"));
+    c.push(col("n_gaits", Kind::I64, true, "-", "distinct gaits the search found at the point"));
+    c.push(col("gait", Kind::I64, true, "-", "index (order found) of the gait the map is drawn around"));
+    c.push(col("seed", Kind::Str, true, "-", "how the search found that gait (as in fixed-points)"));
+    for (k, unit) in [("y_h", "m"), ("vx", "m/s"), ("vy", "m/s"), ("phi", "rad"), ("dphi", "rad/s")] {
+        c.push(col(format!("gait_{k}"), Kind::F64, true, unit, "the gait's section state"));
+    }
+    c.push(col("gait_max_nontrivial", Kind::F64, true, "-", "largest nontrivial multiplier modulus of the gait"));
+    c.push(col("gait_stable", Kind::Bool, true, "-", "the gait is stable"));
+    c.extend(robustness_columns());
+    c.extend(basin_cell_columns());
+    c.push(col("error", Kind::Str, true, "-", "message for invalid_map, invalid_params or internal_error"));
+    c
+}
+
+/// The columns of `_basins.parquet`: per point of a `basin` sweep one row
+/// per label of its map (a point without a map: one row with its status).
+pub fn basin_summary_columns() -> Vec<Column> {
+    let mut c = prefix();
+    c.push(col("status", Kind::Str, false, "-", "the point's status in the part files (ok: a map)"));
+    c.push(col("label", Kind::Str, true, "-", "converged, walking or a FailureReason name"));
+    c.push(col("cells", Kind::I64, true, "-", "cells (leaves of the refinement) or samples with the label"));
+    c.push(col(
+        "fraction",
+        Kind::F64,
+        true,
+        "-",
+        "share S of the map with the label (area-weighted); sums to 1 per point",
+    ));
+    c.push(col("se", Kind::F64, true, "-", "standard error sqrt(S (1 - S) / n_eff)"));
+    c.push(col("ci95_lo", Kind::F64, true, "-", "Wilson score 95% interval, lower end"));
+    c.push(col("ci95_hi", Kind::F64, true, "-", "Wilson score 95% interval, upper end"));
+    c.push(col("mean_steps", Kind::F64, true, "-", "mean `steps` of the label's cells"));
+    c.push(col("survived_fraction", Kind::F64, true, "-", "share that did not fail (converged + walking), per point"));
+    c.push(col("survived_se", Kind::F64, true, "-", "its standard error"));
+    c.push(col(
+        "basin_entropy",
+        Kind::F64,
+        true,
+        "nat",
+        "grid: basin entropy S_b (Daza et al. 2016) over boxes of entropy_box x entropy_box base cells; null for samples",
+    ));
+    c.push(col(
+        "boundary_basin_entropy",
+        Kind::F64,
+        true,
+        "nat",
+        "grid: boundary basin entropy S_bb (mean over boxes with more than one label); null when none or samples",
+    ));
+    c.push(col("n_eff", Kind::I64, true, "-", "n of the standard errors: base grid cells, or samples"));
+    c.push(col(
+        "cells_evaluated",
+        Kind::I64,
+        true,
+        "-",
+        "trajectories computed for the map (refined cells and their parents)",
+    ));
+    c.push(col(
+        "uniform_cells",
+        Kind::I64,
+        false,
+        "-",
+        "cells of a uniform grid at the finest resolution (num_x 2^refine x num_y 2^refine), or samples: the cost \
+         refinement is compared with",
+    ));
     c
 }
 
@@ -395,6 +562,9 @@ pub fn schema_document(analysis: &crate::spec::Analysis) -> String {
     tables.insert("parts".into(), columns_json(&crate::analysis::columns(analysis)));
     if matches!(analysis, crate::spec::Analysis::FixedPoints { .. }) {
         tables.insert("points".into(), columns_json(&points_columns()));
+    }
+    if matches!(analysis, crate::spec::Analysis::Basin { .. }) {
+        tables.insert("basins".into(), columns_json(&basin_summary_columns()));
     }
     let doc = serde_json::json!({
         "format": crate::output::MANIFEST_FORMAT,
@@ -564,7 +734,9 @@ mod tests {
 
     #[test]
     fn column_names_are_unique() {
-        for cols in [fixed_point_columns(), survival_columns(), points_columns()] {
+        for cols in
+            [fixed_point_columns(), survival_columns(), points_columns(), basin_columns(), basin_summary_columns()]
+        {
             let mut names: Vec<&str> = cols.iter().map(|c| c.name.as_str()).collect();
             let n = names.len();
             names.sort();
@@ -579,9 +751,13 @@ mod tests {
     #[test]
     fn the_readme_tables_are_the_schemas() {
         let doc = include_str!("../../../README.md");
-        for (what, cols) in
-            [("fixed-points", fixed_point_columns()), ("points", points_columns()), ("survival", survival_columns())]
-        {
+        for (what, cols) in [
+            ("fixed-points", fixed_point_columns()),
+            ("points", points_columns()),
+            ("survival", survival_columns()),
+            ("basin", basin_columns()),
+            ("basins summary", basin_summary_columns()),
+        ] {
             assert!(
                 doc.contains(&markdown_table(&cols)),
                 "README.md's {what} column table differs from the schema: regenerate it"
@@ -592,7 +768,9 @@ mod tests {
     #[test]
     #[ignore = "prints the column tables for the README"]
     fn print_markdown_tables() {
-        for cols in [fixed_point_columns(), points_columns(), survival_columns()] {
+        for cols in
+            [fixed_point_columns(), points_columns(), survival_columns(), basin_columns(), basin_summary_columns()]
+        {
             println!("{}", markdown_table(&cols));
         }
     }
