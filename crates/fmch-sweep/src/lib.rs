@@ -35,6 +35,10 @@
 //! * [`run`](mod@run): the driver ([`run()`], [`RunOptions`], [`Summary`],
 //!   [`Progress`]).
 //! * [`hash`]: FNV-1a 64 of the spec's canonical form.
+//! * [`vpp`]: estimating the virtual pivot point from single-support data
+//!   with FMCH (eq. 12, 18, 19): least squares of `tau / F` against `psi`,
+//!   standard errors by the delta method, flagged fits ([`VppEstimate`],
+//!   [`FitStatus`]). No I/O; `fmch vpp-fit` reads the files.
 //!
 //! The output schema with units is documented in the repository's README.
 //!
@@ -55,6 +59,7 @@ pub mod run;
 pub mod sample;
 pub mod spec;
 pub mod table;
+pub mod vpp;
 
 pub use analysis::Counts;
 pub use error::{SpecError, SweepError};
@@ -63,3 +68,4 @@ pub use plan::{Plan, Point};
 pub use run::{DryRun, NoProgress, Progress, RunOptions, Summary, dry_run, run};
 pub use sample::SampleMethod;
 pub use spec::{Analysis, Axis, Branches, Layout, Sample, Spec};
+pub use vpp::{FitStatus, VppEstimate, VppOptions, estimate_vpp};
