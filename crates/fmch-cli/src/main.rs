@@ -24,6 +24,7 @@ mod output;
 mod plot;
 mod simulate;
 mod sweep_cmd;
+mod vpp_fit_cmd;
 
 use clap::{Parser, Subcommand};
 use std::process::ExitCode;
@@ -50,6 +51,8 @@ enum Command {
     Continue(continue_cmd::ContinueArgs),
     /// Sweep a parameter grid and write one row per point to Parquet
     Sweep(sweep_cmd::SweepArgs),
+    /// Estimate FMCH's c, psi0 and the virtual pivot point from single-support data
+    VppFit(vpp_fit_cmd::VppFitArgs),
 }
 
 fn main() -> ExitCode {
@@ -61,6 +64,7 @@ fn main() -> ExitCode {
         Command::FixedPoint(args) => fixed_point_cmd::run(args),
         Command::Continue(args) => continue_cmd::run(args),
         Command::Sweep(args) => sweep_cmd::run(args),
+        Command::VppFit(args) => vpp_fit_cmd::run(args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,
