@@ -70,7 +70,7 @@ fn recovery_error_by_vpp_height() {
     // --nocapture recovery_error_by_vpp_height`). Held to 2 % up to 0.4 m
     // (the paper's bound; measured well inside it), reported above.
     println!(
-        "| r_vpp [m] | largest \\|error\\| of r_vpp | the same in mm | largest \\|error\\| of gamma | psi range [rad] | steps walked |"
+        "| r_vpp [m] | largest \\|error\\| of r_vpp | the same in mm | largest \\|error\\| of gamma | psi range [rad] | fewest steps walked (of 10) |"
     );
     println!("|---|---|---|---|---|---|");
     for r_vpp in [0.1, 0.2, 0.3, 0.4, 0.6, 1.0] {
@@ -88,7 +88,7 @@ fn recovery_error_by_vpp_height() {
             min_steps = min_steps.min(steps);
         }
         println!(
-            "| {r_vpp} | {:.2} % | {mm:.2} | {:.2} % | {lo:.2} .. {hi:.2} | {min_steps}–{STEPS} |",
+            "| {r_vpp} | {:.2} % | {mm:.2} | {:.2} % | {lo:.2} .. {hi:.2} | {min_steps} |",
             100.0 * wr,
             100.0 * wg
         );
