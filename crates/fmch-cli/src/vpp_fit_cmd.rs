@@ -117,6 +117,8 @@ enum Col {
     F64(Vec<Option<f64>>),
     Text(Vec<Option<String>>),
     Bool(Vec<Option<bool>>),
+    /// A Parquet column of another type (named in messages).
+    Unsupported(String),
 }
 
 /// The input table: named columns, how rows are called in messages, and
@@ -195,7 +197,15 @@ impl Input {
             Col::Bool(_) => {
                 Err(user(format!("`{}`: column `{name}` is boolean; must be numbers ({unit})", self.path.display())))
             }
+            Col::Unsupported(t) => Err(self.unsupported(name, t)),
         }
+    }
+
+    fn unsupported(&self, name: &str, t: &str) -> anyhow::Error {
+        user(format!(
+            "`{}`: column `{name}` has Parquet/Arrow type {t}, which vpp-fit does not read (numbers: f64, f32, integers; groups: also text, booleans)",
+            self.path.display()
+        ))
     }
 
     /// A column as text, for grouping (numbers as Rust prints them).
@@ -204,7 +214,7 @@ impl Input {
             Some(Col::F64(v)) => v[row].map_or_else(|| "null".into(), |x| format!("{x}")),
             Some(Col::Text(v)) => v[row].as_deref().map_or_else(|| "null".into(), |s| s.trim().to_string()),
             Some(Col::Bool(v)) => v[row].map_or_else(|| "null".into(), |b| b.to_string()),
-            None => String::new(),
+            Some(Col::Unsupported(_)) | None => String::new(),
         }
     }
 
@@ -224,6 +234,7 @@ impl Input {
                     ))),
                 })
                 .collect(),
+            Some(Col::Unsupported(t)) => Err(self.unsupported(name, t)),
             _ => Err(self.missing(&format!("`{name}` (boolean)"), &[name])),
         }
     }
@@ -360,9 +371,8 @@ fn read_parquet(path: &Path) -> anyhow::Result<Input> {
             Some(0) => Col::F64(f),
             Some(1) => Col::Text(t),
             Some(2) => Col::Bool(b),
-            // Unsupported types (or no rows): not available as a column.
             _ if batches.iter().all(|b| b.num_rows() == 0) => Col::F64(Vec::new()),
-            _ => continue,
+            _ => Col::Unsupported(field.data_type().to_string()),
         };
         names.push(field.name().clone());
         cols.push(col);
@@ -571,8 +581,10 @@ pub fn run(args: VppFitArgs) -> anyhow::Result<()> {
         }
     };
     for g in &args.group_by {
-        if input.col(g).is_none() {
-            return Err(input.missing(&format!("`{g}` (from --group-by)"), &[g.as_str()]));
+        match input.col(g) {
+            None => return Err(input.missing(&format!("`{g}` (from --group-by)"), &[g.as_str()])),
+            Some(Col::Unsupported(t)) => return Err(input.unsupported(g, t)),
+            Some(_) => {}
         }
         if out_columns(&[]).iter().any(|c| &c.name == g) {
             return Err(user(format!(

@@ -3,7 +3,7 @@
 //! Parquet, and bad input (exit code 2 naming the column, or a flagged
 //! row).
 
-use arrow_array::{Array, Float32Array, Float64Array, RecordBatch, StringArray};
+use arrow_array::{Array, Date32Array, Float32Array, Float64Array, RecordBatch, StringArray};
 use arrow_schema::{DataType, Field, Schema};
 use parquet::arrow::ArrowWriter;
 use parquet::arrow::arrow_reader::ParquetRecordBatchReaderBuilder;
@@ -183,6 +183,16 @@ fn a_parquet_table_with_f32_columns_and_string_groups_is_read() {
         // f32 rounding of tau/F (relative 1e-7) limits the precision.
         assert!((f(g, "c") - 0.25).abs() < 1e-5, "{g}");
     }
+    // A column of a type the reader does not take is named with its type.
+    let schema = Arc::new(Schema::new(vec![Field::new("day", DataType::Date32, false)]));
+    let day = Arc::new(Date32Array::from(vec![1, 2, 3])) as Arc<dyn Array>;
+    let batch = RecordBatch::try_new(schema.clone(), vec![day]).unwrap();
+    let mut w = ArrowWriter::try_new(std::fs::File::create(dir.path("e.parquet")).unwrap(), schema, None).unwrap();
+    w.write(&batch).unwrap();
+    w.close().unwrap();
+    let o = fmch(&dir.0, &["vpp-fit", "e.parquet", "--group-by", "day", "--r-h", "0.1"]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(stderr(&o).contains("column `day` has Parquet/Arrow type Date32"), "{}", stderr(&o));
 }
 
 /// Runs vpp-fit on a CSV and returns the output.

@@ -212,7 +212,7 @@ pub fn fit_line(x: &[f64], y: &[f64]) -> Result<LineFit, LineFitError> {
         x_scale = x_scale.max(xi.abs());
     }
     // The spread must be above rounding noise of the values themselves.
-    if !(sxx > nf * (1e-12 * x_scale.max(f64::MIN_POSITIVE)).powi(2)) {
+    if sxx.is_nan() || sxx <= nf * (1e-12 * x_scale.max(f64::MIN_POSITIVE)).powi(2) {
         return Err(LineFitError::NoSpread);
     }
     let slope = sxy / sxx;
