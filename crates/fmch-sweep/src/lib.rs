@@ -20,6 +20,24 @@
 //! spec on an existing folder is refused unless `fresh` is set. `shard`
 //! splits the parts among SLURM array tasks writing into one folder.
 //!
+//! ## Estimate a virtual pivot point
+//!
+//! ```
+//! use fmch_sweep::vpp::{Sample, VppOptions, estimate_vpp, fmch_for_vpp};
+//! // FMCH torques that approximate a VPP 0.3 m above the CoM, 0.05 rad
+//! // off the trunk axis (eq. 11, 13, 16), with legs of 0.98 m.
+//! let (c, psi0) = fmch_for_vpp(0.3, 0.05, 0.1, 0.98);
+//! let samples: Vec<Sample> = (0..50)
+//!     .map(|i| {
+//!         let (psi, force) = (-0.2 + 0.008 * i as f64, 800.0);
+//!         Sample { t: 1e-3 * i as f64, psi, tau: c * force * (psi - psi0), force, length: 0.98 }
+//!     })
+//!     .collect();
+//! let e = estimate_vpp(&samples, &VppOptions { r_h: 0.1, ..Default::default() })?;
+//! assert!((e.r_vpp.unwrap().value - 0.3).abs() < 1e-9 && (e.gamma.unwrap().value - 0.05).abs() < 1e-9);
+//! # Ok::<(), fmch_sweep::vpp::VppError>(())
+//! ```
+//!
 //! ## Modules
 //!
 //! * [`spec`]: the TOML format ([`Spec`], [`Axis`], [`Sample`],
