@@ -281,7 +281,7 @@ fn too_few_samples_is_an_error_alone_and_a_flagged_row_in_a_group() {
     assert!(e.contains("too_few_samples") && e.contains("at least 3"), "{e}");
     let mut rows = csv_rows("a,", &fmch_rows(0.26, 0.0, 0.98, 20));
     rows.extend(csv_rows("b,", &fmch_rows(0.26, 0.0, 0.98, 2)));
-    let o = fit_csv(&dir, "trial,t,psi,tau,force,length", rows, &["--group-by", "trial", "--json"]);
+    let o = fit_csv(&dir, "trial,t,psi,tau,force,length", rows, &["--group-by", "trial", "--json", "--plot", "p"]);
     assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
     let v = json_lines(&o);
     assert_eq!((v[0]["status"].as_str(), v[1]["status"].as_str()), (Some("ok"), Some("too_few_samples")));
@@ -290,6 +290,8 @@ fn too_few_samples_is_an_error_alone_and_a_flagged_row_in_a_group() {
     let b = read_table(&dir.path("d.vpp-fit.parquet"));
     assert_eq!(strings(&b[0], "status"), ["ok", "too_few_samples"]);
     assert_eq!(floats(&b[0], "gamma")[1], None);
+    // The figures are drawn for the flagged group too (its panels say why).
+    assert!(dir.path("p").join("grf_rays.png").is_file());
 }
 
 #[test]
@@ -302,7 +304,7 @@ fn a_gain_not_below_the_leg_length_is_flagged_not_a_number() {
     assert!(e.contains("c_not_below_l_mean") && e.contains("l_mean = 0.2"), "{e}");
     let mut rows = csv_rows("1,", &fmch_rows(0.26, 0.0, 0.2, 20));
     rows.extend(csv_rows("2,", &fmch_rows(0.26, 0.0, 0.98, 20)));
-    let o = fit_csv(&dir, "speed,t,psi,tau,force,length", rows, &["--group-by", "speed", "--json"]);
+    let o = fit_csv(&dir, "speed,t,psi,tau,force,length", rows, &["--group-by", "speed", "--json", "--plot", "p"]);
     assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
     let v = json_lines(&o);
     assert_eq!(v[0]["status"], "c_not_below_l_mean");
