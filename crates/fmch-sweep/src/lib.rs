@@ -20,6 +20,24 @@
 //! spec on an existing folder is refused unless `fresh` is set. `shard`
 //! splits the parts among SLURM array tasks writing into one folder.
 //!
+//! ## Estimate a virtual pivot point
+//!
+//! ```
+//! use fmch_sweep::vpp::{Sample, VppOptions, estimate_vpp, fmch_for_vpp};
+//! // FMCH torques that approximate a VPP 0.3 m above the CoM, 0.05 rad
+//! // off the trunk axis (eq. 11, 13, 16), with legs of 0.98 m.
+//! let (c, psi0) = fmch_for_vpp(0.3, 0.05, 0.1, 0.98);
+//! let samples: Vec<Sample> = (0..50)
+//!     .map(|i| {
+//!         let (psi, force) = (-0.2 + 0.008 * i as f64, 800.0);
+//!         Sample { t: 1e-3 * i as f64, psi, tau: c * force * (psi - psi0), force, length: 0.98 }
+//!     })
+//!     .collect();
+//! let e = estimate_vpp(&samples, &VppOptions { r_h: 0.1, ..Default::default() })?;
+//! assert!((e.r_vpp.unwrap().value - 0.3).abs() < 1e-9 && (e.gamma.unwrap().value - 0.05).abs() < 1e-9);
+//! # Ok::<(), fmch_sweep::vpp::VppError>(())
+//! ```
+//!
 //! ## Modules
 //!
 //! * [`spec`]: the TOML format ([`Spec`], [`Axis`], [`Sample`],
@@ -35,6 +53,10 @@
 //! * [`run`](mod@run): the driver ([`run()`], [`RunOptions`], [`Summary`],
 //!   [`Progress`]).
 //! * [`hash`]: FNV-1a 64 of the spec's canonical form.
+//! * [`vpp`]: estimating the virtual pivot point from single-support data
+//!   with FMCH (eq. 12, 18, 19): least squares of `tau / F` against `psi`,
+//!   standard errors by the delta method, flagged fits ([`VppEstimate`],
+//!   [`FitStatus`]). No I/O; `fmch vpp-fit` reads the files.
 //!
 //! The output schema with units is documented in the repository's README.
 //!
@@ -56,6 +78,7 @@ pub mod run;
 pub mod sample;
 pub mod spec;
 pub mod table;
+pub mod vpp;
 
 pub use analysis::Counts;
 pub use error::{SpecError, SweepError};
@@ -64,3 +87,4 @@ pub use plan::{Plan, Point};
 pub use run::{DryRun, NoProgress, Progress, RunOptions, Summary, dry_run, run};
 pub use sample::SampleMethod;
 pub use spec::{Analysis, Axis, Branches, Layout, Sample, Spec};
+pub use vpp::{FitStatus, VppEstimate, VppOptions, estimate_vpp};
