@@ -655,6 +655,18 @@ pub struct StepMetrics {
     pub hip_work_positive: f64,
     /// Negative work of the hips, J (<= 0).
     pub hip_work_negative: f64,
+    /// Jump of the total hip torque on the trunk at touchdown, N m: the
+    /// torque of the landing leg B just after touchdown (it is zero before,
+    /// a swing leg has no hip torque). Zero for FMCH, whose torque is
+    /// proportional to the leg force, which is zero at touchdown
+    /// (`l = l0`); `k_hip |psi_B - psi0|` for a linear hip spring.
+    #[serde(default)]
+    pub torque_jump_td: f64,
+    /// Jump of the total hip torque at takeoff, N m: the torque of the
+    /// leaving leg A just before takeoff (zero after). Zero for FMCH
+    /// (takeoff is at zero leg force), not for a linear spring.
+    #[serde(default)]
+    pub torque_jump_to: f64,
 }
 
 /// Gauss–Legendre 3-point nodes on [0, 1] and weights.
@@ -710,6 +722,9 @@ impl MetricsObserver {
         m.mean_speed = (e.q_end[idx::X] - x0) / e.t_end;
         let (xh, yh) = self.model.hip(&e.q_td);
         m.touchdown_angle = yh.atan2(e.foot_b - xh);
+        // Step frame: foot A at x = 0, foot B at `foot_b`.
+        m.torque_jump_td = self.model.leg(&e.q_td, e.foot_b).tau.abs();
+        m.torque_jump_to = self.model.leg(&e.q_to, 0.0).tau.abs();
         self.m
     }
 }

@@ -132,6 +132,38 @@ fn fmch_torque_vanishes_at_touchdown_linear_does_not() {
     }
 }
 
+#[test]
+fn torque_jump_metrics_are_zero_for_fmch_and_the_spring_law_for_linear() {
+    // The metrics `torque_jump_td` / `torque_jump_to` against a hand
+    // computation from the event states: for the linear spring the jump is
+    // k_hip |psi - psi0| with psi = atan2(y_h, x_h - foot) - phi (eq. 2, the
+    // hip angle) at the touchdown (leg B) and takeoff (leg A) states; for
+    // FMCH tau = c F (psi - psi0) with F = 0 at both events.
+    for hip in [HipKind::Fmch, HipKind::Linear] {
+        let params = Params { hip, k_hip: 150.0, psi0: 0.02, ..Default::default() };
+        let model = Model::new(&params);
+        let mut obs = MetricsObserver::new(model);
+        let mut st = Stats::default();
+        let s = step(&model, &SimOptions::default(), &SectionState::default(), None, &mut st, &mut obs).unwrap();
+        let m = obs.finish(&s);
+        let e = &s.events;
+        let psi = |q: &[f64; 6], foot: f64| {
+            let (xh, yh) = model.hip(q);
+            wrap_angle(yh.atan2(xh - foot) - q[idx::PHI])
+        };
+        match hip {
+            HipKind::Fmch => assert!(m.torque_jump_td < 1e-6 && m.torque_jump_to < 1e-6, "{m:?}"),
+            _ => {
+                let td = 150.0 * (psi(&e.q_td, e.foot_b) - 0.02).abs();
+                let to = 150.0 * (psi(&e.q_to, 0.0) - 0.02).abs();
+                assert!(td > 1.0 && to > 1.0, "{td} {to}");
+                assert!((m.torque_jump_td - td).abs() < 1e-9 * td, "{} vs {td}", m.torque_jump_td);
+                assert!((m.torque_jump_to - to).abs() < 1e-9 * to, "{} vs {to}", m.torque_jump_to);
+            }
+        }
+    }
+}
+
 fn failure_of(params: Params, opts: SimOptions, z: SectionState) -> FailureReason {
     let w = walk(&params, &opts, &z, 10, &mut NoObserver).unwrap();
     w.failure.map(|(_, f)| f.reason).expect("the crafted case must fail")

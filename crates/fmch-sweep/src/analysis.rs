@@ -396,6 +396,8 @@ fn fixed_point_row(t: &mut TableBuilder, pt: &Point, r: &Row<'_>) {
                 m.hip_work,
                 m.hip_work_positive,
                 m.hip_work_negative,
+                m.torque_jump_td,
+                m.torque_jump_to,
             ]
             .into_iter()
             .zip(table::METRICS)

@@ -87,7 +87,7 @@ pub fn param_unit(name: &str) -> (&'static str, &'static str) {
 }
 
 /// The StepMetrics fields, in order, with units and meanings.
-pub const METRICS: [(&str, &str, &str); 18] = [
+pub const METRICS: [(&str, &str, &str); 20] = [
     ("step_length", "m", "distance between the feet x_B - x_A"),
     ("step_time", "s", "section to section time"),
     ("t_touchdown", "s", "time from the section to touchdown"),
@@ -106,6 +106,8 @@ pub const METRICS: [(&str, &str, &str); 18] = [
     ("hip_work", "J", "net work of both hips over the step"),
     ("hip_work_positive", "J", "positive hip work"),
     ("hip_work_negative", "J", "negative hip work (<= 0)"),
+    ("torque_jump_td", "N m", "jump of the hip torque at touchdown (landing leg's torque just after; 0 for FMCH)"),
+    ("torque_jump_to", "N m", "jump of the hip torque at takeoff (leaving leg's torque just before; 0 for FMCH)"),
 ];
 
 /// The grid index columns `i_<variable>`, in the order of
