@@ -22,6 +22,7 @@ mod error;
 mod fixed_point_cmd;
 mod output;
 mod plot;
+mod plot_cmd;
 mod simulate;
 mod sweep_cmd;
 
@@ -50,6 +51,8 @@ enum Command {
     Continue(continue_cmd::ContinueArgs),
     /// Sweep a parameter grid and write one row per point to Parquet
     Sweep(sweep_cmd::SweepArgs),
+    /// Draw a sweep's results (heatmaps, basin maps) or a continuation table as PNG
+    Plot(plot_cmd::PlotArgs),
 }
 
 fn main() -> ExitCode {
@@ -61,6 +64,7 @@ fn main() -> ExitCode {
         Command::FixedPoint(args) => fixed_point_cmd::run(args),
         Command::Continue(args) => continue_cmd::run(args),
         Command::Sweep(args) => sweep_cmd::run(args),
+        Command::Plot(args) => plot_cmd::run(args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

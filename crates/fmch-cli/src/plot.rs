@@ -14,7 +14,7 @@ use std::path::Path;
 
 /// DejaVu Sans, registered as plotters' `sans-serif` family.
 static FONT: &[u8] = include_bytes!("../../../assets/fonts/DejaVuSans.ttf");
-const FONT_NAME: &str = "sans-serif";
+pub const FONT_NAME: &str = "sans-serif";
 
 /// Registers the embedded font (idempotent).
 pub fn register_font() -> anyhow::Result<()> {
@@ -85,7 +85,7 @@ pub fn cycle_window(w: &Walk, points: &[TrajectoryPoint]) -> Option<CycleWindow>
 }
 
 /// An axis tick label: no `-0`, no float noise.
-fn tick(v: f64) -> String {
+pub fn tick(v: f64) -> String {
     let r = (v * 1e6).round() / 1e6;
     format!("{}", if r == 0.0 { 0.0 } else { r })
 }

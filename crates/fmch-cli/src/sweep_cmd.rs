@@ -35,6 +35,10 @@ pub struct SweepArgs {
     /// a time estimate (from timing a few chunks, not written), and exit
     #[arg(long)]
     pub dry_run: bool,
+    /// Do not write the default plots (`plots/*.png` in the results
+    /// folder) when the sweep is complete
+    #[arg(long)]
+    pub no_plots: bool,
     /// When stderr is not a terminal (SLURM logs, nohup): print a progress
     /// line (points done, rate, ETA) every this many seconds; 0 for none
     #[arg(long, value_name = "S", default_value_t = 60)]
@@ -236,5 +240,27 @@ pub fn run(args: SweepArgs) -> anyhow::Result<()> {
     let progress = bar(&spec.name, args.progress_every);
     let summary = fmch_sweep::run(&spec, &opts, &progress).map_err(classify)?;
     println!("{summary}");
+    if !args.no_plots {
+        default_plots(&summary);
+    }
     Ok(())
+}
+
+/// Writes the default plots of a complete sweep (`fmch plot`'s pictures
+/// into `<folder>/plots/`) and says on stdout which; a shard leaves them to
+/// the unsharded run after it. A failure to plot is a warning: the results
+/// are written already.
+fn default_plots(summary: &fmch_sweep::Summary) {
+    if summary.shard.count > 1 {
+        println!("plots: none from a shard (the unsharded run after the shards draws them)");
+        return;
+    }
+    let t0 = Instant::now();
+    match crate::plot_cmd::default_plots(&summary.folder) {
+        Ok(files) => {
+            let names: Vec<String> = files.iter().map(|(p, _)| p.display().to_string()).collect();
+            println!("plots: {} in {:.2} s: {}", names.len(), t0.elapsed().as_secs_f64(), names.join(", "));
+        }
+        Err(e) => eprintln!("warning: the default plots were not written ({e:#}); the results are complete"),
+    }
 }

@@ -35,6 +35,9 @@
 //! * [`run`](mod@run): the driver ([`run()`], [`RunOptions`], [`Summary`],
 //!   [`Progress`]).
 //! * [`hash`]: FNV-1a 64 of the spec's canonical form.
+//! * [`heatmap`]: shaping tables into pictures without I/O (`--where`
+//!   filters, pivots onto two axes, reductions, colour scales, basin maps,
+//!   continuation curves) for `fmch plot`.
 //!
 //! The output schema with units is documented in the repository's README.
 //!
@@ -48,6 +51,7 @@ pub mod analysis;
 pub mod error;
 pub mod flood;
 pub mod hash;
+pub mod heatmap;
 pub mod output;
 pub mod plan;
 pub mod points;
