@@ -595,11 +595,12 @@ fn draw_heatmap(
     if grid.numeric && !labels.is_empty() {
         legend.push((String::new(), "no value (no gait), commonest reason:".into()));
     }
-    legend.extend(
-        labels
-            .iter()
-            .map(|(l, n)| (l.clone(), format!("{l}: {n} cells ({:.0} %)", 100.0 * *n as f64 / n_cells as f64))),
-    );
+    legend.extend(labels.iter().map(|(l, n)| {
+        (
+            l.clone(),
+            format!("{l}: {n} cell{} ({:.0} %)", if *n == 1 { "" } else { "s" }, 100.0 * *n as f64 / n_cells as f64),
+        )
+    }));
     let empty = grid.cells.iter().filter(|c| matches!(c, Cell::Empty)).count();
     if empty > 0 {
         legend.push(("".into(), format!("white: no point ({empty} cells)")));
@@ -709,7 +710,7 @@ fn draw_basin(
     root.fill(&WHITE).map_err(|x| e(&x))?;
     let (top, body) = root.split_vertically(64);
     header(&top, title, sub)?;
-    let (left, right) = body.split_horizontally(820);
+    let (left, right) = body.split_horizontally(790);
     let (mut x0, mut x1, mut y0, mut y1) = (f64::INFINITY, f64::NEG_INFINITY, f64::INFINITY, f64::NEG_INFINITY);
     for c in &m.cells {
         x0 = x0.min(c.x - 0.5 * c.dx);
@@ -770,14 +771,16 @@ fn draw_basin(
     chart.draw_series(rects).map_err(|x| e(&x))?;
     if let Some((gx, gy)) = m.gait {
         chart.draw_series(std::iter::once(Cross::new((gx, gy), 10, BLACK.stroke_width(3)))).map_err(|x| e(&x))?;
-        chart.draw_series(std::iter::once(Cross::new((gx, gy), 8, WHITE.stroke_width(1)))).map_err(|x| e(&x))?;
     }
     let total = if total > 0.0 { total } else { 1.0 };
     let mut legend: Vec<(String, String)> = labels
         .iter()
         .map(|(l, n)| {
             let a = area.get(l.as_str()).copied().unwrap_or(0.0);
-            (l.clone(), format!("{l}: {:.1} % of the area ({n} cells)", 100.0 * a / total))
+            (
+                l.clone(),
+                format!("{l}: {:.1} % of the area ({n} cell{})", 100.0 * a / total, if *n == 1 { "" } else { "s" }),
+            )
         })
         .collect();
     if m.gait.is_some() {

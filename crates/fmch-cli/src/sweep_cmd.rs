@@ -258,8 +258,15 @@ fn default_plots(summary: &fmch_sweep::Summary) {
     let t0 = Instant::now();
     match crate::plot_cmd::default_plots(&summary.folder) {
         Ok(files) => {
-            let names: Vec<String> = files.iter().map(|(p, _)| p.display().to_string()).collect();
-            println!("plots: {} in {:.2} s: {}", names.len(), t0.elapsed().as_secs_f64(), names.join(", "));
+            let names: Vec<String> =
+                files.iter().filter_map(|(p, _)| p.file_name()).map(|n| n.to_string_lossy().into_owned()).collect();
+            println!(
+                "plots: {} written to {} in {:.2} s: {}",
+                names.len(),
+                summary.folder.join("plots").display(),
+                t0.elapsed().as_secs_f64(),
+                names.join(", ")
+            );
         }
         Err(e) => eprintln!("warning: the default plots were not written ({e:#}); the results are complete"),
     }

@@ -581,7 +581,7 @@ pub enum Cell {
     /// A number, coloured by the [`Scale`].
     Value(f64),
     /// A label (a category, or the failure reason of a cell without a
-    /// value), coloured by [`label_color`].
+    /// value), coloured by [`label_colors`].
     Label(String),
 }
 
@@ -956,8 +956,8 @@ impl Scale {
     }
 }
 
-/// Colours of labels other than the named outcomes, in order of use.
-const PALETTE: [[u8; 3]; 12] = [
+/// Colours of labels other than the named outcomes.
+const PALETTE: [[u8; 3]; 20] = [
     [148, 103, 189],
     [140, 86, 75],
     [227, 119, 194],
@@ -970,33 +970,57 @@ const PALETTE: [[u8; 3]; 12] = [
     [196, 156, 148],
     [219, 219, 141],
     [158, 218, 229],
+    [197, 176, 213],
+    [247, 182, 210],
+    [199, 199, 199],
+    [99, 121, 57],
+    [206, 219, 156],
+    [132, 60, 57],
+    [231, 150, 156],
+    [57, 59, 121],
 ];
 
-/// The colour of a label: fixed ones for `stable` / `converged` /
-/// `survived` (green), `walking` (blue), `unstable` (orange); the others
-/// take the palette in the order given by `index` (their position among
-/// the picture's other labels).
-pub fn label_color(label: &str, index: usize) -> [u8; 3] {
+/// The labels that always get the same palette colour, whatever else a
+/// picture shows: the model's failure reasons, then the statuses of a
+/// point without a gait.
+fn known_labels() -> impl Iterator<Item = &'static str> {
+    fmch_model::FailureReason::ALL.iter().map(|r| r.name()).chain([
+        "exhausted",
+        "no_step",
+        "invalid_params",
+        "internal_error",
+        "failed",
+    ])
+}
+
+/// The colours of the named outcomes: `stable` / `converged` /
+/// `survived` (green), `walking` (blue), `unstable` (orange).
+fn outcome_color(label: &str) -> Option<[u8; 3]> {
     match label {
-        "stable" | "converged" | "survived" => [44, 160, 44],
-        "walking" => [31, 119, 180],
-        "unstable" => [255, 127, 14],
-        _ => PALETTE[index % PALETTE.len()],
+        "stable" | "converged" | "survived" => Some([44, 160, 44]),
+        "walking" => Some([31, 119, 180]),
+        "unstable" => Some([255, 127, 14]),
+        _ => None,
     }
 }
 
-/// Colours for a list of labels (as [`Grid::labels`] returns them), the
-/// non-fixed ones numbered in order.
+/// Colours for the labels of one picture: the named outcomes and the
+/// known failure reasons have fixed colours (the same in every picture);
+/// any other label takes the next palette colour after them, in the
+/// order given.
 pub fn label_colors(labels: &[String]) -> HashMap<String, [u8; 3]> {
-    let fixed = ["stable", "converged", "survived", "walking", "unstable"];
-    let mut k = 0;
+    let known: Vec<&str> = known_labels().collect();
+    let mut k = known.len();
     labels
         .iter()
         .map(|l| {
-            let c = label_color(l, k);
-            if !fixed.contains(&l.as_str()) {
-                k += 1;
-            }
+            let c = outcome_color(l).unwrap_or_else(|| match known.iter().position(|n| n == l) {
+                Some(i) => PALETTE[i % PALETTE.len()],
+                None => {
+                    k += 1;
+                    PALETTE[(k - 1) % PALETTE.len()]
+                }
+            });
             (l.clone(), c)
         })
         .collect()
@@ -1373,9 +1397,13 @@ mod tests {
         assert_eq!(Scale::for_values("v", Reduce::StableFraction, [0.2, 0.0].into_iter()).range(), (0.0, 0.2));
         assert_eq!(Scale::for_values("v", Reduce::StableFraction, [0.0].into_iter()).range(), (0.0, 0.05));
         assert_eq!(Scale::for_values("v", Reduce::Min, [2.0].into_iter()).range(), (1.5, 2.5));
-        let c = label_colors(&["stable".into(), "fell".into(), "flight".into()]);
-        assert_eq!(c["fell"], PALETTE[0]);
-        assert_eq!(c["flight"], PALETTE[1]);
+        // Failure reasons keep their colour whatever else is shown.
+        let a = label_colors(&["stable".into(), "fell".into(), "flight".into()]);
+        let b = label_colors(&["flight".into(), "mystery".into()]);
+        assert_eq!(a["flight"], b["flight"]);
+        assert_ne!(a["fell"], a["flight"]);
+        assert_eq!(a["stable"], [44, 160, 44]);
+        assert_eq!(b["mystery"], PALETTE[known_labels().count() % PALETTE.len()]);
     }
 
     #[test]
