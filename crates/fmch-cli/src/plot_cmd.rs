@@ -67,7 +67,7 @@ pub struct PlotArgs {
     pub filter: Vec<String>,
     /// How the rows of one cell (the other axes) are combined: min, max,
     /// mean, first, stable-fraction (share of the points with a stable
-    /// gait; ignores --color) or mode (commonest label) [default: min for a
+    /// gait; not with --color) or mode (commonest label) [default: min for a
     /// numeric colour (the best multiplier over the other axes), mode for a
     /// label colour]
     #[arg(long, value_name = "HOW")]
@@ -343,6 +343,9 @@ fn heatmap_picture(f: &Folder, req: &HeatmapRequest) -> anyhow::Result<(PathBuf,
             }
         }
     };
+    if x == y {
+        return Err(user(format!("--x and --y are both `{x}`: a heatmap needs two different columns")));
+    }
     let stable_fraction = req.reduce == Some(Reduce::StableFraction);
     if stable_fraction && req.color.is_some() {
         return Err(user("--reduce stable-fraction colours by the `stable` column; leave out --color".to_string()));
@@ -656,6 +659,14 @@ fn basins(
             maps.len(),
             maps[0].point_id
         )));
+    }
+    if maps.len() > limit {
+        eprintln!(
+            "note: drew the basin maps of the first {limit} of {} parameter points; \
+             `fmch plot {} --where 'point_id = ID'` draws any other",
+            maps.len(),
+            f.dir.display()
+        );
     }
     let numeric = color.is_some_and(|c| c != "label");
     let mut written = Vec::new();

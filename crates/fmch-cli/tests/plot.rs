@@ -248,6 +248,7 @@ fn bad_input_is_refused_with_exit_code_2_and_says_what_is_allowed() {
     fails(&t.0, &["plot", d, "--where", "nope = 1"], &["unknown column `nope` for --where"]);
     fails(&t.0, &["plot", d, "--where", "speed = 2.0"], &["no rows to plot", "speed = 2"]);
     fails(&t.0, &["plot", d, "--where", "hip < 2"], &["only = and != compare it"]);
+    fails(&t.0, &["plot", d, "--x", "mu", "--y", "mu"], &["--x and --y are both `mu`"]);
     fails(&t.0, &["plot", d, "--reduce", "median"], &["invalid --reduce `median`", "stable-fraction"]);
     fails(&t.0, &["plot", d, "--color", "outcome", "--reduce", "min"], &["needs a numeric colour column"]);
     fails(&t.0, &["plot", d, "--out", "x.jpg"], &["must end in .png"]);
