@@ -245,6 +245,16 @@ pub fn run(args: PlotArgs) -> anyhow::Result<()> {
     register_font()?;
     let written = match open_source(&args.path)? {
         Source::Continuation(p) => vec![continuation(&p, &args, &conds)?],
+        Source::Folder(f) if f.is_basin() && (args.x.is_some() || args.y.is_some()) => {
+            if args.color.as_deref().is_some_and(|c| c != heatmap::BASIN_FRACTION) {
+                return Err(user(
+                    "with --x / --y a basin folder is drawn as its basin fraction (area share of `converged`) \
+                     per parameter point; leave out --color (or draw the maps of points without --x / --y)"
+                        .to_string(),
+                ));
+            }
+            vec![basin_fraction_picture(&f, args.x.clone(), args.y.clone(), reduce, &conds, args.out.clone())?]
+        }
         Source::Folder(f) if f.is_basin() => {
             basins(&f, args.color.as_deref(), &conds, args.out.as_deref(), MAX_PICTURES)?
         }
@@ -316,33 +326,33 @@ fn axis_desc(name: &str) -> String {
     }
 }
 
+/// The axes of a heatmap: as asked, else the first two grid axes of the
+/// spec with several values (read from the cheapest table that has them).
+fn pick_axes(f: &Folder, x: &Option<String>, y: &Option<String>) -> anyhow::Result<(String, String)> {
+    if let (Some(x), Some(y)) = (x, y) {
+        return Ok((x.clone(), y.clone()));
+    }
+    let (files, cols) = if f.is_basin() { (f.parts.clone(), f.part_columns.clone()) } else { f.table_for(&[])? };
+    let axes: Vec<String> = f.axes.iter().filter(|a| cols.contains(a)).cloned().collect();
+    let frame = read_frame(&files, &axes)?;
+    let rows: Vec<usize> = (0..frame.rows()).collect();
+    let mut varying = heatmap::varying_axes(&frame, &rows, &axes);
+    varying.retain(|a| Some(a) != x.as_ref() && Some(a) != y.as_ref());
+    let mut pick = varying.into_iter();
+    match (x.clone().or_else(|| pick.next()), y.clone().or_else(|| pick.next())) {
+        (Some(x), Some(y)) => Ok((x, y)),
+        _ => Err(user(format!(
+            "the sweep has fewer than two grid axes with several values ({}); give --x and --y",
+            if f.axes.is_empty() { "none".to_string() } else { f.axes.join(", ") }
+        ))),
+    }
+}
+
 /// Draws one heatmap of a folder; returns the file and a description.
 fn heatmap_picture(f: &Folder, req: &HeatmapRequest) -> anyhow::Result<(PathBuf, String)> {
     // The axes: as asked, else the first two grid axes with several values
     // (read from the cheapest table that has them).
-    let (x, y) = match (&req.x, &req.y) {
-        (Some(x), Some(y)) => (x.clone(), y.clone()),
-        _ => {
-            let (files, cols) = f.table_for(&[])?;
-            let axes: Vec<String> = f.axes.iter().filter(|a| cols.contains(a)).cloned().collect();
-            let frame = read_frame(&files, &axes)?;
-            let rows: Vec<usize> = (0..frame.rows()).collect();
-            let mut varying = heatmap::varying_axes(&frame, &rows, &axes);
-            varying.retain(|a| Some(a) != req.x.as_ref() && Some(a) != req.y.as_ref());
-            let mut pick = varying.into_iter();
-            let x = req.x.clone().or_else(|| pick.next());
-            let y = req.y.clone().or_else(|| pick.next());
-            match (x, y) {
-                (Some(x), Some(y)) => (x, y),
-                _ => {
-                    return Err(user(format!(
-                        "the sweep has fewer than two grid axes with several values ({}); give --x and --y",
-                        if f.axes.is_empty() { "none".to_string() } else { f.axes.join(", ") }
-                    )));
-                }
-            }
-        }
-    };
+    let (x, y) = pick_axes(f, &req.x, &req.y)?;
     if x == y {
         return Err(user(format!("--x and --y are both `{x}`: a heatmap needs two different columns")));
     }
@@ -709,6 +719,82 @@ fn basins(
     Ok(written)
 }
 
+/// A heatmap of a basin folder over two parameter axes: per point the
+/// area share of `converged` of its map.
+fn basin_fraction_picture(
+    f: &Folder,
+    x: Option<String>,
+    y: Option<String>,
+    reduce: Option<Reduce>,
+    conds: &[Condition],
+    out: Option<PathBuf>,
+) -> anyhow::Result<(PathBuf, String)> {
+    let (x, y) = pick_axes(f, &x, &y)?;
+    if x == y {
+        return Err(user(format!("--x and --y are both `{x}`: a heatmap needs two different columns")));
+    }
+    let mut needed: Vec<(&str, &str)> = heatmap::BASIN_COLUMNS.iter().map(|c| (*c, "a basin map")).collect();
+    needed.extend([(x.as_str(), "--x"), (y.as_str(), "--y")]);
+    needed.extend(conds.iter().map(|c| (c.column.as_str(), "--where")));
+    let has = |n: &str| f.part_columns.iter().any(|c| c == n);
+    if let Some((name, role)) = needed.iter().find(|(n, _)| !has(n)) {
+        return Err(user(format!("unknown column `{name}` for {role}; available: {}", f.part_columns.join(", "))));
+    }
+    let mut read: Vec<String> = needed.iter().map(|(n, _)| n.to_string()).collect();
+    read.push("hip".into());
+    read.extend(f.axes.iter().cloned());
+    read.retain(|n| has(n));
+    read.sort();
+    read.dedup();
+    let frame = read_frame(&f.parts, &read)?;
+    let rows = heatmap::select(&frame, conds).map_err(plot_err)?;
+    if rows.is_empty() {
+        return Err(user(format!(
+            "no rows to plot: --where `{}` matches none of the {} basin cells",
+            where_text(conds),
+            frame.rows()
+        )));
+    }
+    let maps = heatmap::basin_maps(&frame, &rows, None).map_err(plot_err)?;
+    let mut axes: Vec<String> = f.axes.iter().filter(|a| has(a)).cloned().collect();
+    for a in [&x, &y] {
+        if !axes.contains(a) {
+            axes.push(a.clone());
+        }
+    }
+    let per_point = heatmap::basin_fraction_frame(&frame, &maps, &axes, "converged").map_err(plot_err)?;
+    let reduce = reduce.unwrap_or(Reduce::Min);
+    let color = heatmap::BASIN_FRACTION;
+    let spec = PivotSpec { x: &x, y: &y, color, reduce, fallback: None };
+    let all: Vec<usize> = (0..per_point.rows()).collect();
+    let grid = heatmap::pivot(&per_point, &all, &spec).map_err(plot_err)?;
+    let others: Vec<&str> = axes.iter().map(String::as_str).filter(|a| *a != x && *a != y).collect();
+    let over = heatmap::reduced_over(&per_point, &all, &others);
+    let mut sub = format!("{x} x {y}");
+    if !over.is_empty() && grid.max_rows_per_cell > 1 {
+        let list: Vec<String> = over.iter().map(|(n, k)| format!("{n} ({k})")).collect();
+        sub.push_str(&format!("; {} over {}", reduce.name(), list.join(", ")));
+    }
+    if !conds.is_empty() {
+        sub.push_str(&format!("; where {}", where_text(conds)));
+    }
+    sub.push_str(&format!("; {} parameter points", maps.len()));
+    let mut stem = format!("{color}-{}-{x}-{y}", reduce.name());
+    if !conds.is_empty() {
+        stem = format!("{stem}-where-{}", slug(&where_text(conds)));
+    }
+    let path = match out {
+        Some(p) => p,
+        None => plots_dir(&f.dir)?.join(format!("{stem}.png")),
+    };
+    let title = format!("{}: basin fraction (area share of `converged`)", f.name);
+    let scale = Scale::for_values(color, reduce, grid.values());
+    write_png(&path, |file| {
+        draw_heatmap(file, &grid, &scale, &title, &sub, &axis_desc(&x), &axis_desc(&y), "basin fraction")
+    })?;
+    Ok((path, format!("basin fraction over {x} x {y}")))
+}
+
 fn draw_basin(
     file: &Path,
     m: &BasinMap,
@@ -965,12 +1051,18 @@ fn draw_curves(
 /// fraction and the outcome (commonest over the other axes), each over
 /// the first two grid axes with several values, per hip controller.
 /// Survival: steps survived (min) and the outcome. Basin: the maps of the
-/// first 16 points.
+/// first 16 points and, with two parameter axes, the basin fraction over
+/// them.
 pub fn default_plots(dir: &Path) -> anyhow::Result<Vec<(PathBuf, String)>> {
     register_font()?;
     let f = Folder::open(dir)?;
     if f.is_basin() {
-        return basins(&f, None, &[], None, DEFAULT_BASIN_MAPS);
+        let mut written = basins(&f, None, &[], None, DEFAULT_BASIN_MAPS)?;
+        // With two parameter axes, also the basin fraction over them.
+        if pick_axes(&f, &None, &None).is_ok() {
+            written.push(basin_fraction_picture(&f, None, None, None, &[], None)?);
+        }
+        return Ok(written);
     }
     // One set of pictures per hip controller when the sweep has several.
     let hips: Vec<String> = {

@@ -371,6 +371,18 @@ fn a_basin_folder_gives_one_map_per_point_with_the_gait_marked() {
     assert_eq!(String::from_utf8_lossy(&o.stdout).lines().count(), 1);
     let (w, h, colors) = png_stats(&file);
     assert_eq!((w, h, colors > 10), (1150, 760, true));
+    // Over parameter axes: the basin fraction per point, by hand (16 cells
+    // of 0.1 x 0.2 = 0.32; the fall column 0.08 and one refined quarter
+    // `walking` 0.005): converged (0.32 - 0.085) / 0.32 = 0.734375.
+    let file = t.path("frac.png");
+    let o = common::fmch(&t.0, &["plot", s(&dir), "--x", "mu", "--y", "speed", "--out", s(&file)]);
+    assert_eq!(o.status.code(), Some(0), "{}", String::from_utf8_lossy(&o.stderr));
+    assert!(String::from_utf8_lossy(&o.stdout).contains("basin fraction over mu x speed"), "{o:?}");
+    let expected = fmch_sweep::heatmap::Scale::Sequential { lo: 0.0, hi: 1.0 }.rgb(0.734375);
+    for fx in [0.25, 0.75] {
+        assert_eq!(pixel(&file, (84.0 + fx * 692.0) as u32, 387), expected, "cell at {fx}");
+    }
+    fails(&t.0, &["plot", s(&dir), "--x", "mu", "--color", "steps"], &["basin fraction", "leave out --color"]);
     fails(&t.0, &["plot", s(&dir), "--where", "point_id = 7"], &["no rows to plot"]);
     fails(&t.0, &["plot", s(&dir), "--color", "basin_x_name"], &["must be numeric"]);
     fails(&t.0, &["plot", s(&dir), "--color", "nope"], &["unknown column `nope` for --color", "settled_speed"]);

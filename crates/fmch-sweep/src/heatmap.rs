@@ -915,6 +915,9 @@ impl Scale {
             lo = lo.min(v);
             hi = hi.max(v);
         }
+        if column == BASIN_FRACTION {
+            return Scale::Sequential { lo: 0.0, hi: 1.0 };
+        }
         if reduce == Reduce::StableFraction {
             // From 0 to the largest fraction (at least 0.05), so that a
             // box where few points are stable still shows where they are.
@@ -1144,6 +1147,50 @@ pub fn basin_maps(frame: &Frame, rows: &[usize], color: Option<&str>) -> Result<
         return Err(PlotError::Empty { why: "no basin cell among the rows selected".into() });
     }
     Ok(maps)
+}
+
+/// The name of the derived column [`basin_fraction_frame`] adds.
+pub const BASIN_FRACTION: &str = "basin_fraction";
+
+/// Share of the map's area (cells weighted by `dx dy`, so that refined
+/// cells count for their size) whose label is `label`, in [0, 1]; `None`
+/// for a map without area.
+pub fn area_fraction(map: &BasinMap, label: &str) -> Option<f64> {
+    let (mut hit, mut total) = (0.0, 0.0);
+    for c in &map.cells {
+        let a = c.dx * c.dy;
+        total += a;
+        if matches!(&c.cell, Cell::Label(l) if l == label) {
+            hit += a;
+        }
+    }
+    (total > 0.0).then(|| hit / total)
+}
+
+/// One row per basin map: `point_id`, the columns `axes` (the values of
+/// the map's first row) and [`BASIN_FRACTION`], the area share of `label`
+/// (see [`area_fraction`]); the maps must be labelled (made without a
+/// numeric colour). A frame [`pivot`] turns into a heatmap of basin
+/// fractions over the parameter axes.
+pub fn basin_fraction_frame(
+    frame: &Frame,
+    maps: &[BasinMap],
+    axes: &[String],
+    label: &str,
+) -> Result<Frame, PlotError> {
+    let mut out = Frame::new();
+    out.push("point_id", Values::I64(maps.iter().map(|m| Some(m.point_id)).collect()))?;
+    for a in axes {
+        let col = frame.column(a, "--x / --y")?;
+        if !col.is_numeric() {
+            return Err(PlotError::TypeMismatch {
+                what: format!("`{a}` is a {} column: an axis must hold numbers", col.type_name()),
+            });
+        }
+        out.push(a, Values::F64(maps.iter().map(|m| col.num(m.first_row)).collect()))?;
+    }
+    out.push(BASIN_FRACTION, Values::F64(maps.iter().map(|m| area_fraction(m, label)).collect()))?;
+    Ok(out)
 }
 
 // ----------------------------------------------------------------- curves
@@ -1435,6 +1482,32 @@ mod tests {
         assert!(basin_maps(&f, &all(&f), Some("label")).is_ok());
         assert!(basin_maps(&f, &all(&f), Some("basin_x_name")).is_err());
         assert!(matches!(basin_maps(&f, &[], None), Err(PlotError::Empty { .. })));
+    }
+
+    #[test]
+    fn basin_fractions_weigh_cells_by_their_area() {
+        // Point 4: cells of area 0.01, 0.01 and 0.0025 (a refined one);
+        // converged: 0.01 of 0.0225 = 4/9.
+        let mut f = Frame::new();
+        f.push("point_id", Values::I64(vec![Some(4), Some(4), Some(4), Some(9)])).unwrap();
+        f.push("mu", f64s(&[0.3, 0.3, 0.3, 0.4])).unwrap();
+        f.push("basin_x_name", strs(&["phi"; 4])).unwrap();
+        f.push("basin_y_name", strs(&["dphi"; 4])).unwrap();
+        f.push("basin_x", f64s(&[1.5, 1.6, 1.65, 1.5])).unwrap();
+        f.push("basin_y", f64s(&[0.0, 0.0, 0.05, 0.0])).unwrap();
+        f.push("cell_dx", f64s(&[0.1, 0.1, 0.05, 0.1])).unwrap();
+        f.push("cell_dy", f64s(&[0.1, 0.1, 0.05, 0.1])).unwrap();
+        f.push("label", strs(&["converged", "fell", "walking", "fell"])).unwrap();
+        let maps = basin_maps(&f, &all(&f), None).unwrap();
+        assert!((area_fraction(&maps[0], "converged").unwrap() - 4.0 / 9.0).abs() < 1e-12);
+        assert!((area_fraction(&maps[0], "walking").unwrap() - 1.0 / 9.0).abs() < 1e-12);
+        assert_eq!(area_fraction(&maps[1], "converged"), Some(0.0));
+        let g = basin_fraction_frame(&f, &maps, &["mu".to_string()], "converged").unwrap();
+        assert_eq!(g.get("mu"), Some(&f64s(&[0.3, 0.4])));
+        let Some(Values::F64(v)) = g.get(BASIN_FRACTION) else { panic!() };
+        assert!((v[0].unwrap() - 4.0 / 9.0).abs() < 1e-12 && v[1] == Some(0.0));
+        assert!(basin_fraction_frame(&f, &maps, &["label".to_string()], "converged").is_err());
+        assert!(basin_fraction_frame(&f, &maps, &["nope".to_string()], "converged").is_err());
     }
 
     #[test]
