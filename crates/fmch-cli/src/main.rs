@@ -22,6 +22,7 @@ mod error;
 mod fixed_point_cmd;
 mod output;
 mod plot;
+mod plot_cmd;
 mod simulate;
 mod sweep_cmd;
 mod vpp_fit_cmd;
@@ -53,6 +54,8 @@ enum Command {
     Sweep(sweep_cmd::SweepArgs),
     /// Estimate FMCH's c, psi0 and the virtual pivot point from single-support data
     VppFit(vpp_fit_cmd::VppFitArgs),
+    /// Draw a sweep's results (heatmaps, basin maps) or a continuation table as PNG
+    Plot(plot_cmd::PlotArgs),
 }
 
 fn main() -> ExitCode {
@@ -65,6 +68,7 @@ fn main() -> ExitCode {
         Command::Continue(args) => continue_cmd::run(args),
         Command::Sweep(args) => sweep_cmd::run(args),
         Command::VppFit(args) => vpp_fit_cmd::run(args),
+        Command::Plot(args) => plot_cmd::run(args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

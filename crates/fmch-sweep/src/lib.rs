@@ -47,6 +47,10 @@
 //!   the fastest axis) and parts (one Parquet file each).
 //! * [`analysis`]: the `fixed-points` and `survival` analyses and their rows.
 //! * [`table`]: the output schemas, every column with its unit.
+//! * [`basin`]: basins of attraction (`analysis = "basin"`): maps of initial
+//!   states around a gait, refinement, fractions with standard errors,
+//!   basin entropy, `_basins.parquet`; critical perturbations
+//!   (`[robustness]`).
 //! * [`output`]: atomic part files, manifests, shards.
 //! * [`points`]: `_points.parquet`, one row per point of a `fixed-points`
 //!   sweep.
@@ -57,6 +61,9 @@
 //!   with FMCH (eq. 12, 18, 19): least squares of `tau / F` against `psi`,
 //!   standard errors by the delta method, flagged fits ([`VppEstimate`],
 //!   [`FitStatus`]). No I/O; `fmch vpp-fit` reads the files.
+//! * [`heatmap`]: shaping tables into pictures without I/O (`--where`
+//!   filters, pivots onto two axes, reductions, colour scales, basin maps,
+//!   continuation curves) for `fmch plot`.
 //!
 //! The output schema with units is documented in the repository's README.
 //!
@@ -71,6 +78,7 @@ pub mod basin;
 pub mod error;
 pub mod flood;
 pub mod hash;
+pub mod heatmap;
 pub mod output;
 pub mod plan;
 pub mod points;
