@@ -72,7 +72,7 @@ pub struct PlotArgs {
     /// label colour]
     #[arg(long, value_name = "HOW")]
     pub reduce: Option<String>,
-    /// Output picture [default: <RESULTS_DIR>/plots/<color>-<reduce>-<x>-<y>.png;
+    /// Output picture [default: <RESULTS_DIR>/_plots/<color>-<reduce>-<x>-<y>.png;
     /// basin maps: one file per point, `-point<ID>` added; a continuation:
     /// next to the table, <name>-<y>.png]
     #[arg(long, value_name = "FILE.png")]
@@ -438,7 +438,7 @@ fn heatmap_picture(f: &Folder, req: &HeatmapRequest) -> anyhow::Result<(PathBuf,
 }
 
 fn plots_dir(dir: &Path) -> anyhow::Result<PathBuf> {
-    let p = dir.join("plots");
+    let p = dir.join("_plots");
     std::fs::create_dir_all(&p).with_context(|| format!("cannot create `{}`", p.display()))?;
     Ok(p)
 }
@@ -874,10 +874,7 @@ fn draw_basin(
         .iter()
         .map(|(l, n)| {
             let a = area.get(l.as_str()).copied().unwrap_or(0.0);
-            (
-                l.clone(),
-                format!("{l}: {:.1} % of the area ({n} cell{})", 100.0 * a / total, if *n == 1 { "" } else { "s" }),
-            )
+            (l.clone(), format!("{l}: {:.1} % ({n} cell{})", 100.0 * a / total, if *n == 1 { "" } else { "s" }))
         })
         .collect();
     if m.gait.is_some() {
@@ -1045,7 +1042,7 @@ fn draw_curves(
 
 // ----------------------------------------------------------------- defaults
 
-/// Writes the default plots of a finished sweep into `<dir>/plots/` and
+/// Writes the default plots of a finished sweep into `<dir>/_plots/` and
 /// returns the files with what they show. Fixed-points: the best gait's
 /// largest nontrivial multiplier (min over the other axes), the stable
 /// fraction and the outcome (commonest over the other axes), each over

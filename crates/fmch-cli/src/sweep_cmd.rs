@@ -35,7 +35,7 @@ pub struct SweepArgs {
     /// a time estimate (from timing a few chunks, not written), and exit
     #[arg(long)]
     pub dry_run: bool,
-    /// Do not write the default plots (`plots/*.png` in the results
+    /// Do not write the default plots (`_plots/*.png` in the results
     /// folder) when the sweep is complete
     #[arg(long)]
     pub no_plots: bool,
@@ -247,7 +247,7 @@ pub fn run(args: SweepArgs) -> anyhow::Result<()> {
 }
 
 /// Writes the default plots of a complete sweep (`fmch plot`'s pictures
-/// into `<folder>/plots/`) and says on stdout which; a shard leaves them to
+/// into `<folder>/_plots/`) and says on stdout which; a shard leaves them to
 /// the unsharded run after it. A failure to plot is a warning: the results
 /// are written already.
 fn default_plots(summary: &fmch_sweep::Summary) {
@@ -263,7 +263,7 @@ fn default_plots(summary: &fmch_sweep::Summary) {
             println!(
                 "plots: {} written to {} in {:.2} s: {}",
                 names.len(),
-                summary.folder.join("plots").display(),
+                summary.folder.join("_plots").display(),
                 t0.elapsed().as_secs_f64(),
                 names.join(", ")
             );

@@ -165,7 +165,7 @@ fn a_heatmap_of_a_fixed_points_folder_is_a_png_with_content() {
     assert_eq!(o.status.code(), Some(0), "{}", String::from_utf8_lossy(&o.stderr));
     let out = String::from_utf8_lossy(&o.stdout);
     // Default axes: the first two grid axes with several values.
-    let png = dir.join("plots/best_max_nontrivial-min-mu-c.png");
+    let png = dir.join("_plots/best_max_nontrivial-min-mu-c.png");
     assert!(out.contains(&format!("wrote {}", png.display())), "{out}");
     let (w, h, colors) = png_stats(&png);
     assert_eq!((w, h), (1150, 760));
@@ -254,7 +254,7 @@ fn bad_input_is_refused_with_exit_code_2_and_says_what_is_allowed() {
     fails(&t.0, &["plot", d, "--out", "x.jpg"], &["must end in .png"]);
     fails(&t.0, &["plot", s(&t.path("missing"))], &["does not exist"]);
     fails(&t.0, &["plot", s(&t.0)], &["no part-*.parquet files"]);
-    assert!(!dir.join("plots").exists() || std::fs::read_dir(dir.join("plots")).unwrap().next().is_none());
+    assert!(!dir.join("_plots").exists() || std::fs::read_dir(dir.join("_plots")).unwrap().next().is_none());
 }
 
 const BASIN_SPEC: &str = r#"
@@ -344,7 +344,7 @@ fn a_basin_folder_gives_one_map_per_point_with_the_gait_marked() {
     let out = String::from_utf8_lossy(&o.stdout);
     assert_eq!(out.lines().count(), 2, "{out}");
     for p in 0..2 {
-        let png = dir.join(format!("plots/basin-label-point{p}.png"));
+        let png = dir.join(format!("_plots/basin-label-point{p}.png"));
         assert!(out.contains(&format!("wrote {}", png.display())), "{out}");
         let (w, h, colors) = png_stats(&png);
         assert_eq!((w, h), (1150, 760));
@@ -440,12 +440,15 @@ values = [0.9, 1.0]
     let line = out.lines().find(|l| l.starts_with("plots: 3 written to ")).unwrap_or_else(|| panic!("{out}"));
     for name in ["best_max_nontrivial-min-mu-speed.png", "stable-fraction-mu-speed.png", "outcome-mode-mu-speed.png"] {
         assert!(line.contains(name), "{line}");
-        let (w, h, colors) = png_stats(&t.path("a/four/plots").join(name));
+        let (w, h, colors) = png_stats(&t.path("a/four/_plots").join(name));
         assert_eq!((w, h), (1150, 760));
         assert!(colors > 10, "{name}: {colors}");
     }
+    // The plots folder starts with `_`, so pyarrow-style dataset readers
+    // that take every file under the results folder skip it.
+    assert!(t.path("a/four/_plots").is_dir() && !t.path("a/four/plots").exists());
     let o = common::fmch(&t.0, &["sweep", s(&spec), "--out", s(&t.path("b")), "--no-plots"]);
     assert_eq!(o.status.code(), Some(0));
     assert!(!String::from_utf8_lossy(&o.stdout).contains("plots:"));
-    assert!(!t.path("b/four/plots").exists());
+    assert!(!t.path("b/four/_plots").exists());
 }
