@@ -66,13 +66,20 @@ impl Counts {
     }
 }
 
-/// The columns of an analysis.
+/// The columns of an analysis (with the columns of the spec's custom
+/// robustness directions after the named ones).
 pub fn columns(a: &Analysis) -> Vec<table::Column> {
-    match a {
-        Analysis::FixedPoints { .. } => table::fixed_point_columns(),
-        Analysis::Basin { .. } => table::basin_columns(),
-        Analysis::Survival { .. } => table::survival_columns(),
+    let (mut cols, robustness) = match a {
+        Analysis::FixedPoints { robustness, .. } => (table::fixed_point_columns(), robustness.as_ref()),
+        Analysis::Basin { robustness, .. } => (table::basin_columns(), robustness.as_ref()),
+        Analysis::Survival { .. } => return table::survival_columns(),
+    };
+    if let Some(r) = robustness.filter(|r| !r.custom.is_empty()) {
+        let at = cols.iter().position(|c| c.name == "crit_y_h_neg_failure").map_or(cols.len(), |i| i + 1);
+        let names: Vec<&str> = r.custom.iter().map(|c| c.name.as_str()).collect();
+        cols.splice(at..at, table::custom_robustness_columns(&names));
     }
+    cols
 }
 
 fn panic_message(p: Box<dyn std::any::Any + Send>) -> String {
@@ -290,9 +297,11 @@ pub(crate) fn point_rows(
     let model = Model::new(&pt.params);
     for (k, g) in gaits.iter().enumerate() {
         let fp = &g.fixed_point;
-        let critical = robustness.map(|(r, sim)| match guarded(|| Ok(basin::robustness(&model, sim, &fp.z, r))) {
-            Outcome::Done(c) => Ok((r, c)),
-            Outcome::Invalid(e) | Outcome::Panicked(e) => Err(e),
+        let critical = robustness.map(|(r, sim)| {
+            match guarded(|| Ok(basin::robustness(&model, sim, &fp.z, r, pt.params.l0, pt.params.g))) {
+                Outcome::Done(c) => Ok((r, c)),
+                Outcome::Invalid(e) | Outcome::Panicked(e) => Err(e),
+            }
         });
         let (critical, error) = match critical {
             Some(Ok(c)) => (Some(c), None),
@@ -420,6 +429,7 @@ fn fixed_point_row(t: &mut TableBuilder, pt: &Point, r: &Row<'_>) {
     t.count("map_evaluations", e.map(|e| e.map_evaluations as u64));
     t.count("rhs_evaluations", e.map(|e| e.rhs_evaluations));
     write_critical(t, r.critical);
+    t.nulls_until("error");
     t.str("error", r.error);
     t.end_row();
 }
@@ -427,10 +437,21 @@ fn fixed_point_row(t: &mut TableBuilder, pt: &Point, r: &Row<'_>) {
 /// The robustness cells (`crit_<d>`, `crit_<d>_failure` for every named
 /// direction; null where not computed).
 fn write_critical(t: &mut TableBuilder, critical: Option<(&Robustness, &[Critical])>) {
+    let fail = |c: &Critical| c.failure.map_or("none", |f| f.name());
     for (name, _) in NAMED_DIRECTIONS {
         let c = critical.and_then(|(r, c)| r.directions.iter().position(|d| d.0 == name).map(|i| &c[i]));
         t.f64(&format!("crit_{name}"), c.and_then(|c| c.size));
-        t.str(&format!("crit_{name}_failure"), c.map(|c| c.failure.map_or("none", |f| f.name())));
+        t.str(&format!("crit_{name}_failure"), c.map(fail));
+    }
+    // Custom directions follow the named ones in the results, in spec order;
+    // a row without results (no gait) leaves them to the caller's
+    // `nulls_until` (their columns exist only when the spec has them).
+    if let Some((r, c)) = critical {
+        for (i, d) in r.custom.iter().enumerate() {
+            let c = c.get(r.directions.len() + i);
+            t.f64(&format!("crit_custom_{}", d.name), c.and_then(|c| c.size));
+            t.str(&format!("crit_custom_{}_failure", d.name), c.map(fail));
+        }
     }
 }
 
@@ -457,6 +478,7 @@ fn basin_head(t: &mut TableBuilder, pt: &Point, h: &BasinHead<'_>) {
     t.f64("gait_max_nontrivial", fp.map(|f| f.max_nontrivial));
     t.bool("gait_stable", fp.map(|f| f.stable));
     write_critical(t, h.critical);
+    t.nulls_until("basin_x_name");
 }
 
 /// A basin row without a map: the point's columns, then its error.
@@ -532,7 +554,7 @@ pub(crate) fn basin_rows(
     }
     let model = Model::new(&pt.params);
     let work = guarded(|| {
-        let critical = robustness.map(|r| basin::robustness(&model, sim, &z, r));
+        let critical = robustness.map(|r| basin::robustness(&model, sim, &z, r, pt.params.l0, pt.params.g));
         Ok((critical, basin::run_map(&model, sim, &z, spec)))
     });
     let (critical, map) = match work {

@@ -227,12 +227,39 @@ pub struct Robustness {
     /// `(name, direction, largest magnitude)`, names from
     /// [`fmch_poincare::basin::NAMED_DIRECTIONS`].
     pub directions: Vec<(&'static str, [f64; 5], f64)>,
+    /// The spec's own directions (`[[robustness.custom]]`).
+    pub custom: Vec<CustomDirection>,
+}
+
+/// A direction in scaled section coordinates
+/// `(y_h / l0, vx / sqrt(g l0), vy / sqrt(g l0), phi, dphi / sqrt(g / l0))`:
+/// a perturbation of size `s` (dimensionless) moves the gait's state by
+/// `s * scale_i * v_i` in SI units, `v` of unit Euclidean length.
+#[derive(Debug, Clone, PartialEq)]
+pub struct CustomDirection {
+    /// Column name suffix: `crit_custom_<name>`.
+    pub name: String,
+    /// The direction in scaled coordinates, unit length.
+    pub vector: [f64; 5],
+    /// Largest size tried (scaled units).
+    pub max: f64,
+}
+
+/// The SI scale of each scaled section coordinate (see
+/// [`CustomDirection`]): `[l0, sqrt(g l0), sqrt(g l0), 1, sqrt(g / l0)]`.
+pub fn section_scales(l0: f64, g: f64) -> [f64; 5] {
+    let v = (g * l0).sqrt();
+    [l0, v, v, 1.0, (g / l0).sqrt()]
 }
 
 /// The critical perturbations of gait `z`, in the order of
-/// `r.directions`. The directions run in parallel.
-pub fn robustness(model: &Model, sim: &SimOptions, z: &SectionState, r: &Robustness) -> Vec<Critical> {
-    r.directions.par_iter().map(|(_, d, max)| critical_perturbation(model, sim, z, d, *max, &r.critical)).collect()
+/// `r.directions` and then `r.custom` (custom directions scaled with the
+/// point's `l0` and `g`). The directions run in parallel.
+pub fn robustness(model: &Model, sim: &SimOptions, z: &SectionState, r: &Robustness, l0: f64, g: f64) -> Vec<Critical> {
+    let scale = section_scales(l0, g);
+    let mut all: Vec<([f64; 5], f64)> = r.directions.iter().map(|(_, d, max)| (*d, *max)).collect();
+    all.extend(r.custom.iter().map(|c| (std::array::from_fn(|i| c.vector[i] * scale[i]), c.max)));
+    all.par_iter().map(|(d, max)| critical_perturbation(model, sim, z, d, *max, &r.critical)).collect()
 }
 
 /// The analysis options of a basin spec.

@@ -35,7 +35,9 @@
 //! branches = "all"              # fixed-points: report every gait found ("follow": one)
 //! ```
 
-use crate::basin::{BasinMap, BasinSample, BasinSpec, GaitChoice, GridAxis, Robustness, SampleKind, coord_index};
+use crate::basin::{
+    BasinMap, BasinSample, BasinSpec, CustomDirection, GaitChoice, GridAxis, Robustness, SampleKind, coord_index,
+};
 use crate::error::SpecError;
 use crate::hash;
 use crate::sample::{self, SampleMethod};
@@ -317,6 +319,16 @@ struct RawRobustness {
     max_dphi: Option<f64>,
     max_vx: Option<f64>,
     max_y_h: Option<f64>,
+    #[serde(default)]
+    custom: Vec<RawCustomDirection>,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawCustomDirection {
+    name: String,
+    vector: Vec<f64>,
+    max: f64,
 }
 
 #[derive(Deserialize)]
@@ -1258,7 +1270,36 @@ fn parse_robustness(cx: &Ctx<'_>, r: &RawRobustness) -> Result<Robustness, SpecE
     }
     // Canonical order (the column order), whatever the order given.
     directions.sort_by_key(|d| NAMED_DIRECTIONS.iter().position(|n| n.0 == d.0));
-    Ok(Robustness { critical, directions })
+    let mut custom: Vec<CustomDirection> = Vec::new();
+    for (i, c) in r.custom.iter().enumerate() {
+        let key = format!("robustness.custom[{i}]");
+        let name_ok = !c.name.is_empty()
+            && c.name.len() <= 32
+            && c.name.chars().all(|ch| ch.is_ascii_lowercase() || ch.is_ascii_digit() || ch == '_');
+        if !name_ok {
+            return Err(cx.bad(format!("{key}.name"), "1 to 32 of a-z, 0-9, _", format!("{:?}", c.name)));
+        }
+        if custom.iter().any(|d| d.name == c.name) {
+            return Err(cx.bad(format!("{key}.name"), "each name once", format!("{:?} twice", c.name)));
+        }
+        let [a, b, cc, d, e] = c.vector[..] else {
+            return Err(cx.bad(
+                format!("{key}.vector"),
+                "5 numbers: scaled (y_h, vx, vy, phi, dphi)",
+                format!("{} numbers", c.vector.len()),
+            ));
+        };
+        let v = [a, b, cc, d, e];
+        let norm = v.iter().map(|x| x * x).sum::<f64>().sqrt();
+        if !v.iter().all(|x| x.is_finite()) || norm == 0.0 {
+            return Err(cx.bad(format!("{key}.vector"), "finite numbers, not all zero", format!("{v:?}")));
+        }
+        if !(c.max.is_finite() && c.max > 0.0 && c.max <= 10.0) {
+            return Err(cx.bad(format!("{key}.max"), "a number in (0, 10] (scaled units)", short(c.max)));
+        }
+        custom.push(CustomDirection { name: c.name.clone(), vector: v.map(|x| x / norm), max: c.max });
+    }
+    Ok(Robustness { critical, directions, custom })
 }
 
 /// Checks the simulation options against the smallest `l0` of the sweep.

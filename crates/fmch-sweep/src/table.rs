@@ -356,6 +356,31 @@ pub fn robustness_columns() -> Vec<Column> {
     c
 }
 
+/// The columns of custom robustness directions: `crit_custom_<name>` and
+/// `crit_custom_<name>_failure` per name.
+pub fn custom_robustness_columns(names: &[&str]) -> Vec<Column> {
+    let mut c = Vec::new();
+    for name in names {
+        c.push(col(
+            format!("crit_custom_{name}"),
+            Kind::F64,
+            true,
+            "-",
+            "robustness: smallest size (scaled section coordinates y_h/l0, vx/sqrt(g l0), vy/sqrt(g l0), phi, \
+             dphi/sqrt(g/l0); unit direction) of a perturbation along the spec's [[robustness.custom]] direction of \
+             this name that makes the gait fail; null when none up to its max",
+        ));
+        c.push(col(
+            format!("crit_custom_{name}_failure"),
+            Kind::Str,
+            true,
+            "-",
+            "how the walk at that size failed; `none` when nothing up to the max failed",
+        ));
+    }
+    c
+}
+
 /// Where a trajectory went, the columns of a basin cell after the point's.
 fn basin_cell_columns() -> Vec<Column> {
     let mut c = vec![

@@ -259,6 +259,47 @@ steps = 20
     assert!(!fails(crit * (1.0 - 2e-3)), "kick {crit} (1 - 2 rtol)");
 }
 
+/// A custom direction along +dphi in scaled coordinates, with its max the
+/// named direction's 10 rad/s in scaled units (10 / sqrt(g / l0)), scans the
+/// same SI sizes: its critical size times sqrt(g / l0) is the named one's.
+/// A doubled vector is normalised to the same direction. Rows without a
+/// gait keep the custom cells null.
+#[test]
+fn custom_robustness_directions_are_scaled_section_coordinates() {
+    let max = 10.0 / 9.81f64.sqrt();
+    let text = format!(
+        r#"
+name = "custom"
+analysis = "fixed-points"
+hips = ["fmch"]
+[[axis]]
+name = "speed"
+values = [0.02, 1.0]
+[robustness]
+directions = ["dphi_pos"]
+steps = 20
+[[robustness.custom]]
+name = "kick"
+vector = [0.0, 0.0, 0.0, 0.0, 2.0]
+max = {max}
+"#
+    );
+    let spec = Spec::parse("c.toml", &text).unwrap();
+    let out = scratch("custom");
+    run(&spec, &opts(&out, 1), &NoProgress).unwrap();
+    let b = rows(&out.join("custom"));
+    let (named, custom) = (f64s(&b, "crit_dphi_pos"), f64s(&b, "crit_custom_kick"));
+    let status = strs(&b, "status");
+    let walking = status.iter().position(|s| s.as_deref() == Some("converged")).expect("a gait at 1 m/s");
+    let (n, c) = (named[walking].unwrap(), custom[walking].unwrap());
+    assert!((c * 9.81f64.sqrt() - n).abs() < 1e-9 * n, "{c} scaled vs {n}");
+    let failed = status.iter().position(|s| s.as_deref() != Some("converged")).expect("no gait at 0.02 m/s");
+    assert_eq!((custom[failed], strs(&b, "crit_custom_kick_failure")[failed].clone()), (None, None));
+    let bad = text.replace("vector = [0.0, 0.0, 0.0, 0.0, 2.0]", "vector = [0.0, 0.0, 0.0, 0.0, 0.0]");
+    let e = Spec::parse("c.toml", &bad).unwrap_err().to_string();
+    assert!(e.contains("robustness.custom[0].vector"), "{e}");
+}
+
 #[test]
 fn points_without_a_map_say_why() {
     // Gait index 3 at a point with one gait; a y_h box below the ground.
