@@ -173,15 +173,9 @@ pub fn run_metadata(setup: &RunSetup, w: &Walk) -> anyhow::Result<Vec<KeyValue>>
     ])
 }
 
-/// Writes the trajectory to `path` (atomically), with the run's setup in
-/// the file's key-value metadata.
-pub fn write_trajectory_parquet(
-    path: &Path,
-    setup: &RunSetup,
-    w: &Walk,
-    points: &[TrajectoryPoint],
-) -> anyhow::Result<()> {
-    write_batch_parquet(path, &trajectory_batch(points)?, run_metadata(setup, w)?)
+/// The schema of the trajectory table (that of [`trajectory_batch`]).
+pub fn trajectory_schema() -> arrow_schema::SchemaRef {
+    trajectory_batch(&[]).map(|b| b.schema()).unwrap_or_else(|_| Arc::new(arrow_schema::Schema::empty()))
 }
 
 /// Writes one record batch to a Parquet file with the tool's one Parquet

@@ -16,6 +16,45 @@ use std::path::Path;
 static FONT: &[u8] = include_bytes!("../../../assets/fonts/DejaVuSans.ttf");
 pub const FONT_NAME: &str = "sans-serif";
 
+/// The samples `(t, f(p))` as a line, or, with more than 4 samples per
+/// bin of `bins` equal time bins, each bin's minimum and maximum in time
+/// order (the line then covers the range of every bin, as drawing all
+/// samples would, with 2 points per bin).
+fn trunk_envelope(
+    points: &[TrajectoryPoint],
+    t0: f64,
+    t1: f64,
+    bins: usize,
+    f: &dyn Fn(&TrajectoryPoint) -> f64,
+) -> Vec<(f64, f64)> {
+    if points.len() <= 4 * bins || t1 <= t0 {
+        return points.iter().map(|p| (p.t, f(p))).collect();
+    }
+    let w = (t1 - t0) / bins as f64;
+    let mut out = Vec::with_capacity(2 * bins);
+    let mut i = 0;
+    while i < points.len() {
+        let b = (((points[i].t - t0) / w) as usize).min(bins - 1);
+        let (mut lo, mut hi) = ((points[i].t, f(&points[i])), (points[i].t, f(&points[i])));
+        while i < points.len() && (((points[i].t - t0) / w) as usize).min(bins - 1) == b {
+            let v = f(&points[i]);
+            if v < lo.1 {
+                lo = (points[i].t, v);
+            }
+            if v > hi.1 {
+                hi = (points[i].t, v);
+            }
+            i += 1;
+        }
+        if lo.0 <= hi.0 {
+            out.extend([lo, hi]);
+        } else {
+            out.extend([hi, lo]);
+        }
+    }
+    out
+}
+
 /// Registers the embedded font (idempotent).
 pub fn register_font() -> anyhow::Result<()> {
     plotters::style::register_font(FONT_NAME, FontStyle::Normal, FONT)
@@ -236,8 +275,12 @@ fn draw_to(file: &Path, setup: &RunSetup, w: &Walk, points: &[TrajectoryPoint]) 
         .map_err(|x| e(&x))?
         .label("cycle shown above")
         .legend(move |(x, y)| Rectangle::new([(x, y - 6), (x + 20, y + 6)], band.filled()));
+    // Many samples per pixel column: draw each column's range (a thick
+    // line's joins overshoot at the sharp turns of a dense zigzag).
+    let line = trunk_envelope(points, t_first, t_last, 1000, &trunk);
+    let width = if line.len() < points.len() { 1 } else { 2 };
     chart
-        .draw_series(LineSeries::new(points.iter().map(|p| (p.t, trunk(p))), BLACK.stroke_width(2)))
+        .draw_series(LineSeries::new(line, BLACK.stroke_width(width)))
         .map_err(|x| e(&x))?
         .label("trunk angle")
         .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], BLACK.stroke_width(2)));

@@ -6,11 +6,13 @@ use crate::args::{InitialArgs, ModelArgs};
 use crate::error::user;
 use crate::output::json_num as num;
 use crate::{output, plot};
+use anyhow::Context as _;
 use clap::Args;
 use fmch_model::{
-    FailureReason, HipKind, LegKind, Model, NoObserver, Params, Phase, SectionState, SimOptions, TrajectoryRecorder,
-    Walk, walk,
+    FailureReason, HipKind, LegKind, Model, NoObserver, Params, Phase, SectionState, SimOptions, StepContext,
+    TrajectoryRecorder, Walk, WalkObserver, walk,
 };
+use fmch_sweep::output::ParquetStream;
 use std::f64::consts::FRAC_PI_2;
 use std::fmt::Write as _;
 use std::path::PathBuf;
@@ -77,14 +79,42 @@ pub fn run(args: SimulateArgs) -> anyhow::Result<()> {
     let steps = usize::try_from(args.steps).unwrap_or(usize::MAX);
     let setup = RunSetup { params, opts, z0, steps, dt: args.dt };
 
-    let record = args.out.is_some() || args.plot.is_some();
-    let mut recorder = TrajectoryRecorder::new(Model::new(&params), args.dt);
-    let result = if record {
-        walk(&params, &opts, &z0, steps, &mut recorder)
-    } else {
-        walk(&params, &opts, &z0, steps, &mut NoObserver)
+    let invalid = |e: fmch_model::ParamError| user(format!("invalid input: {e}"));
+    let plot = args.plot.is_some();
+    let (w, rows, points) = match &args.out {
+        // The walk runs inside the atomic write: its samples go to the file
+        // in row groups as they come, and the walk's outcome goes into the
+        // footer's metadata at the end.
+        Some(path) => {
+            let mut result = None;
+            output::write_atomically(path, |tmp| {
+                let mut stream =
+                    ParquetStream::create(tmp, output::trajectory_schema(), vec![]).map_err(anyhow::Error::new)?;
+                let mut sink = TrajectorySink::new(Model::new(&params), &setup, plot, Some(&mut stream));
+                let w = walk(&params, &opts, &z0, steps, &mut sink).map_err(invalid)?;
+                sink.drain(true);
+                if let Some(e) = sink.error.take() {
+                    return Err(e);
+                }
+                let points = sink.plot_points();
+                drop(sink);
+                let rows = stream.rows();
+                stream.finish(output::run_metadata(&setup, &w)?).map_err(anyhow::Error::new)?;
+                result = Some((w, rows, points));
+                Ok(())
+            })
+            .with_context(|| format!("writing `{}`", path.display()))?;
+            result.ok_or_else(|| anyhow::anyhow!("the walk did not run"))?
+        }
+        None if plot => {
+            let mut sink = TrajectorySink::new(Model::new(&params), &setup, true, None);
+            let w = walk(&params, &opts, &z0, steps, &mut sink).map_err(invalid)?;
+            sink.drain(true);
+            let points = sink.plot_points();
+            (w, 0, points)
+        }
+        None => (walk(&params, &opts, &z0, steps, &mut NoObserver).map_err(invalid)?, 0, vec![]),
     };
-    let w = result.map_err(|e| user(format!("invalid input: {e}")))?;
 
     if args.json {
         output::print_stdout(&json_lines(&setup, &w)?);
@@ -93,14 +123,145 @@ pub fn run(args: SimulateArgs) -> anyhow::Result<()> {
     }
 
     if let Some(path) = &args.out {
-        output::write_trajectory_parquet(path, &setup, &w, &recorder.points)?;
-        eprintln!("wrote {} trajectory rows to {}", recorder.points.len(), path.display());
+        eprintln!("wrote {rows} trajectory rows to {}", path.display());
     }
     if let Some(path) = &args.plot {
-        plot::draw_fig3(path, &setup, &w, &recorder.points)?;
+        plot::draw_fig3(path, &setup, &w, &points)?;
         eprintln!("wrote plot to {}", path.display());
     }
     Ok(())
+}
+
+/// Bytes per trajectory row in the Parquet file (snappy), measured on
+/// Table II walks (2000 steps at --dt 0.001: 486,275 rows, 87.9 MB): for the
+/// size announced before a long write.
+const BYTES_PER_ROW: f64 = 181.0;
+/// Files expected above this size are announced on stderr.
+const ANNOUNCE_BYTES: f64 = 100e6;
+/// Trajectory samples buffered before they are written as a batch.
+const CHUNK_ROWS: usize = 1 << 16;
+/// Most samples the plot keeps of the walk before its last steps (the
+/// trunk-angle panel); older samples are thinned to stay below it.
+const PLOT_KEEP: usize = 100_000;
+/// Steps at the end of the walk the plot keeps at full resolution (the
+/// torque panel's gait cycle).
+const PLOT_TAIL_STEPS: usize = 4;
+
+/// A [`WalkObserver`] that samples the trajectory ([`TrajectoryRecorder`])
+/// and, every [`CHUNK_ROWS`] samples, writes them to the Parquet stream and
+/// keeps what the plot needs: the last [`PLOT_TAIL_STEPS`] steps in full
+/// and a thinned record of the rest. Memory stays bounded however long the
+/// walk (`fmch simulate --steps 100000 --out` held every sample before).
+struct TrajectorySink<'a> {
+    rec: TrajectoryRecorder,
+    out: Option<&'a mut ParquetStream>,
+    plot: bool,
+    /// Thinned samples before the tail: every `stride`-th.
+    early: Vec<fmch_model::TrajectoryPoint>,
+    stride: usize,
+    seen: usize,
+    tail: std::collections::VecDeque<fmch_model::TrajectoryPoint>,
+    error: Option<anyhow::Error>,
+    steps: usize,
+    dt: f64,
+    announced: bool,
+}
+
+impl<'a> TrajectorySink<'a> {
+    fn new(model: Model, setup: &RunSetup, plot: bool, out: Option<&'a mut ParquetStream>) -> Self {
+        Self {
+            rec: TrajectoryRecorder::new(model, setup.dt),
+            out,
+            plot,
+            early: Vec::new(),
+            stride: 1,
+            seen: 0,
+            tail: Default::default(),
+            error: None,
+            steps: setup.steps,
+            dt: setup.dt,
+            announced: false,
+        }
+    }
+
+    /// After the first step: says how large the file will be when that is
+    /// more than [`ANNOUNCE_BYTES`].
+    fn announce(&mut self, first_step_rows: usize) {
+        self.announced = true;
+        if self.out.is_none() {
+            return;
+        }
+        let rows = first_step_rows as f64 * self.steps as f64;
+        let bytes = rows * BYTES_PER_ROW;
+        if bytes > ANNOUNCE_BYTES {
+            eprintln!(
+                "simulate: --out will hold about {:.3e} rows, about {:.1} GB ({} steps sampled every {} s); a larger \
+                 --dt writes fewer",
+                rows,
+                bytes / 1e9,
+                self.steps,
+                self.dt
+            );
+        }
+    }
+
+    /// Writes the buffered samples (all of them when `all`, else when a
+    /// chunk is full) and moves them into the plot's record.
+    fn drain(&mut self, all: bool) {
+        if !all && self.rec.points.len() < CHUNK_ROWS {
+            return;
+        }
+        let points = std::mem::take(&mut self.rec.points);
+        if points.is_empty() {
+            return;
+        }
+        if let (Some(out), None) = (self.out.as_deref_mut(), &self.error) {
+            let r = output::trajectory_batch(&points).and_then(|b| out.write(&b).map_err(anyhow::Error::new));
+            if let Err(e) = r {
+                self.error = Some(e);
+            }
+        }
+        if self.plot {
+            let last_step = points.last().map_or(0, |p| p.step);
+            self.tail.extend(points);
+            while self.tail.front().is_some_and(|p| p.step + PLOT_TAIL_STEPS <= last_step) {
+                let Some(p) = self.tail.pop_front() else { break };
+                if self.seen.is_multiple_of(self.stride) {
+                    self.early.push(p);
+                }
+                self.seen += 1;
+                if self.early.len() >= PLOT_KEEP {
+                    // Thin the record to every other sample and take every
+                    // second one from now on.
+                    let mut k = 0;
+                    self.early.retain(|_| {
+                        k += 1;
+                        k % 2 == 1
+                    });
+                    self.stride *= 2;
+                }
+            }
+        }
+    }
+
+    /// The samples the plot draws, in time order.
+    fn plot_points(&self) -> Vec<fmch_model::TrajectoryPoint> {
+        self.early.iter().chain(self.tail.iter()).copied().collect()
+    }
+}
+
+impl WalkObserver for TrajectorySink<'_> {
+    fn phase_start(&mut self, ctx: &StepContext, phase: Phase, feet: [Option<f64>; 2], t: f64, q: &[f64; 6]) {
+        if !self.announced && ctx.index == 1 {
+            let rows = self.rec.points.len();
+            self.announce(rows);
+        }
+        self.rec.phase_start(ctx, phase, feet, t, q);
+    }
+    fn segment(&mut self, ctx: &StepContext, phase: Phase, feet: [Option<f64>; 2], seg: &fmch_model::Segment<6>) {
+        self.rec.segment(ctx, phase, feet, seg);
+        self.drain(false);
+    }
 }
 
 /// The controller and its active parameters, e.g. `fmch (c = 0.26 m, psi0 = 0 rad)`.

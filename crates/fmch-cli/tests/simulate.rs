@@ -413,3 +413,33 @@ fn temporaries_of_a_killed_write_are_cleaned_up() {
     assert!(other.exists(), "a temporary file of another output was removed");
     assert!(dir.path("w.parquet").is_file());
 }
+
+/// A long `--out` is streamed in row groups of 65,536 rows, and holds
+/// exactly the samples an in-process `TrajectoryRecorder` takes of the same
+/// walk (an independent recording, not through the CLI's streaming code);
+/// the walk's outcome is still in the footer's metadata.
+#[test]
+fn a_long_trajectory_is_streamed_in_row_groups_with_every_sample() {
+    use fmch_model::{Model, Params, SectionState, SimOptions, TrajectoryRecorder, walk};
+    let dir = TempDir::new("stream");
+    let o = fmch(&dir.0, &["simulate", "--steps", "300", "--dt", "0.0005", "--out", "long.parquet"]);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    let builder = ParquetRecordBatchReaderBuilder::try_new(std::fs::File::open(dir.path("long.parquet")).unwrap())
+        .expect("a Parquet file");
+    let groups = builder.metadata().num_row_groups();
+    let has_stats = builder
+        .metadata()
+        .file_metadata()
+        .key_value_metadata()
+        .is_some_and(|kv| kv.iter().any(|k| k.key == "fmch.stats"));
+    let batches: Vec<RecordBatch> = builder.build().unwrap().collect::<Result<_, _>>().unwrap();
+    let t = f64_vals(&batches, "t");
+    let params = Params::default();
+    let mut rec = TrajectoryRecorder::new(Model::new(&params), 0.0005);
+    walk(&params, &SimOptions::default(), &SectionState::default(), 300, &mut rec).unwrap();
+    assert_eq!(t.len(), rec.points.len());
+    assert!(t.iter().zip(&rec.points).all(|(a, p)| a.to_bits() == p.t.to_bits()));
+    assert_eq!(groups, rec.points.len().div_ceil(65_536), "row groups of 65,536 rows");
+    assert!(groups >= 2 && has_stats);
+    assert!(stderr(&o).contains(&format!("wrote {} trajectory rows", t.len())));
+}

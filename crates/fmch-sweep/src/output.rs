@@ -240,20 +240,71 @@ pub fn write_parquet_file(
     kv: Vec<KeyValue>,
     batches: impl Iterator<Item = Result<RecordBatch, SweepError>>,
 ) -> Result<(), SweepError> {
-    let pq =
-        |e: parquet::errors::ParquetError| SweepError::Parquet { path: path.to_path_buf(), message: e.to_string() };
-    let f = File::create(path).map_err(|e| sweep_io("create the temporary file", path, e))?;
-    let props = WriterProperties::builder()
-        .set_compression(Compression::SNAPPY)
-        .set_created_by(format!("fmch {TOOL_VERSION} (parquet-rs)"))
-        .set_key_value_metadata(Some(kv))
-        .build();
-    let mut w = ArrowWriter::try_new(f, schema, Some(props)).map_err(pq)?;
+    let mut w = ParquetStream::create(path, schema, kv)?;
     for batch in batches {
-        w.write(&batch?).map_err(pq)?;
+        w.write(&batch?)?;
     }
-    w.close().map_err(pq)?;
-    Ok(())
+    w.finish(vec![])
+}
+
+/// The tool's one Parquet writer (snappy, `created_by` naming the tool),
+/// streaming: batches are written as they come, each flushed as a row
+/// group once it holds [`ParquetStream::ROW_GROUP_ROWS`] rows, so memory is
+/// bounded by a row group; key-value metadata known only at the end (a
+/// walk's outcome) is added by [`ParquetStream::finish`]. Writes `path`
+/// directly: callers write a temporary file and rename it
+/// ([`write_file_atomic`]).
+pub struct ParquetStream {
+    path: PathBuf,
+    w: ArrowWriter<File>,
+    rows: u64,
+}
+
+impl ParquetStream {
+    /// Rows per row group.
+    pub const ROW_GROUP_ROWS: usize = 1 << 16;
+
+    /// Creates (truncates) `path` with the metadata `kv`.
+    pub fn create(path: &Path, schema: arrow_schema::SchemaRef, kv: Vec<KeyValue>) -> Result<Self, SweepError> {
+        let f = File::create(path).map_err(|e| sweep_io("create the temporary file", path, e))?;
+        let props = WriterProperties::builder()
+            .set_compression(Compression::SNAPPY)
+            .set_created_by(format!("fmch {TOOL_VERSION} (parquet-rs)"))
+            .set_key_value_metadata(Some(kv))
+            .set_max_row_group_row_count(Some(Self::ROW_GROUP_ROWS))
+            .build();
+        let w = ArrowWriter::try_new(f, schema, Some(props)).map_err(|e| Self::err(path, e))?;
+        Ok(Self { path: path.to_path_buf(), w, rows: 0 })
+    }
+
+    fn err(path: &Path, e: parquet::errors::ParquetError) -> SweepError {
+        SweepError::Parquet { path: path.to_path_buf(), message: e.to_string() }
+    }
+
+    /// Appends a batch.
+    pub fn write(&mut self, batch: &RecordBatch) -> Result<(), SweepError> {
+        self.rows += batch.num_rows() as u64;
+        self.w.write(batch).map_err(|e| Self::err(&self.path, e))
+    }
+
+    /// Rows written so far.
+    pub fn rows(&self) -> u64 {
+        self.rows
+    }
+
+    /// Bytes written to the file so far (flushed row groups).
+    pub fn bytes_written(&self) -> usize {
+        self.w.bytes_written()
+    }
+
+    /// Adds `kv` to the metadata and writes the footer.
+    pub fn finish(mut self, kv: Vec<KeyValue>) -> Result<(), SweepError> {
+        for k in kv {
+            self.w.append_key_value_metadata(k);
+        }
+        self.w.close().map_err(|e| Self::err(&self.path, e))?;
+        Ok(())
+    }
 }
 
 /// Column `name` of a part file's batch as Arrow array type `T`, or an
