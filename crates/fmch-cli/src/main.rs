@@ -17,6 +17,7 @@
 //! invalid parameters, unreadable config files), 1 for anything else.
 
 mod args;
+mod compare_cmd;
 mod continue_cmd;
 mod error;
 mod fixed_point_cmd;
@@ -56,6 +57,8 @@ enum Command {
     VppFit(vpp_fit_cmd::VppFitArgs),
     /// Draw a sweep's results (heatmaps, basin maps) or a continuation table as PNG
     Plot(plot_cmd::PlotArgs),
+    /// FMCH against the linear hip spring per speed, from a fixed-points (and a basin) sweep
+    Compare(compare_cmd::CompareArgs),
 }
 
 fn main() -> ExitCode {
@@ -69,6 +72,7 @@ fn main() -> ExitCode {
         Command::Sweep(args) => sweep_cmd::run(args),
         Command::VppFit(args) => vpp_fit_cmd::run(args),
         Command::Plot(args) => plot_cmd::run(args),
+        Command::Compare(args) => compare_cmd::run(args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -85,7 +85,7 @@ fn plot_err(e: PlotError) -> anyhow::Error {
 }
 
 /// Reads the names of the columns of a Parquet file.
-fn parquet_columns(path: &Path) -> anyhow::Result<Vec<String>> {
+pub(crate) fn parquet_columns(path: &Path) -> anyhow::Result<Vec<String>> {
     let f = std::fs::File::open(path).with_context(|| format!("cannot open `{}`", path.display()))?;
     let b = parquet::arrow::arrow_reader::ParquetRecordBatchReaderBuilder::try_new(f)
         .map_err(|e| user(format!("`{}` is not a readable Parquet file: {e}", path.display())))?;
@@ -94,7 +94,7 @@ fn parquet_columns(path: &Path) -> anyhow::Result<Vec<String>> {
 
 /// Reads the columns `names` (those the files have) of Parquet files into
 /// one frame.
-fn read_frame(files: &[PathBuf], names: &[String]) -> anyhow::Result<Frame> {
+pub(crate) fn read_frame(files: &[PathBuf], names: &[String]) -> anyhow::Result<Frame> {
     let cols: Vec<&str> = names.iter().map(String::as_str).collect();
     let mut batches = Vec::new();
     for f in files {

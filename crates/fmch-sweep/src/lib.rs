@@ -64,6 +64,10 @@
 //! * [`heatmap`]: shaping tables into pictures without I/O (`--where`
 //!   filters, pivots onto two axes, reductions, colour scales, basin maps,
 //!   continuation curves) for `fmch plot`.
+//! * [`compare`]: FMCH against the linear hip spring per speed (stable
+//!   fraction, best multiplier, critical perturbations, torque jumps, basin
+//!   at the matched point) from sweep tables, without I/O, for `fmch
+//!   compare`.
 //!
 //! The output schema with units is documented in the repository's README.
 //!
@@ -75,6 +79,7 @@
 
 pub mod analysis;
 pub mod basin;
+pub mod compare;
 pub mod error;
 pub mod flood;
 pub mod hash;
