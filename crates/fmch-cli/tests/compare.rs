@@ -167,3 +167,26 @@ fn a_controller_missing_from_the_folder_is_named() {
     assert_eq!(o.status.code(), Some(2));
     assert!(stderr(&o).contains("has no points of fmch or linear; it has: vpp"), "{}", stderr(&o));
 }
+
+/// The README's table in "FMCH against a linear hip spring" is what the two
+/// sweeps of `sweeps/` and `fmch compare` print, to the last digit.
+#[test]
+#[ignore = "runs sweeps/fmch-vs-linear.toml and fmch-vs-linear-basin.toml: about 35 s on 2 cores"]
+fn the_readme_comparison_is_what_the_sweeps_give() {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("../..");
+    let dir = TempDir::new("compare-readme");
+    for name in ["fmch-vs-linear", "fmch-vs-linear-basin"] {
+        let spec = root.join(format!("sweeps/{name}.toml"));
+        let o = fmch(&dir.0, &["sweep", spec.to_str().unwrap(), "--out", "res", "--no-plots"]);
+        assert!(o.status.success(), "{}", stderr(&o));
+    }
+    let o = fmch(&dir.0, &["compare", "res/fmch-vs-linear", "--basin", "res/fmch-vs-linear-basin"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let table = String::from_utf8_lossy(&o.stdout).into_owned();
+    let readme = std::fs::read_to_string(root.join("README.md")).unwrap();
+    let start = readme.find("### FMCH against a linear hip spring").expect("README section");
+    let section = &readme[start..];
+    let section = &section[..section.find("\n## ").unwrap_or(section.len())];
+    assert!(section.contains(&table), "README is stale; the sweeps give:\n{table}");
+    assert!(!stderr(&o).contains("note:"), "{}", stderr(&o));
+}

@@ -84,7 +84,7 @@ fn readme_comparison_rows() -> Vec<(f64, bool, f64, bool, f64, f64, f64)> {
     };
     doc[start..]
         .lines()
-        .skip_while(|l| !l.starts_with("| speed"))
+        .skip_while(|l| !l.starts_with("| speed | controller | max nontrivial"))
         .skip(2)
         .take_while(|l| l.starts_with('|'))
         .map(|l| {
