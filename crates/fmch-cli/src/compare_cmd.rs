@@ -228,17 +228,24 @@ fn hip_color(hip: &str) -> RGBColor {
     }
 }
 
-/// One panel: a value per row, and its axis label.
+/// The value a panel shows for a row (`None`: no point drawn).
+type RowValue = Box<dyn Fn(&CompareRow) -> Option<f64>>;
+
+/// A controller's points of a panel: (speed, value).
+type Series = (String, Vec<(f64, Option<f64>)>);
+
+/// One panel: a value per row, and its title.
 struct Panel {
     title: String,
-    value: Box<dyn Fn(&CompareRow) -> Option<f64>>,
+    value: RowValue,
     floor_zero: bool,
     line_at: Option<f64>,
 }
 
-/// The smallest critical size of the first coordinate of `pref` with a
-/// computed direction (both signs): the kick of either sign that fells it.
-fn smallest_crit(cmp: &Comparison) -> (String, Box<dyn Fn(&CompareRow) -> Option<f64>>) {
+/// The smallest critical size over both signs of the first coordinate
+/// (`dphi`, then `vx`, then `y_h`) with a computed direction: the kick of
+/// either sign that fells the best gait.
+fn smallest_crit(cmp: &Comparison) -> (String, RowValue) {
     for coord in ["dphi", "vx", "y_h"] {
         let dirs: Vec<String> =
             cmp.directions.iter().filter(|d| d.starts_with(&format!("{coord}_"))).cloned().collect();
@@ -322,7 +329,7 @@ fn draw(file: &Path, cmp: &Comparison, results: &Path) -> anyhow::Result<()> {
     let pad = ((s1 - s0) * 0.05).max(0.02);
     let areas = body.split_evenly((2, 3));
     for (k, (area, panel)) in areas.iter().zip(&panels).enumerate() {
-        let series: Vec<(String, Vec<(f64, Option<f64>)>)> = hips
+        let series: Vec<Series> = hips
             .iter()
             .map(|h| {
                 let pts = cmp.rows.iter().filter(|r| &r.hip == h).map(|r| (r.speed, (panel.value)(r))).collect();
