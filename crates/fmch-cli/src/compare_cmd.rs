@@ -37,7 +37,7 @@ pub struct CompareArgs {
     #[arg(long, value_name = "BASIN_DIR")]
     pub basin: Option<PathBuf>,
     /// Folder for compare.md, compare.parquet and compare.png (created if
-    /// missing) [default: RESULTS_DIR]
+    /// missing) [default: RESULTS_DIR/_compare]
     #[arg(long, value_name = "DIR")]
     pub out: Option<PathBuf>,
 }
@@ -148,7 +148,11 @@ pub fn run(args: CompareArgs) -> anyhow::Result<()> {
     let cmp = compare::compare(&gaits, basins.as_ref(), basin_gaits.as_ref(), &DEFAULT_HIPS, &table_name)
         .map_err(|e| user(e.to_string()))?;
 
-    let out = args.out.clone().unwrap_or_else(|| args.results.clone());
+    // `_compare/` inside the results folder by default: a `compare.parquet`
+    // of its own schema next to the parts would break
+    // `pandas.read_parquet(folder)`, which reads every file not starting
+    // with `_` or `.`.
+    let out = args.out.clone().unwrap_or_else(|| args.results.join("_compare"));
     std::fs::create_dir_all(&out).map_err(|e| user(format!("cannot create --out `{}`: {e}", out.display())))?;
     let max = crit_max(&results.spec);
     let table = compare::markdown(&cmp, &max);

@@ -328,14 +328,27 @@ fn axis_desc(name: &str) -> String {
 
 /// The axes of a heatmap: as asked, else the first two grid axes of the
 /// spec with several values (read from the cheapest table that has them).
-fn pick_axes(f: &Folder, x: &Option<String>, y: &Option<String>) -> anyhow::Result<(String, String)> {
+fn pick_axes(
+    f: &Folder,
+    x: &Option<String>,
+    y: &Option<String>,
+    conds: &[Condition],
+) -> anyhow::Result<(String, String)> {
     if let (Some(x), Some(y)) = (x, y) {
         return Ok((x.clone(), y.clone()));
     }
     let (files, cols) = if f.is_basin() { (f.parts.clone(), f.part_columns.clone()) } else { f.table_for(&[])? };
     let axes: Vec<String> = f.axes.iter().filter(|a| cols.contains(a)).cloned().collect();
-    let frame = read_frame(&files, &axes)?;
-    let rows: Vec<usize> = (0..frame.rows()).collect();
+    // The axes that vary among the selected rows (a controller's own axes
+    // in a sweep of several: `k_hip` for the linear spring, not `c`).
+    let mut wanted = axes.clone();
+    wanted.extend(conds.iter().map(|c| c.column.clone()).filter(|c| cols.contains(c) && !axes.contains(c)));
+    let frame = read_frame(&files, &wanted)?;
+    let rows: Vec<usize> = if conds.iter().all(|c| cols.contains(&c.column)) {
+        heatmap::select(&frame, conds).map_err(|e| user(e.to_string()))?
+    } else {
+        (0..frame.rows()).collect()
+    };
     let mut varying = heatmap::varying_axes(&frame, &rows, &axes);
     varying.retain(|a| Some(a) != x.as_ref() && Some(a) != y.as_ref());
     let mut pick = varying.into_iter();
@@ -352,7 +365,7 @@ fn pick_axes(f: &Folder, x: &Option<String>, y: &Option<String>) -> anyhow::Resu
 fn heatmap_picture(f: &Folder, req: &HeatmapRequest) -> anyhow::Result<(PathBuf, String)> {
     // The axes: as asked, else the first two grid axes with several values
     // (read from the cheapest table that has them).
-    let (x, y) = pick_axes(f, &req.x, &req.y)?;
+    let (x, y) = pick_axes(f, &req.x, &req.y, &req.conds)?;
     if x == y {
         return Err(user(format!("--x and --y are both `{x}`: a heatmap needs two different columns")));
     }
@@ -729,7 +742,7 @@ fn basin_fraction_picture(
     conds: &[Condition],
     out: Option<PathBuf>,
 ) -> anyhow::Result<(PathBuf, String)> {
-    let (x, y) = pick_axes(f, &x, &y)?;
+    let (x, y) = pick_axes(f, &x, &y, &[])?;
     if x == y {
         return Err(user(format!("--x and --y are both `{x}`: a heatmap needs two different columns")));
     }
@@ -1056,7 +1069,7 @@ pub fn default_plots(dir: &Path) -> anyhow::Result<Vec<(PathBuf, String)>> {
     if f.is_basin() {
         let mut written = basins(&f, None, &[], None, DEFAULT_BASIN_MAPS)?;
         // With two parameter axes, also the basin fraction over them.
-        if pick_axes(&f, &None, &None).is_ok() {
+        if pick_axes(&f, &None, &None, &[]).is_ok() {
             written.push(basin_fraction_picture(&f, None, None, None, &[], None)?);
         }
         return Ok(written);

@@ -143,7 +143,7 @@ fn bad_input_is_refused_with_exit_code_2() {
     let e = run(&["compare", fp_s, "--basin", other.to_str().unwrap()]);
     assert!(e.contains("the basin folder matches none of the 4 best gaits") && e.contains("speeds 1.1"), "{e}");
     // Nothing was written by the refused runs.
-    assert!(!fp.join("compare.md").exists());
+    assert!(!fp.join("_compare/compare.md").exists());
 }
 
 #[test]
@@ -160,8 +160,9 @@ fn a_controller_missing_from_the_folder_is_named() {
     assert!(o.status.success(), "{}", stderr(&o));
     assert!(stderr(&o).contains("note: the sweep has no `linear` points"), "{}", stderr(&o));
     assert_eq!(String::from_utf8_lossy(&o.stdout).lines().count(), 2 + 2);
-    // --out defaults to the results folder.
-    assert!(fp.join("compare.parquet").is_file());
+    // --out defaults to `_compare/` in the results folder (pandas skips it
+    // when it reads the folder).
+    assert!(fp.join("_compare/compare.parquet").is_file() && !fp.join("compare.parquet").exists());
     let none = sweep(&dir, "vpp", &one("vpp", "vpp"));
     let o = fmch(&dir.0, &["compare", none.to_str().unwrap()]);
     assert_eq!(o.status.code(), Some(2));
