@@ -324,15 +324,22 @@ pub fn label_id_of_name(name: &str) -> u16 {
 }
 
 /// Computes the map around gait `z` (cells in parallel; the result does
-/// not depend on the thread count).
+/// not depend on the thread count). Each cell is its own rayon task: a cell
+/// costs from one failing step to `steps` steps (20 us each), and the
+/// expensive ones cluster around the gait, so rayon's default split into
+/// a few contiguous ranges left one of two threads idle for a third of the
+/// map (2-thread speedup 1.6 on the Table II 100 x 100 map; 1.8-2.0 with a
+/// task per cell, whose overhead is about 0.1 us).
 pub fn run_map(model: &Model, sim: &SimOptions, z: &SectionState, spec: &BasinSpec) -> MapRun {
     let opts = &spec.settle;
     match &spec.map {
         BasinMap::Sample(s) => {
             let w = 1.0 / s.n as f64;
-            let cells: Vec<Cell> = (0..s.n as u64)
+            let cells: Vec<Cell> = (0..s.n)
                 .into_par_iter()
+                .with_max_len(1) // one task per cell: see `run_map`
                 .map(|i| {
+                    let i = i as u64;
                     let off = s.offset(i);
                     let mut a = z.to_array();
                     for k in 0..5 {
@@ -356,6 +363,7 @@ pub fn run_map(model: &Model, sim: &SimOptions, z: &SectionState, spec: &BasinSp
             let base_w = 1.0 / (x.num * y.num) as f64;
             let eval = |keys: Vec<(u32, u64, u64)>| -> Vec<Cell> {
                 keys.into_par_iter()
+                    .with_max_len(1) // one task per cell: see `run_map`
                     .map(|(level, ix, iy)| {
                         let mut a = z.to_array();
                         a[x.coord] += x.centre(level, ix);
