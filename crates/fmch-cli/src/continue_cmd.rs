@@ -219,10 +219,14 @@ fn summary(c: &Continuation, parameter: Parameter, params: &fmch_model::Params, 
     for x in &c.crossings {
         let _ = writeln!(
             s,
-            "crossing at {} (between {:.4} and {:.4}): {} multiplier, {} with increasing {}",
-            at(parameter, x.value, 4),
+            "crossing at {} (between the points {:.4} and {:.4}; bisected {} times to [{:.9}, {:.9}]): {} multiplier, \
+             {} with increasing {}",
+            at(parameter, x.value, 6),
             x.between.0,
             x.between.1,
+            x.bisections,
+            x.bracket.0,
+            x.bracket.1,
             x.kind.name(),
             if x.destabilising_with_increase { "leaving the unit circle" } else { "returning inside the unit circle" },
             parameter.name()

@@ -31,3 +31,49 @@ pub fn user(msg: impl Into<String>) -> anyhow::Error {
 pub fn exit_code(err: &anyhow::Error) -> u8 {
     if err.chain().any(|e| e.is::<UserError>()) { 2 } else { 1 }
 }
+
+/// The error and its causes on one line, `a: b: c`, leaving out a cause
+/// whose text the message before it already ends with (errors that print
+/// their source, as `cannot create `x`: No such file or directory`, would
+/// otherwise show the OS error twice).
+pub fn one_line(err: &anyhow::Error) -> String {
+    let mut out = String::new();
+    for cause in err.chain() {
+        let text = cause.to_string();
+        if out.ends_with(&text) {
+            continue;
+        }
+        if !out.is_empty() {
+            out.push_str(": ");
+        }
+        out.push_str(&text);
+    }
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_cause_already_printed_is_not_repeated() {
+        let io = std::io::Error::new(std::io::ErrorKind::NotFound, "No such file or directory (os error 2)");
+        // As `thiserror` builds it for `#[error("cannot create `x`: {source}")]`.
+        #[derive(Debug)]
+        struct E {
+            source: std::io::Error,
+        }
+        impl std::fmt::Display for E {
+            fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+                write!(f, "cannot create `x`: {}", self.source)
+            }
+        }
+        impl std::error::Error for E {
+            fn source(&self) -> Option<&(dyn std::error::Error + 'static)> {
+                Some(&self.source)
+            }
+        }
+        let e = anyhow::Error::new(E { source: io }).context("writing `x`");
+        assert_eq!(one_line(&e), "writing `x`: cannot create `x`: No such file or directory (os error 2)");
+    }
+}

@@ -77,8 +77,7 @@ fn main() -> ExitCode {
     match result {
         Ok(()) => ExitCode::SUCCESS,
         Err(err) => {
-            // `{:#}` prints the context chain on one line.
-            eprintln!("error: {err:#}");
+            eprintln!("error: {}", error::one_line(&err));
             ExitCode::from(error::exit_code(&err))
         }
     }

@@ -344,11 +344,15 @@ fn pick_axes(
     let mut wanted = axes.clone();
     wanted.extend(conds.iter().map(|c| c.column.clone()).filter(|c| cols.contains(c) && !axes.contains(c)));
     let frame = read_frame(&files, &wanted)?;
-    let rows: Vec<usize> = if conds.iter().all(|c| cols.contains(&c.column)) {
-        heatmap::select(&frame, conds).map_err(|e| user(e.to_string()))?
-    } else {
-        (0..frame.rows()).collect()
-    };
+    // (All rows when the conditions select none or name a column this table
+    // lacks: the picture's own selection then says what is wrong.)
+    let selected = conds
+        .iter()
+        .all(|c| cols.contains(&c.column))
+        .then(|| heatmap::select(&frame, conds).ok())
+        .flatten()
+        .filter(|r| !r.is_empty());
+    let rows: Vec<usize> = selected.unwrap_or_else(|| (0..frame.rows()).collect());
     let mut varying = heatmap::varying_axes(&frame, &rows, &axes);
     varying.retain(|a| Some(a) != x.as_ref() && Some(a) != y.as_ref());
     let mut pick = varying.into_iter();

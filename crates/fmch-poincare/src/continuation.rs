@@ -375,13 +375,23 @@ impl CrossingKind {
 /// between two neighbouring points.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct Crossing {
-    /// Value of the continuation parameter there, estimated by linear
-    /// interpolation of `|lambda| - 1` between the two points.
+    /// Value of the continuation parameter there: the bracket between the
+    /// two points bisected (a Newton solve at each midpoint, counting the
+    /// multipliers outside) to `bracket`, then linear interpolation of
+    /// `|lambda| - 1` in it. Independent of the continuation's step size to
+    /// the bracket's width.
     pub value: f64,
     /// Section speed there (the same interpolation), m/s.
     pub speed: f64,
-    /// The bracketing values of the continuation parameter, smaller first.
+    /// The two branch points' values of the continuation parameter,
+    /// smaller first.
     pub between: (f64, f64),
+    /// The final bisection bracket, smaller first (equal to `between` when
+    /// no bisection was possible: a fold between the points, or a midpoint
+    /// whose solve failed).
+    pub bracket: (f64, f64),
+    /// Bisections done.
+    pub bisections: usize,
     /// How it crosses.
     pub kind: CrossingKind,
     /// True when, with increasing value of the continuation parameter, the
@@ -1223,13 +1233,48 @@ pub fn continue_along(
         } else {
             CrossingKind::MinusOne
         };
-        let s = if gb != ga { (-ga / (gb - ga)).clamp(0.0, 1.0) } else { 0.5 };
         let (va, vb) = (pair[0].value, pair[1].value);
         let (sa, sb) = (pair[0].speed, pair[1].speed);
+        // Bisection on the parameter between the two points (on one branch
+        // segment: no fold between them), each midpoint solved by Newton
+        // from the interpolated gait; then linear interpolation of
+        // |lambda_k| - 1 in the final bracket.
+        let same_segment = pair[0].branch == pair[1].branch;
+        let mut lo = (va, sa, *a, ga);
+        let mut hi = (vb, sb, *b, gb);
+        let mut bisections = 0;
+        while same_segment && bisections < MAX_CROSSING_BISECTIONS {
+            let (v0, v1) = (lo.0, hi.0);
+            if (v1 - v0).abs() <= CROSSING_RTOL * v0.abs().max(v1.abs()).max(1.0) {
+                break;
+            }
+            let mid = 0.5 * (v0 + v1);
+            let (z0, z1) = (lo.2.z.to_array(), hi.2.z.to_array());
+            let seed = SectionState::from_array(std::array::from_fn(|i| 0.5 * (z0[i] + z1[i])));
+            let speed = if axis.is_speed() { mid } else { axis.speed };
+            let Ok(fp) = find_fixed_point(&axis.params_at(mid), speed, &Seed::Neighbour(seed), &fopts) else { break };
+            if fp.status != NewtonStatus::Converged {
+                break;
+            }
+            bisections += 1;
+            let n = outside(&fp);
+            let g = sorted(&fp).get(k).map_or(0.0, |m| m.abs() - 1.0);
+            if n == na {
+                lo = (mid, fp.z.vx, fp, g);
+            } else if n == nb {
+                hi = (mid, fp.z.vx, fp, g);
+            } else {
+                // A third count: two multipliers cross in the bracket; stop.
+                break;
+            }
+        }
+        let s = if hi.3 != lo.3 { (-lo.3 / (hi.3 - lo.3)).clamp(0.0, 1.0) } else { 0.5 };
         out.crossings.push(Crossing {
-            value: va + s * (vb - va),
-            speed: sa + s * (sb - sa),
+            value: lo.0 + s * (hi.0 - lo.0),
+            speed: lo.1 + s * (hi.1 - lo.1),
             between: (va.min(vb), va.max(vb)),
+            bracket: (lo.0.min(hi.0), lo.0.max(hi.0)),
+            bisections,
             kind,
             destabilising_with_increase: (nb > na) == (vb >= va),
             branch: pair[0].branch,
@@ -1237,3 +1282,10 @@ pub fn continue_along(
     }
     Ok(out)
 }
+
+/// Bisections of a crossing's bracket at most.
+const MAX_CROSSING_BISECTIONS: usize = 60;
+/// A crossing's bracket is bisected down to this fraction of the
+/// parameter's magnitude (at least 1): the multipliers come from a Jacobian
+/// at 1e-10, so `|lambda| - 1` is resolved to about 1e-8.
+const CROSSING_RTOL: f64 = 1e-8;

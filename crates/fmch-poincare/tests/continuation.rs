@@ -360,3 +360,34 @@ fn bad_parameters_and_targets_are_refused_naming_the_field() {
     // For the speed, out-of-range targets are still `to`.
     assert_eq!(continue_in_speed(&params, 1.0, &[25.0], &opts).unwrap_err().field, "to");
 }
+
+/// The stability boundary of the Table II family (a complex pair leaving
+/// the unit circle near 1.14 m/s, README) is located by bisection: runs with
+/// the default steps and with steps as coarse as allowed (max_step 0.5)
+/// report it at the same speed to 1e-6 m/s, and independent solves
+/// (`find_fixed_point` from the paper's seed) 1e-5 m/s either side of it
+/// are stable below and unstable above.
+#[test]
+fn the_stability_boundary_is_bisected_independently_of_the_step_size() {
+    let params = Params::default();
+    let fine = run(&params, 1.0, &[1.3], &ContinuationOptions::default());
+    let coarse_opts = ContinuationOptions { step: 0.3, max_step: 0.5, ..ContinuationOptions::default() };
+    let coarse = run(&params, 1.0, &[1.3], &coarse_opts);
+    let first = |c: &Continuation| {
+        *c.crossings
+            .iter()
+            .find(|x| x.value > 1.1 && x.value < 1.166 && x.branch == 0)
+            .unwrap_or_else(|| panic!("{:?}", c.crossings))
+    };
+    let (a, b) = (first(&fine), first(&coarse));
+    assert!(a.bisections > 10 && b.bisections > 10, "{a:?} {b:?}");
+    assert!(a.bracket.1 - a.bracket.0 < 1e-7, "{a:?}");
+    assert!((a.value - b.value).abs() < 1e-6, "fine {} vs coarse {}", a.value, b.value);
+    assert_eq!((a.kind, b.kind), (fmch_poincare::CrossingKind::ComplexPair, fmch_poincare::CrossingKind::ComplexPair));
+    let stable_at = |v: f64| {
+        let fp = find_fixed_point(&params, v, &Seed::Paper, &FixedPointOptions::default()).unwrap();
+        assert_eq!(fp.status, NewtonStatus::Converged, "at {v}");
+        fp.max_nontrivial < 1.0
+    };
+    assert!(stable_at(a.value - 1e-5) && !stable_at(a.value + 1e-5), "boundary at {}", a.value);
+}

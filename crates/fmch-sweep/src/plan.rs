@@ -7,6 +7,7 @@
 //!   to some controllers (`hips = [...]` on the axis) is skipped for the
 //!   others, which keep the base value.
 //! * A **chunk** is a run of at most `layout.chunk_size` consecutive points
+//!   (default a whole line, at most [`crate::spec::DEFAULT_MAX_CHUNK`])
 //!   along the fastest axis; it never crosses a line of that axis, so the
 //!   points of a chunk are neighbours and warm-start one another. Chunks are
 //!   numbered in point order.
@@ -88,7 +89,8 @@ impl<'a> Plan<'a> {
             let grid: u64 = axes.iter().map(|&i| spec.axes[i].values.len() as u64).product();
             let n_points = grid * n_sample;
             let line = axes.last().map_or(1, |&i| spec.axes[i].values.len() as u64);
-            let chunk_size = spec.layout.chunk_size.map_or(line, |c| c as u64).clamp(1, line);
+            let default = line.min(crate::spec::DEFAULT_MAX_CHUNK as u64);
+            let chunk_size = spec.layout.chunk_size.map_or(default, |c| c as u64).clamp(1, line);
             let chunks_per_line = line.div_ceil(chunk_size);
             let n_chunks = (n_points / line) * chunks_per_line;
             segments.push(Segment {
@@ -267,6 +269,27 @@ mod tests {
         assert_eq!(p.sample_index, None);
         let p = plan.point(6);
         assert_eq!((p.axis_index[at("mu")], p.axis_index[at("speed")]), (Some(1), Some(1)));
+    }
+
+    /// A fastest axis of 2e7 values (the issue's example) gives chunks of
+    /// at most 1024 points and parts of 1024 points (256 points aimed at),
+    /// planned in constant memory: the part list is arithmetic.
+    #[test]
+    fn a_very_long_fastest_axis_is_split_into_bounded_chunks_and_parts() {
+        let text = "name = \"long\"\nanalysis = \"survival\"\nhips = [\"fmch\"]\n[[axis]]\nname = \"speed\"\n\
+                    linspace = { start = 0.5, stop = 1.5, num = 20000000 }\n[survival]\nsteps = 1\n";
+        let spec = Spec::parse("long.toml", text).unwrap();
+        let plan = Plan::new(&spec);
+        assert_eq!(plan.n_points(), 20_000_000);
+        assert_eq!(plan.n_chunks(), 20_000_000u64.div_ceil(1024));
+        assert_eq!(plan.chunk_points(0), 0..1024);
+        assert_eq!(plan.part_len(0), 1024);
+        let last = plan.n_chunks() - 1;
+        assert_eq!(plan.chunk_points(last).end, 20_000_000);
+        // An explicit layout over the per-part limit is refused.
+        let big = format!("{text}[layout]\nchunk_size = 100000\nchunks_per_part = 11\n");
+        let e = Spec::parse("long.toml", &big).unwrap_err().to_string();
+        assert!(e.contains("at most 1000000 points per part file"), "{e}");
     }
 
     #[test]

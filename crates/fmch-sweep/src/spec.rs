@@ -420,6 +420,16 @@ pub const DEFAULT_SEED_STEPS: usize = 10;
 pub const DEFAULT_POINTS_PER_PART: usize = 256;
 /// The largest number of points a spec may have.
 pub const MAX_POINTS: u64 = 1 << 40;
+/// A chunk's length when `layout.chunk_size` is not given: a whole line of
+/// the fastest axis, but at most this many points, so that a long fastest
+/// axis (say 2e7 values) still gives bounded parts, parallel work and
+/// resumable progress.
+pub const DEFAULT_MAX_CHUNK: usize = 1024;
+/// The largest `layout.chunk_size`.
+pub const MAX_CHUNK_SIZE: usize = 100_000;
+/// The most points in one part file (a part is computed and held in memory
+/// as a unit).
+pub const MAX_PART_POINTS: u64 = 1_000_000;
 
 struct Ctx<'a> {
     file: &'a Path,
@@ -686,13 +696,28 @@ impl Spec {
             .max()
             .unwrap_or(1);
         let chunk_size = match raw.layout.chunk_size {
-            Some(v) => Some(cx.count("layout.chunk_size", v, 1)?),
+            Some(v) => {
+                let c = cx.count("layout.chunk_size", v, 1)?;
+                if c > MAX_CHUNK_SIZE {
+                    return Err(cx.bad("layout.chunk_size", format!("an integer in [1, {MAX_CHUNK_SIZE}]"), c));
+                }
+                Some(c)
+            }
             None => None,
         };
+        let effective_chunk = chunk_size.unwrap_or(DEFAULT_MAX_CHUNK).min(longest_line);
         let chunks_per_part = match raw.layout.chunks_per_part {
             Some(v) => cx.count("layout.chunks_per_part", v, 1)?,
-            None => DEFAULT_POINTS_PER_PART.div_ceil(chunk_size.unwrap_or(longest_line).min(longest_line)).max(1),
+            None => DEFAULT_POINTS_PER_PART.div_ceil(effective_chunk).max(1),
         };
+        let part_points = (effective_chunk as u64).saturating_mul(chunks_per_part as u64);
+        if part_points > MAX_PART_POINTS {
+            return Err(cx.bad(
+                "layout",
+                format!("at most {MAX_PART_POINTS} points per part file (chunk_size x chunks_per_part)"),
+                part_points,
+            ));
+        }
         let layout = Layout { chunk_size, chunks_per_part };
 
         // Ranges: every corner of the box spanned by the swept parameters.
@@ -1037,8 +1062,10 @@ fn apply_sim(cx: &Ctx<'_>, o: &RawOptions, sim: &mut SimOptions) -> Result<(), S
     Ok(())
 }
 
-/// The largest painted grid of a refined map (cells at the finest level).
-pub const MAX_MAP_CELLS: u64 = 1 << 26;
+/// The most cells of one map at its finest level (and the most samples):
+/// a point's cells are one part's rows, held in memory (about 600 bytes
+/// each) until the part is written.
+pub const MAX_MAP_CELLS: u64 = 1 << 20;
 /// The most cells (or samples) in all the maps of a spec.
 pub const MAX_TOTAL_CELLS: u64 = 1 << 34;
 
@@ -1141,8 +1168,8 @@ fn parse_basin(cx: &Ctx<'_>, b: &RawBasin, points: u64) -> Result<BasinSpec, Spe
                     return Err(cx.bad("basin.sample.method", "\"uniform\" or \"gaussian\"", format!("{other:?}")));
                 }
             };
-            if !(1..=100_000_000).contains(&s.n) {
-                return Err(cx.bad("basin.sample.n", "an integer in [1, 100000000]", s.n));
+            if !(1..=MAX_MAP_CELLS as i64).contains(&s.n) {
+                return Err(cx.bad("basin.sample.n", format!("an integer in [1, {MAX_MAP_CELLS}]"), s.n));
             }
             let seed = u64::try_from(s.seed).map_err(|_| cx.bad("basin.sample.seed", "an integer >= 0", s.seed))?;
             let mut dims = Vec::new();
