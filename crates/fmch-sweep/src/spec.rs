@@ -430,6 +430,8 @@ pub const MAX_CHUNK_SIZE: usize = 100_000;
 /// The most points in one part file (a part is computed and held in memory
 /// as a unit).
 pub const MAX_PART_POINTS: u64 = 1_000_000;
+/// The most part files of a spec (a run keeps the list of its parts).
+pub const MAX_PARTS: u64 = 10_000_000;
 
 struct Ctx<'a> {
     file: &'a Path,
@@ -719,6 +721,27 @@ impl Spec {
             ));
         }
         let layout = Layout { chunk_size, chunks_per_part };
+        // Parts: a run lists its parts (a few bytes each), so their number
+        // is bounded too; the point count alone allows 2^40 points.
+        let mut parts = 0u64;
+        for &h in &hips {
+            let applying: Vec<&Axis> = axes.iter().filter(|a| a.applies(h)).collect();
+            let line = applying.last().map_or(1, |a| a.values.len() as u64);
+            let grid = applying.iter().fold(1u64, |acc, a| acc.saturating_mul(a.values.len() as u64));
+            let chunk = (chunk_size.unwrap_or(DEFAULT_MAX_CHUNK) as u64).clamp(1, line);
+            let chunks = (grid.saturating_mul(n_sample) / line).saturating_mul(line.div_ceil(chunk));
+            parts = parts.saturating_add(chunks.div_ceil(chunks_per_part as u64));
+        }
+        if parts > MAX_PARTS {
+            return Err(cx.bad(
+                "axis",
+                format!(
+                    "at most {MAX_PARTS} part files ({total} points in {parts} parts: fewer points, or a larger \
+                     [layout] chunks_per_part)"
+                ),
+                parts,
+            ));
+        }
 
         // Ranges: every corner of the box spanned by the swept parameters.
         validate_ranges(&cx, &base, base_speed, &axes, sample.as_ref())?;
@@ -1446,6 +1469,20 @@ steps = 5
         assert_eq!(e.key(), Some("params.k_n"), "{e}");
         let e = err(&OK.replace("steps = 5", "steps = 5.5"));
         assert!(e.to_string().contains("steps"), "{e}");
+    }
+
+    /// 1e10 points in chunks of 1 give 3.9e7 parts: refused with the
+    /// counts (a run would list them all), before anything is planned.
+    #[test]
+    fn refuses_more_parts_than_a_run_can_list() {
+        let text = "name = \"huge\"\nanalysis = \"survival\"\nhips = [\"fmch\"]\n\
+                    [[axis]]\nname = \"mu\"\nlinspace = { start = 0.2, stop = 0.4, num = 100000 }\n\
+                    [[axis]]\nname = \"speed\"\nlinspace = { start = 0.5, stop = 1.5, num = 100000 }\n\
+                    [survival]\nsteps = 1\n[layout]\nchunk_size = 1\n";
+        let e = err(text).to_string();
+        assert!(e.contains("at most 10000000 part files (10000000000 points in 39062500 parts"), "{e}");
+        // The same grid in default chunks (1024 points, 1 per part) fits.
+        assert!(Spec::parse("x.toml", &text.replace("[layout]\nchunk_size = 1\n", "")).is_ok());
     }
 
     #[test]
