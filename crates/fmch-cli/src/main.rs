@@ -9,7 +9,14 @@
 //!   Floquet multipliers and stability (text or `--json`).
 //! * `continue` ([`continue_cmd`]): follow the gait family in speed to a
 //!   Parquet table and a multiplier plot.
-//! * `sweep` ([`sweep_cmd`]): parameter grids to Parquet.
+//! * `sweep` ([`sweep_cmd`]): parameter grids to Parquet (gaits, basins,
+//!   survival), with default plots.
+//! * `plot` ([`plot_cmd`]): heatmaps, basin maps and continuation curves
+//!   from results, as PNG.
+//! * `compare` ([`compare_cmd`]): FMCH against the linear hip spring, per
+//!   speed, from a fixed-points and a basin sweep.
+//! * `vpp-fit` ([`vpp_fit_cmd`]): c, psi0 and the virtual pivot point from
+//!   single-support data (eq. 12, 18, 19).
 //!
 //! Model flags are shared through [`args::ModelArgs`] and
 //! [`args::InitialArgs`]. Exit codes ([`error`]): 0 on success (a gait that
