@@ -130,7 +130,7 @@ pub fn tick(v: f64) -> String {
 }
 
 /// `[lo, hi]` of finite values with 5 % padding (and a minimum width).
-fn padded_range(values: impl Iterator<Item = f64>, min_width: f64) -> (f64, f64) {
+pub fn padded_range(values: impl Iterator<Item = f64>, min_width: f64) -> (f64, f64) {
     let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
     for v in values.filter(|v| v.is_finite()) {
         lo = lo.min(v);

@@ -472,9 +472,7 @@ fn basin_head(t: &mut TableBuilder, pt: &Point, h: &BasinHead<'_>) {
     t.count("gait", h.gait.map(|g| g.0 as u64));
     t.str("seed", h.gait.map(|g| g.1.source.name()));
     let fp = h.gait.map(|g| &g.1.fixed_point);
-    for (k, name) in ["gait_y_h", "gait_vx", "gait_vy", "gait_phi", "gait_dphi"].iter().enumerate() {
-        t.f64(name, fp.map(|f| f.z.to_array()[k]));
-    }
+    write_state(t, &GAIT_NAMES, fp.map(|f| &f.z));
     t.f64("gait_max_nontrivial", fp.map(|f| f.max_nontrivial));
     t.bool("gait_stable", fp.map(|f| f.stable));
     write_critical(t, h.critical);
@@ -603,6 +601,7 @@ pub(crate) fn basin_rows(
     }
 }
 
+const GAIT_NAMES: [&str; 5] = ["gait_y_h", "gait_vx", "gait_vy", "gait_phi", "gait_dphi"];
 const START_NAMES: [&str; 5] = ["start_y_h", "start_vx", "start_vy", "start_phi", "start_dphi"];
 const FINAL_NAMES: [&str; 5] = ["final_y_h", "final_vx", "final_vy", "final_phi", "final_dphi"];
 

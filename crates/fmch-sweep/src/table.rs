@@ -176,6 +176,15 @@ fn state(final_doc: bool) -> Vec<Column> {
     ]
 }
 
+/// The five section-state columns `<prefix>_y_h` ... `<prefix>_dphi`
+/// (nullable f64, in their units), all with the meaning `doc`.
+fn prefixed_state(prefix: &str, doc: &'static str) -> impl Iterator<Item = Column> {
+    fmch_model::SectionState::NAMES
+        .into_iter()
+        .enumerate()
+        .map(move |(k, name)| col(format!("{prefix}_{name}"), Kind::F64, true, crate::basin::coord_unit(k), doc))
+}
+
 /// The columns of `_points.parquet`, the per-point summary of a
 /// `fixed-points` sweep (one row per point, however many gaits it has).
 pub fn points_columns() -> Vec<Column> {
@@ -306,9 +315,7 @@ pub fn fixed_point_columns() -> Vec<Column> {
         "no gait: how the best failed Newton solve ended: max_iterations, singular, line_search_failed, \
          abandoned, step_failed",
     ));
-    for (k, unit) in [("y_h", "m"), ("vx", "m/s"), ("vy", "m/s"), ("phi", "rad"), ("dphi", "rad/s")] {
-        c.push(col(format!("last_{k}"), Kind::F64, true, unit, "no gait: the best failed solve's last iterate"));
-    }
+    c.extend(prefixed_state("last", "no gait: the best failed solve's last iterate"));
     c.push(col("seeds_tried", Kind::I64, true, "-", "seed states the search considered at the point"));
     c.push(col("neighbours_tried", Kind::I64, true, "-", "of them, gaits of neighbouring points (chunk and flood)"));
     c.push(col("newton_starts", Kind::I64, true, "-", "Newton solves started at the point"));
@@ -404,9 +411,7 @@ fn basin_cell_columns() -> Vec<Column> {
         col("i_cell", Kind::I64, true, "-", "sample: index of the sample (from 0)"),
         col("weight", Kind::F64, true, "-", "share of the map: cell area over map area, or 1/n; sums to 1 per point"),
     ];
-    for (k, unit) in [("y_h", "m"), ("vx", "m/s"), ("vy", "m/s"), ("phi", "rad"), ("dphi", "rad/s")] {
-        c.push(col(format!("start_{k}"), Kind::F64, true, unit, "initial section state of the cell"));
-    }
+    c.extend(prefixed_state("start", "initial section state of the cell"));
     c.push(col(
         "label",
         Kind::Str,
@@ -429,9 +434,7 @@ fn basin_cell_columns() -> Vec<Column> {
         "m/s",
         "converged: the section speed vx it settled at (which member of the gait family); null otherwise",
     ));
-    for (k, unit) in [("y_h", "m"), ("vx", "m/s"), ("vy", "m/s"), ("phi", "rad"), ("dphi", "rad/s")] {
-        c.push(col(format!("final_{k}"), Kind::F64, true, unit, "last section state reached"));
-    }
+    c.extend(prefixed_state("final", "last section state reached"));
     c
 }
 
@@ -452,9 +455,7 @@ pub fn basin_columns() -> Vec<Column> {
     c.push(col("n_gaits", Kind::I64, true, "-", "distinct gaits the search found at the point"));
     c.push(col("gait", Kind::I64, true, "-", "index (order found) of the gait the map is drawn around"));
     c.push(col("seed", Kind::Str, true, "-", "how the search found that gait (as in fixed-points)"));
-    for (k, unit) in [("y_h", "m"), ("vx", "m/s"), ("vy", "m/s"), ("phi", "rad"), ("dphi", "rad/s")] {
-        c.push(col(format!("gait_{k}"), Kind::F64, true, unit, "the gait's section state"));
-    }
+    c.extend(prefixed_state("gait", "the gait's section state"));
     c.push(col("gait_max_nontrivial", Kind::F64, true, "-", "largest nontrivial multiplier modulus of the gait"));
     c.push(col("gait_stable", Kind::Bool, true, "-", "the gait is stable"));
     c.extend(robustness_columns());

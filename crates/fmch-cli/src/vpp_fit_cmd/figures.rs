@@ -14,15 +14,13 @@
 
 use super::{GroupFit, Truth, group_label};
 use crate::output::write_atomically;
-use crate::plot::register_font;
+use crate::plot::{FONT_NAME as FONT, padded_range as padded, register_font, tick};
 use anyhow::anyhow;
 use fmch_sweep::vpp::{self, Sample};
 use plotters::coord::Shift;
 use plotters::prelude::*;
 use std::path::{Path, PathBuf};
 
-/// The family [`register_font`] registers the embedded font under.
-const FONT: &str = "sans-serif";
 /// At most this many groups get a panel in Figs. 6 and 7.
 const MAX_PANELS: usize = 12;
 
@@ -60,27 +58,6 @@ const PALETTE: [RGBColor; 8] = [
 
 fn e(err: &dyn std::fmt::Display) -> anyhow::Error {
     anyhow!("{err}")
-}
-
-/// An axis tick label: no `-0`, no float noise.
-fn tick(v: f64) -> String {
-    let r = (v * 1e6).round() / 1e6;
-    format!("{}", if r == 0.0 { 0.0 } else { r })
-}
-
-/// `[lo, hi]` of finite values with 5 % padding and a minimum width.
-fn padded(values: impl Iterator<Item = f64>, min_width: f64) -> (f64, f64) {
-    let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
-    for v in values.filter(|v| v.is_finite()) {
-        lo = lo.min(v);
-        hi = hi.max(v);
-    }
-    if !lo.is_finite() {
-        return (-min_width, min_width);
-    }
-    let mid = 0.5 * (lo + hi);
-    let half = (0.5 * (hi - lo)).max(0.5 * min_width) * 1.05;
-    (mid - half, mid + half)
 }
 
 /// Every `k`-th index so that at most `max` remain.
