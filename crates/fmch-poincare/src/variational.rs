@@ -27,9 +27,9 @@
 //! [`FailureReason::Grazing`] instead of returning huge or Inf/NaN entries;
 //! a non-finite `Dg F` or Jacobian is [`FailureReason::NonFinite`].
 
+use fmch_model::walk::{HybridFlow, body, drive};
 use fmch_model::{
-    Dual, FailureReason, Phase, PhaseProblem, Problem, Scalar, SectionState, StepFailure, integrate,
-    integrator::Direction,
+    Dual, FailureReason, Model, Phase, PhaseProblem, Problem, Scalar, SectionState, StepFailure, integrator::Direction,
 };
 
 use crate::map::StepMap;
@@ -141,23 +141,28 @@ fn rank_one(y: &mut [f64; NA], a: &[f64; 6], b: &[f64; NZ], s: f64) {
     }
 }
 
-impl StepMap {
-    /// `P(z)` and `DP(z)` from one integration of the variational equations
-    /// with saltation matrices at touchdown, takeoff and the section.
-    pub fn jacobian_variational(&mut self, z: &[f64; 5]) -> Result<([f64; 5], [[f64; 5]; 5]), StepFailure> {
-        self.variational_evaluations += 1;
-        let model = self.model;
-        let opts = self.opts;
-        let zs = SectionState::from_array(*z);
-        let q0 = zs.to_q(model.r_h, 0.0);
-        let fail = |reason, phase, t, q| StepFailure { reason, phase, t, q, integrator_error: None };
+/// The step's flow with its sensitivities: the state `(q, x_B, Phi)` and
+/// the saltation matrices at touchdown, takeoff and the section, for
+/// [`fmch_model::walk::drive`].
+struct Variational<'m> {
+    model: &'m Model,
+}
+
+impl HybridFlow<NA> for Variational<'_> {
+    type Phase<'a> = VarProblem<'a>;
+    fn problem<'a>(phase: PhaseProblem<'a>) -> VarProblem<'a> {
+        VarProblem { phase }
+    }
+    /// `(q0, 0, dQ0/dz)`: `x = r_h cos phi`, `y = y_h + r_h sin phi`, the
+    /// rest identity; `x_B` is set at touchdown.
+    fn initial(&mut self, q0: &[f64; 6]) -> [f64; NA] {
+        let r_h = self.model.r_h;
         let mut y = [0.0; NA];
-        y[..6].copy_from_slice(&q0);
-        let (s, c) = z[3].sin_cos();
-        // dQ0/dz: x = r_h cos phi, y = y_h + r_h sin phi, the rest identity.
+        y[..6].copy_from_slice(q0);
+        let (s, c) = q0[fmch_model::idx::PHI].sin_cos();
         let rows: [[f64; NZ]; 6] = [
-            [0.0, 0.0, 0.0, -model.r_h * s, 0.0],
-            [1.0, 0.0, 0.0, model.r_h * c, 0.0],
+            [0.0, 0.0, 0.0, -r_h * s, 0.0],
+            [1.0, 0.0, 0.0, r_h * c, 0.0],
             [0.0, 0.0, 0.0, 1.0, 0.0],
             [0.0, 1.0, 0.0, 0.0, 0.0],
             [0.0, 0.0, 1.0, 0.0, 0.0],
@@ -166,80 +171,67 @@ impl StepMap {
         for (i, r) in rows.iter().enumerate() {
             y[NQ + NZ * i..NQ + NZ * (i + 1)].copy_from_slice(r);
         }
-        let mut phase = PhaseProblem {
-            model: &model,
-            limits: &opts.limits,
-            phase: Phase::SingleSupportA,
-            foot_a: 0.0,
-            foot_b: f64::NAN,
-        };
-        let mut t = 0.0;
-        // The first trial step from the initial-step rule at z, as the plain
-        // map does: the result depends on z alone.
-        let mut h = None;
-        for ph in [Phase::SingleSupportA, Phase::DoubleSupport, Phase::SingleSupportB] {
-            phase.phase = ph;
-            let q_start: [f64; 6] = y[..6].try_into().expect("6");
-            if !q_start.iter().all(|v| v.is_finite()) {
-                return Err(fail(FailureReason::InvalidState, ph, t, q_start));
+        y
+    }
+    fn reset(
+        &mut self,
+        before: &PhaseProblem<'_>,
+        after: Option<&PhaseProblem<'_>>,
+        y: &mut [f64; NA],
+    ) -> Result<(), FailureReason> {
+        let qv = body(y);
+        let fb = y[6];
+        let f_minus = before.rhs_generic(&qv, fb);
+        let g = gradient(&qv, fb, |q, b| before.primary_guard(q, b));
+        let dg_f = saltation_denominator(&g[..6].try_into().expect("6"), &f_minus)?;
+        let dg_phi = grad_phi(&g, y);
+        match (before.phase, after) {
+            (Phase::SingleSupportA, Some(next)) => {
+                // The driver has placed the foot: x_B = touchdown_foot(q).
+                let foot = next.foot_b;
+                let dfoot = gradient(&qv, 0.0, |q, _| self.model.touchdown_foot(q));
+                let dfoot6: [f64; 6] = dfoot[..6].try_into().expect("6");
+                // x_B row: Dfoot Phi_q - (Dfoot F-) (Dg Phi) / (Dg F-).
+                let dfoot_phi = grad_phi(&dfoot, y);
+                let dfoot_f = dot(&dfoot6, &f_minus);
+                for j in 0..NZ {
+                    y[NQ + NZ * 6 + j] = dfoot_phi[j] - dfoot_f * dg_phi[j] / dg_f;
+                }
+                y[6] = foot;
+                let f_plus = next.rhs_generic(&qv, foot);
+                let diff: [f64; 6] = std::array::from_fn(|i| f_plus[i] - f_minus[i]);
+                rank_one(y, &diff, &dg_phi, dg_f);
             }
-            fmch_model::walk::check_entry(&phase, t, &q_start)?;
-            let prob = VarProblem { phase };
-            let stop = integrate(&prob, t, y, opts.limits.t_max, h, &opts.integrator, &mut self.stats, |_| {})
-                .map_err(|e| StepFailure {
-                    reason: FailureReason::of_integrator_error(&e),
-                    phase: ph,
-                    t,
-                    q: y[..6].try_into().expect("6"),
-                    integrator_error: Some(e),
-                })?;
-            let qv: [f64; 6] = stop.y[..6].try_into().expect("6");
-            match stop.event {
-                Some(fmch_model::walk::EV_PRIMARY) => {}
-                Some(k) => {
-                    return Err(fail(fmch_model::walk::event_failure(ph, k), ph, stop.t, qv));
-                }
-                None => return Err(fail(FailureReason::NoMidStance, ph, stop.t, qv)),
+            (_, Some(next)) => {
+                let f_plus = next.rhs_generic(&qv, fb);
+                let diff: [f64; 6] = std::array::from_fn(|i| f_plus[i] - f_minus[i]);
+                rank_one(y, &diff, &dg_phi, dg_f);
             }
-            t = stop.t;
-            h = Some(stop.h_next);
-            y = stop.y;
-            let fb = y[6];
-            let f_minus = phase.rhs_generic(&qv, fb);
-            let g = gradient(&qv, fb, |q, b| phase.primary_guard(q, b));
-            let dg_f = saltation_denominator(&g[..6].try_into().expect("6"), &f_minus)
-                .map_err(|reason| fail(reason, ph, t, qv))?;
-            let dg_phi = grad_phi(&g, &y);
-            match ph {
-                Phase::SingleSupportA => {
-                    let foot = model.touchdown_foot(&qv);
-                    let dfoot = gradient(&qv, 0.0, |q, _| model.touchdown_foot(q));
-                    let dfoot6: [f64; 6] = dfoot[..6].try_into().expect("6");
-                    // x_B row: Dfoot Phi_q - (Dfoot F-) (Dg Phi) / (Dg F-).
-                    let dfoot_phi = grad_phi(&dfoot, &y);
-                    let dfoot_f = dot(&dfoot6, &f_minus);
-                    for j in 0..NZ {
-                        y[NQ + NZ * 6 + j] = dfoot_phi[j] - dfoot_f * dg_phi[j] / dg_f;
-                    }
-                    y[6] = foot;
-                    phase.foot_b = foot;
-                    let f_plus = PhaseProblem { phase: Phase::DoubleSupport, ..phase }.rhs_generic(&qv, foot);
-                    let diff: [f64; 6] = std::array::from_fn(|i| f_plus[i] - f_minus[i]);
-                    rank_one(&mut y, &diff, &dg_phi, dg_f);
-                }
-                Phase::DoubleSupport => {
-                    let f_plus = PhaseProblem { phase: Phase::SingleSupportB, ..phase }.rhs_generic(&qv, fb);
-                    let diff: [f64; 6] = std::array::from_fn(|i| f_plus[i] - f_minus[i]);
-                    rank_one(&mut y, &diff, &dg_phi, dg_f);
-                }
-                Phase::SingleSupportB => {
-                    // The step ends on the section: time correction only.
-                    let neg: [f64; 6] = std::array::from_fn(|i| -f_minus[i]);
-                    rank_one(&mut y, &neg, &dg_phi, dg_f);
-                }
+            (_, None) => {
+                // The step ends on the section: time correction only.
+                let neg: [f64; 6] = std::array::from_fn(|i| -f_minus[i]);
+                rank_one(y, &neg, &dg_phi, dg_f);
             }
         }
-        let q_end: [f64; 6] = y[..6].try_into().expect("6");
+        Ok(())
+    }
+}
+
+impl StepMap {
+    /// `P(z)` and `DP(z)` from one integration of the variational equations
+    /// with saltation matrices at touchdown, takeoff and the section, driven
+    /// through the same phase sequence as the plain step
+    /// ([`fmch_model::walk::drive`]). The first trial step comes from the
+    /// initial-step rule at `z`, as in the plain map: the result depends on
+    /// `z` alone.
+    pub fn jacobian_variational(&mut self, z: &[f64; 5]) -> Result<([f64; 5], [[f64; 5]; 5]), StepFailure> {
+        self.variational_evaluations += 1;
+        let model = self.model;
+        let opts = self.opts;
+        let q0 = SectionState::from_array(*z).to_q(model.r_h, 0.0);
+        let d = drive(&mut Variational { model: &model }, &model, &opts, &q0, 0.0, None, &mut self.stats)?;
+        let y = d.ms.y;
+        let q_end = body(&y);
         let next = SectionState::from_q(&q_end, model.r_h).to_array();
         let (_, c_end) = q_end[2].sin_cos();
         let row = |i| phi_row(&y, i);
@@ -253,7 +245,13 @@ impl StepMap {
         dp[3] = rphi;
         dp[4] = row(5);
         if !dp.iter().flatten().chain(&next).all(|v| v.is_finite()) {
-            return Err(fail(FailureReason::NonFinite, Phase::SingleSupportB, t, q_end));
+            return Err(StepFailure {
+                reason: FailureReason::NonFinite,
+                phase: Phase::SingleSupportB,
+                t: d.ms.t,
+                q: q_end,
+                integrator_error: None,
+            });
         }
         Ok((next, dp))
     }
@@ -262,6 +260,48 @@ impl StepMap {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use fmch_model::{Params, SimOptions};
+
+    /// The plain step and the variational Jacobian run through the same
+    /// driver, so they must agree on where a step fails: same reason, same
+    /// phase, and the same time (both integrate the six body states with the
+    /// same error norm; the duals' value parts are the plain field).
+    /// Expected values are the plain step's, computed independently of the
+    /// dual-number field.
+    #[test]
+    fn the_variational_step_fails_where_the_plain_step_fails() {
+        let params = Params::default();
+        let opts = SimOptions::with_rtol(1e-8);
+        let z0 = SectionState::default().to_array();
+        let (mut failures, mut steps) = (std::collections::BTreeSet::new(), 0);
+        for i in 0..9 {
+            for j in 0..9 {
+                let mut z = z0;
+                // Speeds from 0.2 to 2.6 m/s, vertical velocities from
+                // -0.8 to 0.8 m/s: stalls, flights and steps.
+                z[1] = 0.2 + 0.3 * i as f64;
+                z[2] = -0.8 + 0.2 * j as f64;
+                let plain = StepMap::new(&params, &opts).unwrap().step(&SectionState::from_array(z));
+                let var = StepMap::new(&params, &opts).unwrap().jacobian_variational(&z);
+                match (plain, var) {
+                    (Ok(s), Ok((next, _))) => {
+                        steps += 1;
+                        for (a, b) in s.next.to_array().iter().zip(&next) {
+                            assert!((a - b).abs() < 1e-12, "{z:?}: {a} vs {b}");
+                        }
+                    }
+                    (Err(a), Err(b)) => {
+                        assert_eq!((a.reason, a.phase), (b.reason, b.phase), "{z:?}");
+                        assert!((a.t - b.t).abs() < 1e-9, "{z:?}: t {} vs {}", a.t, b.t);
+                        failures.insert(a.reason.name());
+                    }
+                    (a, b) => panic!("{z:?}: plain {a:?}, variational {b:?}"),
+                }
+            }
+        }
+        // The grid must exercise both outcomes and several failure kinds.
+        assert!(steps >= 3 && failures.len() >= 2, "{steps} steps, failures {failures:?}");
+    }
 
     #[test]
     fn grazing_and_non_finite_saltations_are_refused() {

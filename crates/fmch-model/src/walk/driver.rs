@@ -1,0 +1,287 @@
+//! The hybrid step driver: SS1, touchdown, DS, takeoff, SS2, mid-stance.
+//!
+//! [`drive`] is the one place that knows the phase sequence of a step, the
+//! entry checks of each phase, which event ends it and which failure every
+//! other event names, and where leg B's foot lands. What is integrated
+//! along each phase, and what happens to the extended state at each event,
+//! is a [`HybridFlow`]: the plain step ([`step_at`]) integrates the six
+//! body states; the variational Jacobian of `fmch_poincare` integrates them
+//! with their sensitivities and applies the saltation matrices in
+//! [`HybridFlow::reset`]. So the two cannot drift apart.
+
+use super::phase::{EV_PRIMARY, check_entry, event_failure, fail};
+use super::{FailureReason, Phase, PhaseProblem, SectionState, SimOptions, StepFailure};
+use crate::dynamics::{Model, idx};
+use crate::integrator::{IntegratorError, Problem, Segment, Stats, Stop, integrate};
+
+/// Times, feet and states at the events of a completed step (foot A at
+/// `x = 0`, time 0 at the starting section).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct StepEvents {
+    /// Touchdown time, s.
+    pub t_td: f64,
+    /// State at touchdown.
+    pub q_td: [f64; 6],
+    /// Foot of leg B relative to foot A (the step length), m.
+    pub foot_b: f64,
+    /// Takeoff time of leg A, s.
+    pub t_to: f64,
+    /// State at takeoff.
+    pub q_to: [f64; 6],
+    /// Time of the next mid-stance, s.
+    pub t_end: f64,
+    /// State at the next mid-stance.
+    pub q_end: [f64; 6],
+    /// Step size to start the next step with, s.
+    pub h_next: f64,
+}
+
+/// A completed step.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Step {
+    /// Where it started.
+    pub start: SectionState,
+    /// The next section state (relative to foot B).
+    pub next: SectionState,
+    /// Event times and states.
+    pub events: StepEvents,
+}
+
+/// The result of one step: the step, or why it failed.
+pub type StepOutcome = Result<Step, StepFailure>;
+
+/// Receives the trajectory of a step as it is integrated.
+pub trait StepObserver {
+    /// A phase begins at time `t` with state `q`; `feet` are the feet of legs
+    /// A and B, `None` when not in contact.
+    fn phase_start(&mut self, _phase: Phase, _feet: [Option<f64>; 2], _t: f64, _q: &[f64; 6]) {}
+    /// One accepted integration step with its dense output, cut at the event
+    /// time for the last one of a phase.
+    fn segment(&mut self, _phase: Phase, _feet: [Option<f64>; 2], _seg: &Segment<6>) {}
+}
+
+/// An observer that records nothing (the Poincaré map's hot path).
+#[derive(Debug, Clone, Copy, Default)]
+pub struct NoObserver;
+impl StepObserver for NoObserver {}
+
+/// What the step driver integrates: an extended state of `N` components
+/// whose first six are the body state `q = [x, y, phi, x', y', phi']`, with
+/// the vector field and guards of each phase, and a reset at each event.
+pub trait HybridFlow<const N: usize> {
+    /// The integrator problem of one phase (its five events are those of
+    /// [`PhaseProblem`], on the first six components).
+    type Phase<'a>: Problem<N, 5>;
+    /// The problem of the phase described by `p` (whose `foot_b` is set once
+    /// leg B has landed).
+    fn problem<'a>(p: PhaseProblem<'a>) -> Self::Phase<'a>;
+    /// The extended state at the start of the step, from the body state.
+    fn initial(&mut self, q0: &[f64; 6]) -> [f64; N];
+    /// Called at each event that ends a phase normally, with the extended
+    /// state there: `before` is the phase that ended, `after` the next one
+    /// (`None` at the final section; in it leg B's foot is already placed).
+    /// The body state must be left unchanged (the model's resets only place
+    /// a foot); sensitivities jump here. An error fails the step at the
+    /// event with that reason.
+    fn reset(
+        &mut self,
+        before: &PhaseProblem<'_>,
+        after: Option<&PhaseProblem<'_>>,
+        y: &mut [f64; N],
+    ) -> Result<(), FailureReason>;
+    /// A phase begins at `t` with body state `q`.
+    fn phase_start(&mut self, _phase: Phase, _feet: [Option<f64>; 2], _t: f64, _q: &[f64; 6]) {}
+    /// One accepted integration step (cut at the event time for the last one
+    /// of a phase).
+    fn segment(&mut self, _phase: Phase, _feet: [Option<f64>; 2], _seg: &Segment<N>) {}
+}
+
+/// The first six components of an extended state.
+#[inline]
+pub fn body<const N: usize>(y: &[f64; N]) -> [f64; 6] {
+    std::array::from_fn(|i| y[i])
+}
+
+/// Where a driven step ended each phase (extended states, foot A's frame).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct DrivenStep<const N: usize> {
+    /// Touchdown of leg B.
+    pub td: Stop<N>,
+    /// Takeoff of leg A.
+    pub to: Stop<N>,
+    /// The next mid-stance section.
+    pub ms: Stop<N>,
+    /// Where leg B's foot landed, m (same frame as `foot_a`).
+    pub foot_b: f64,
+}
+
+/// One step of the walking cycle from the body state `q0` with the stance
+/// foot A at `x = foot_a` and time 0, integrating `flow` (module docs).
+///
+/// Per phase: the entry guards ([`check_entry`] semantics: a guard already
+/// violated when the phase starts is a failure of that phase), the
+/// integration to the first event, and the event's meaning (the phase's
+/// primary guard ends it; any other names a [`FailureReason`]; none before
+/// `t_max` is [`FailureReason::NoMidStance`]). At touchdown leg B's foot is
+/// placed by [`Model::touchdown_foot`]. The step size carries over from
+/// phase to phase; `h0` is the first trial step (`None`: from the field).
+pub fn drive<const N: usize, F: HybridFlow<N>>(
+    flow: &mut F,
+    model: &Model,
+    opts: &SimOptions,
+    q0: &[f64; 6],
+    foot_a: f64,
+    h0: Option<f64>,
+    stats: &mut Stats,
+) -> Result<DrivenStep<N>, StepFailure> {
+    if !q0.iter().all(|v| v.is_finite()) {
+        return Err(fail(FailureReason::InvalidState, Phase::SingleSupportA, 0.0, *q0));
+    }
+    let mut p = PhaseProblem { model, limits: &opts.limits, phase: Phase::SingleSupportA, foot_a, foot_b: f64::NAN };
+    let y0 = flow.initial(q0);
+    let mut td = run_phase(flow, &p, 0.0, y0, h0, opts, stats)?;
+    let before = p;
+    p.foot_b = model.touchdown_foot(&body(&td.y));
+    p.phase = Phase::DoubleSupport;
+    reset(flow, &before, Some(&p), &mut td)?;
+    let mut to = run_phase(flow, &p, td.t, td.y, Some(td.h_next), opts, stats)?;
+    let before = p;
+    p.phase = Phase::SingleSupportB;
+    reset(flow, &before, Some(&p), &mut to)?;
+    let mut ms = run_phase(flow, &p, to.t, to.y, Some(to.h_next), opts, stats)?;
+    reset(flow, &p, None, &mut ms)?;
+    Ok(DrivenStep { td, to, ms, foot_b: p.foot_b })
+}
+
+/// The flow's reset at the event that ended `before`; a refusal fails the
+/// step there.
+fn reset<const N: usize, F: HybridFlow<N>>(
+    flow: &mut F,
+    before: &PhaseProblem<'_>,
+    after: Option<&PhaseProblem<'_>>,
+    stop: &mut Stop<N>,
+) -> Result<(), StepFailure> {
+    let q = body(&stop.y);
+    flow.reset(before, after, &mut stop.y).map_err(|r| fail(r, before.phase, stop.t, q))?;
+    debug_assert_eq!(body(&stop.y), q, "a reset changed the body state");
+    Ok(())
+}
+
+/// One phase: entry guards, integration to the first event, and the event's
+/// meaning.
+fn run_phase<const N: usize, F: HybridFlow<N>>(
+    flow: &mut F,
+    p: &PhaseProblem<'_>,
+    t0: f64,
+    y0: [f64; N],
+    h0: Option<f64>,
+    opts: &SimOptions,
+    stats: &mut Stats,
+) -> Result<Stop<N>, StepFailure> {
+    let q0 = body(&y0);
+    check_entry(p, t0, &q0)?;
+    let feet = p.feet();
+    flow.phase_start(p.phase, feet, t0, &q0);
+    let prob = F::problem(*p);
+    let stop =
+        integrate(&prob, t0, y0, opts.limits.t_max, h0, &opts.integrator, stats, |s| flow.segment(p.phase, feet, s))
+            .map_err(|e| {
+                let t = match e {
+                    IntegratorError::StepSizeTooSmall { t, .. }
+                    | IntegratorError::TooManySteps { t, .. }
+                    | IntegratorError::NonFinite { t } => t,
+                    IntegratorError::BadOption { .. } => t0,
+                };
+                StepFailure {
+                    reason: FailureReason::of_integrator_error(&e),
+                    phase: p.phase,
+                    t,
+                    q: q0,
+                    integrator_error: Some(e),
+                }
+            })?;
+    match stop.event {
+        Some(EV_PRIMARY) => Ok(stop),
+        Some(k) => Err(fail(event_failure(p.phase, k), p.phase, stop.t, body(&stop.y))),
+        None => Err(fail(FailureReason::NoMidStance, p.phase, stop.t, body(&stop.y))),
+    }
+}
+
+/// The plain step: the six body states, nothing to reset, segments to a
+/// [`StepObserver`].
+struct Plain<'o, O>(&'o mut O);
+
+impl<O: StepObserver> HybridFlow<6> for Plain<'_, O> {
+    type Phase<'a> = PhaseProblem<'a>;
+    #[inline]
+    fn problem<'a>(p: PhaseProblem<'a>) -> PhaseProblem<'a> {
+        p
+    }
+    fn initial(&mut self, q0: &[f64; 6]) -> [f64; 6] {
+        *q0
+    }
+    #[inline]
+    fn reset(
+        &mut self,
+        _: &PhaseProblem<'_>,
+        _: Option<&PhaseProblem<'_>>,
+        _: &mut [f64; 6],
+    ) -> Result<(), FailureReason> {
+        Ok(())
+    }
+    fn phase_start(&mut self, phase: Phase, feet: [Option<f64>; 2], t: f64, q: &[f64; 6]) {
+        self.0.phase_start(phase, feet, t, q);
+    }
+    fn segment(&mut self, phase: Phase, feet: [Option<f64>; 2], seg: &Segment<6>) {
+        self.0.segment(phase, feet, seg);
+    }
+}
+
+/// One step of the walking map from the section state `z` (stance foot A at
+/// `x = 0`, `t = 0`). `h0` is a first trial step size (e.g. the
+/// `h_next` of the previous step). Work is added to `stats`.
+pub fn step<O: StepObserver>(
+    model: &Model,
+    opts: &SimOptions,
+    z: &SectionState,
+    h0: Option<f64>,
+    stats: &mut Stats,
+    obs: &mut O,
+) -> StepOutcome {
+    step_at(model, opts, z, 0.0, h0, stats, obs)
+}
+
+/// [`step`] with the stance foot A at `x = foot_a` instead of 0 (the model is
+/// invariant under horizontal translation; positions in the returned
+/// [`StepEvents`] and failures are then in that frame).
+pub fn step_at<O: StepObserver>(
+    model: &Model,
+    opts: &SimOptions,
+    z: &SectionState,
+    foot_a: f64,
+    h0: Option<f64>,
+    stats: &mut Stats,
+    obs: &mut O,
+) -> StepOutcome {
+    let q0 = z.to_q(model.r_h, foot_a);
+    if !z.to_array().iter().all(|v| v.is_finite()) {
+        return Err(fail(FailureReason::InvalidState, Phase::SingleSupportA, 0.0, q0));
+    }
+    let d = drive(&mut Plain(obs), model, opts, &q0, foot_a, h0, stats)?;
+    let mut q_rel = d.ms.y;
+    q_rel[idx::X] -= d.foot_b;
+    Ok(Step {
+        start: *z,
+        next: SectionState::from_q(&q_rel, model.r_h),
+        events: StepEvents {
+            t_td: d.td.t,
+            q_td: d.td.y,
+            foot_b: d.foot_b - foot_a,
+            t_to: d.to.t,
+            q_to: d.to.y,
+            t_end: d.ms.t,
+            q_end: d.ms.y,
+            h_next: d.ms.h_next,
+        },
+    })
+}
