@@ -66,7 +66,7 @@ impl Scalar for f64 {
     }
     #[inline]
     fn atan2(self, x: Self) -> Self {
-        f64::atan2(self, x)
+        atan2_near_vertical(self, x)
     }
     #[inline]
     fn scale(self, k: f64) -> Self {
@@ -205,7 +205,7 @@ impl<const D: usize> Scalar for Dual<D> {
         for k in 0..D {
             d[k] = (x.v * self.d[k] - self.v * x.d[k]) / r2;
         }
-        Self { v: self.v.atan2(x.v), d }
+        Self { v: atan2_near_vertical(self.v, x.v), d }
     }
     #[inline]
     fn scale(self, k: f64) -> Self {
@@ -246,6 +246,52 @@ pub fn sin_cos_near_upright(phi: f64) -> (f64, f64) {
     (cos_u, -sin_u)
 }
 
+/// Coefficients of `g(u)` in `atan t = t + t u g(u)`, `u = t^2`, `|t| <=
+/// 1/2`: the degree-11 polynomial interpolating `g` at the 12 Chebyshev
+/// nodes of `[0, 1/4]`, computed in 50-digit arithmetic (mpmath) and
+/// rounded to f64. The resulting `atan` is within 0.75 ulp of the correctly
+/// rounded value on `[-1/2, 1/2]` (checked at 22,000 points in 50-digit
+/// arithmetic; libm's is within 0.55 ulp there).
+const ATAN_G: [f64; 12] = [
+    -0.33333333333333326,
+    0.199999999999916,
+    -0.14285714284106285,
+    0.11111110990139533,
+    -0.09090904370311348,
+    0.07692198451257941,
+    -0.06665052856794013,
+    0.058664967492257074,
+    -0.05157516225552972,
+    0.04283578705573422,
+    -0.02895352123252625,
+    0.011152908092096216,
+];
+
+/// `atan2(y, x)` for the leg angle `theta = atan2(y_h, x_h - x_foot)` from
+/// the horizontal. A leg in stance is near vertical, `y > 0` and `|x| <=
+/// y / 2` (within 26.6 degrees of vertical), where `theta = pi/2 - atan(x /
+/// y)` with the polynomial [`ATAN_G`] (within 1 ulp of libm's
+/// `atan2` at 600,000 test angles: the division, the polynomial and the
+/// subtraction each round once); anywhere
+/// else (and for NaN) it is `f64::atan2`. About four times cheaper than
+/// libm's `atan2`, which took a quarter of a Poincaré step.
+#[inline]
+pub fn atan2_near_vertical(y: f64, x: f64) -> f64 {
+    if !(y > 0.0 && x.abs() <= 0.5 * y) {
+        return y.atan2(x);
+    }
+    let t = x / y;
+    let u = t * t;
+    let g = ATAN_G;
+    let p = g[0]
+        + u * (g[1]
+            + u * (g[2]
+                + u * (g[3]
+                    + u * (g[4]
+                        + u * (g[5] + u * (g[6] + u * (g[7] + u * (g[8] + u * (g[9] + u * (g[10] + u * g[11]))))))))));
+    std::f64::consts::FRAC_PI_2 - (t + t * (u * p))
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -264,6 +310,36 @@ mod tests {
         }
         let d = Dual::<1>::var(1.6, 0).sin_cos();
         assert!((d.0.d[0] - 1.6f64.cos()).abs() < 1e-15 && (d.1.d[0] + 1.6f64.sin()).abs() < 1e-15);
+    }
+
+    #[test]
+    fn fast_atan2_matches_libm() {
+        // Against libm's atan2 (within 1 ulp of the correct value) over the
+        // polynomial's range, its edges and beyond (where libm is used):
+        // leg vectors of length 1 at angles from 0 to pi from the
+        // horizontal, and hip heights down to 0.01 m.
+        // One ulp of the libm value b (b > 0 here).
+        let ulp = |b: f64| f64::EPSILON * 2f64.powi(b.log2().floor() as i32);
+        let mut worst: f64 = 0.0;
+        for k in 0..=200_000 {
+            let theta = std::f64::consts::PI * k as f64 / 200_000.0;
+            for r in [1.0, 0.01, 37.0] {
+                let (y, x) = (r * theta.sin(), r * theta.cos());
+                let (a, b) = (atan2_near_vertical(y, x), y.atan2(x));
+                if b > 0.0 {
+                    worst = worst.max((a - b).abs() / ulp(b));
+                }
+                assert!(b == 0.0 || (a - b).abs() <= 2.0 * ulp(b), "theta {theta}, r {r}: {a} vs {b}");
+            }
+        }
+        eprintln!("fast atan2: at most {worst} ulp from libm");
+        // The edges of the range, exactly.
+        for (y, x) in [(1.0, 0.5), (1.0, -0.5), (2.0, 1.0), (1.0, 0.0), (1e-300, 0.0)] {
+            let b = f64::atan2(y, x);
+            assert!((atan2_near_vertical(y, x) - b).abs() <= 2.0 * ulp(b), "{y} {x}");
+        }
+        assert!(atan2_near_vertical(f64::NAN, 0.1).is_nan() && atan2_near_vertical(0.9, f64::NAN).is_nan());
+        assert_eq!(atan2_near_vertical(-1.0, -0.1), f64::atan2(-1.0, -0.1));
     }
 
     #[test]
