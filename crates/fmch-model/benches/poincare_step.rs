@@ -1,5 +1,6 @@
 //! One Poincaré-step evaluation (mid-stance to mid-stance) of the paper's
-//! Table II gait at three tolerances, with the right-hand-side count per step,
+//! Table II gait at rtol = atol = 1e-6, 1e-8 and 1e-10 and at rtol 1e-8 with
+//! atol 1e-10 (the CLI's default absolute tolerance), with the right-hand-side count per step,
 //! started from the previous step's step size (warm) and from none (cold).
 //!
 //! `cargo bench -p fmch-model --bench poincare_step`
@@ -8,13 +9,23 @@ use criterion::{BenchmarkId, Criterion, criterion_group, criterion_main};
 use fmch_model::{Model, NoObserver, Params, SectionState, SimOptions, Stats, step};
 use std::hint::black_box;
 
+/// `(rtol, atol)` of each case and its benchmark id.
+const CASES: [(f64, f64, &str); 4] =
+    [(1e-6, 1e-6, "1e-6"), (1e-8, 1e-8, "1e-8"), (1e-8, 1e-10, "1e-8_atol1e-10"), (1e-10, 1e-10, "1e-10")];
+
+fn options(rtol: f64, atol: f64) -> SimOptions {
+    let mut o = SimOptions::with_rtol(rtol);
+    o.integrator.atol = atol;
+    o
+}
+
 fn bench(c: &mut Criterion) {
     let params = Params::default();
     let model = Model::new(&params);
     let z = SectionState::default();
     let mut group = c.benchmark_group("poincare_step_table2");
-    for rtol in [1e-6, 1e-8, 1e-10] {
-        let opts = SimOptions::with_rtol(rtol);
+    for (rtol, atol, id) in CASES {
+        let opts = options(rtol, atol);
         // As in a walk or a Newton iteration, the first trial step size is
         // the one the previous step ended with.
         let mut warm = Stats::default();
@@ -22,10 +33,10 @@ fn bench(c: &mut Criterion) {
         let mut stats = Stats::default();
         step(&model, &opts, &z, Some(h0), &mut stats, &mut NoObserver).expect("Table II step");
         eprintln!(
-            "rtol {rtol:e}: {} rhs evaluations, {} accepted + {} rejected steps, {} event evaluations per step",
+            "rtol {rtol:e}, atol {atol:e}: {} rhs evaluations, {} accepted + {} rejected steps, {} event evaluations per step",
             stats.rhs_evals, stats.accepted, stats.rejected, stats.event_evals
         );
-        group.bench_with_input(BenchmarkId::from_parameter(format!("{rtol:e}")), &opts, |b, o| {
+        group.bench_with_input(BenchmarkId::from_parameter(id), &opts, |b, o| {
             b.iter(|| {
                 let mut st = Stats::default();
                 black_box(step(&model, o, black_box(&z), Some(h0), &mut st, &mut NoObserver)).ok()
@@ -38,15 +49,15 @@ fn bench(c: &mut Criterion) {
     // vector field at z alone, as `fmch_poincare::StepMap` evaluates it (a
     // pure function of z, no history).
     let mut cold = c.benchmark_group("poincare_step_table2_cold");
-    for rtol in [1e-6, 1e-8, 1e-10] {
-        let opts = SimOptions::with_rtol(rtol);
+    for (rtol, atol, id) in CASES {
+        let opts = options(rtol, atol);
         let mut stats = Stats::default();
         step(&model, &opts, &z, None, &mut stats, &mut NoObserver).expect("Table II step");
         eprintln!(
-            "cold, rtol {rtol:e}: {} rhs evaluations, {} accepted + {} rejected steps, {} event evaluations per step",
+            "cold, rtol {rtol:e}, atol {atol:e}: {} rhs evaluations, {} accepted + {} rejected steps, {} event evaluations per step",
             stats.rhs_evals, stats.accepted, stats.rejected, stats.event_evals
         );
-        cold.bench_with_input(BenchmarkId::from_parameter(format!("{rtol:e}")), &opts, |b, o| {
+        cold.bench_with_input(BenchmarkId::from_parameter(id), &opts, |b, o| {
             b.iter(|| {
                 let mut st = Stats::default();
                 black_box(step(&model, o, black_box(&z), None, &mut st, &mut NoObserver)).ok()

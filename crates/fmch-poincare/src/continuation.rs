@@ -97,11 +97,12 @@ use crate::fixed_point::{
     LINE_SEARCH_HALVINGS, Seed, descriptors, family_tangent, find_fixed_point, floquet_multipliers, has_gait_family,
     max_abs, multipliers_along, residual, validate_speed,
 };
-use crate::linalg::solve_least_squares;
+use crate::linalg::{Mat5, solve_least_squares};
 use crate::map::StepMap;
 use crate::search::{SearchOptions, SeedSource, search_gaits};
 use crate::types::*;
 use fmch_model::{HipKind, LegKind, PARAM_NAMES, ParamError, Params, SectionState, StepFailure};
+use nalgebra::{SMatrix, SVector};
 use serde::{Deserialize, Serialize};
 
 /// What a continuation follows the gaits in.
@@ -481,8 +482,6 @@ const ZI: [usize; 5] = [0, 2, 3, 4, 1];
 const V: usize = 4;
 
 type W = [f64; 5];
-/// A 5 x 5 matrix (`DP`, `A`).
-type M5 = [[f64; 5]; 5];
 
 /// `w` laid out in the order of `z` (the parameter in the place of `vx`).
 fn z_of(w: &W) -> [f64; 5] {
@@ -514,18 +513,23 @@ fn sub(a: &W, b: &W) -> W {
 }
 
 /// `A = (DP - I)` with its columns in the order of `w` for the speed (5 x 5).
-fn a_matrix(dp: &[[f64; 5]; 5]) -> [[f64; 5]; 5] {
-    std::array::from_fn(|i| std::array::from_fn(|k| dp[i][ZI[k]] - if i == ZI[k] { 1.0 } else { 0.0 }))
+fn a_matrix(dp: &Mat5) -> Mat5 {
+    let a = dp - Mat5::identity();
+    Mat5::from_fn(|i, k| a[(i, ZI[k])])
+}
+
+/// `[a; t^T]` (6 x 5): the pseudo-arclength systems' matrix.
+fn bordered(a: &Mat5, t: &W) -> SMatrix<f64, 6, 5> {
+    SMatrix::from_fn(|i, j| if i < 5 { a[(i, j)] } else { t[j] })
 }
 
 /// The unit null vector of the 5 x 5 matrix `a` (the branch tangent in `w`)
 /// with the orientation of `reference`: least squares of
 /// `[a; reference^T] t = e_6`.
-pub(crate) fn null_vector(a: &[[f64; 5]; 5], reference: &W) -> Option<W> {
-    let m: [[f64; 5]; 6] = std::array::from_fn(|i| if i < 5 { a[i] } else { *reference });
-    let mut b = [0.0; 6];
+pub(crate) fn null_vector(a: &Mat5, reference: &W) -> Option<W> {
+    let mut b = SVector::<f64, 6>::zeros();
     b[5] = 1.0;
-    let t = solve_least_squares(&m, &b)?;
+    let t: W = solve_least_squares(&bordered(a, reference), &b)?.into();
     let n = norm(&t);
     (n.is_finite() && n > 0.0).then(|| t.map(|x| x / n))
 }
@@ -669,7 +673,7 @@ impl Ctx<'_> {
     }
 
     /// `DP` at `w` and the matrix `A = dF/dw`.
-    fn jacobian(&mut self, w: &W) -> Result<(M5, M5), String> {
+    fn jacobian(&mut self, w: &W) -> Result<(Mat5, Mat5), String> {
         let z = self.axis.z_of(w);
         let (method, fd_step) = (self.fopts.jacobian, self.fopts.fd_step);
         let map = self.map(w)?;
@@ -681,9 +685,7 @@ impl Ctx<'_> {
         let mut a = a_matrix(&dp);
         if !self.axis.is_speed() {
             let col = self.dp_dparameter(w)?;
-            for i in 0..5 {
-                a[i][V] = col[i];
-            }
+            a.set_column(V, &SVector::from(col));
         }
         Ok((dp, a))
     }
@@ -710,9 +712,8 @@ impl Ctx<'_> {
                 break;
             }
             let (_, a) = self.jacobian(&w)?;
-            let m: [[f64; 5]; 6] = std::array::from_fn(|i| if i < 5 { a[i] } else { *t });
-            let rhs: [f64; 6] = std::array::from_fn(|i| if i < 5 { -r[i] } else { -g });
-            let d = solve_least_squares(&m, &rhs).ok_or("singular corrector matrix")?;
+            let rhs = SVector::<f64, 6>::from_fn(|i, _| if i < 5 { -r[i] } else { -g });
+            let d: W = solve_least_squares(&bordered(&a, t), &rhs).ok_or("singular corrector matrix")?.into();
             let n0 = merit(&r, g);
             let mut alpha = 1.0;
             let mut accepted = None;
@@ -748,7 +749,7 @@ impl Ctx<'_> {
     }
 
     /// The unit tangent at `w` oriented like `reference`, with `DP` there.
-    fn tangent(&mut self, w: &W, reference: &W) -> Result<(M5, W), String> {
+    fn tangent(&mut self, w: &W, reference: &W) -> Result<(Mat5, W), String> {
         let (dp, a) = self.jacobian(w)?;
         let t = null_vector(&a, reference).ok_or("singular tangent system")?;
         Ok((dp, t))

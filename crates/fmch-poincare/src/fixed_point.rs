@@ -18,10 +18,11 @@
 //! 2-norm (Armijo constant 1e-4, up to [`LINE_SEARCH_HALVINGS`] halvings), which also backs off
 //! when a trial state makes the step fail.
 
-use crate::linalg::{eigen, solve_least_squares, solve_square};
+use crate::linalg::{Mat5, eigen, solve_least_squares, solve_square};
 use crate::map::StepMap;
 use crate::types::*;
 use fmch_model::{FailureReason, HipKind, NoObserver, ParamError, Params, SectionState, StepFailure, walk};
+use nalgebra::{SMatrix, SVector};
 
 /// Where Newton starts.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -61,9 +62,10 @@ fn unknowns(f: Formulation) -> &'static [usize] {
 
 /// The columns of the family unknowns `(y_h, y', phi, phi')` of `DP - I`
 /// (5 x 4).
-fn family_matrix(dp: &[[f64; 5]; 5]) -> [[f64; 4]; 5] {
+fn family_matrix(dp: &Mat5) -> SMatrix<f64, 5, 4> {
+    let a = dp - Mat5::identity();
     let idx = unknowns(Formulation::Family);
-    std::array::from_fn(|i| std::array::from_fn(|k| dp[i][idx[k]] - if i == idx[k] { 1.0 } else { 0.0 }))
+    SMatrix::from_fn(|i, k| a[(i, idx[k])])
 }
 
 /// The 2-norm of a residual; infinite when any component is not finite, so
@@ -134,14 +136,10 @@ pub struct NewtonRun {
     /// Max-norm of the residual at each iterate, starting with the seed.
     pub history: Vec<f64>,
     /// `DP` at the last iterate, when computed there.
-    pub jacobian: Option<[[f64; 5]; 5]>,
+    pub jacobian: Option<Mat5>,
 }
 
-fn jacobian(
-    map: &mut StepMap,
-    z: &[f64; 5],
-    opts: &FixedPointOptions,
-) -> Result<([f64; 5], [[f64; 5]; 5]), StepFailure> {
+fn jacobian(map: &mut StepMap, z: &[f64; 5], opts: &FixedPointOptions) -> Result<([f64; 5], Mat5), StepFailure> {
     match opts.jacobian {
         JacobianMethod::Variational => map.jacobian_variational(z),
         JacobianMethod::FiniteDifference => {
@@ -214,14 +212,10 @@ pub fn newton_abandoning(
                 return run(NewtonStatus::StepFailed(f.reason), z, Some(r), iter, history, None);
             }
         };
-        let neg_r: [f64; 5] = std::array::from_fn(|i| -r[i]);
+        let neg_r = -SVector::from(r);
         let delta: Option<Vec<f64>> = match formulation {
-            Formulation::Family => solve_least_squares(&family_matrix(&dp), &neg_r).map(|d| d.to_vec()),
-            Formulation::Isolated => {
-                let a: [[f64; 5]; 5] =
-                    std::array::from_fn(|i| std::array::from_fn(|j| dp[i][j] - if i == j { 1.0 } else { 0.0 }));
-                solve_square(&a, &neg_r).map(|d| d.to_vec())
-            }
+            Formulation::Family => solve_least_squares(&family_matrix(&dp), &neg_r).map(|d| d.as_slice().to_vec()),
+            Formulation::Isolated => solve_square(&(dp - Mat5::identity()), &neg_r).map(|d| d.as_slice().to_vec()),
         };
         let Some(delta) = delta else {
             return run(NewtonStatus::Singular, z, Some(r), iter + 1, history, Some(dp));
@@ -270,9 +264,9 @@ pub fn newton_abandoning(
 /// The tangent of the gait family at a fixed point, normalised to
 /// `t_vx = 1`: along the family `P(z*(v)) = z*(v)`, so `DP t = t`, i.e. the
 /// least-squares solution of `(DP - I)[:, u] t_u = -(DP - I)[:, vx]`.
-pub fn family_tangent(dp: &[[f64; 5]; 5]) -> Option<[f64; 5]> {
+pub fn family_tangent(dp: &Mat5) -> Option<[f64; 5]> {
     let idx = unknowns(Formulation::Family);
-    let b: [f64; 5] = std::array::from_fn(|i| -(dp[i][1] - if i == 1 { 1.0 } else { 0.0 }));
+    let b = -(dp - Mat5::identity()).column(1);
     let tu = solve_least_squares(&family_matrix(dp), &b)?;
     let mut t = [0.0; 5];
     t[1] = 1.0;
@@ -307,7 +301,7 @@ pub struct Multipliers {
 /// and the largest modulus of the others. One decomposition gives all of
 /// them, so the trivial one is identified by its index, never by comparing
 /// floats of two solves.
-pub fn floquet_multipliers(dp: &[[f64; 5]; 5], formulation: Formulation) -> Option<Multipliers> {
+pub fn floquet_multipliers(dp: &Mat5, formulation: Formulation) -> Option<Multipliers> {
     match formulation {
         Formulation::Isolated => {
             let all = sorted_eigen(dp)?.map(|(m, _)| m);
@@ -320,8 +314,8 @@ pub fn floquet_multipliers(dp: &[[f64; 5]; 5], formulation: Formulation) -> Opti
 /// The eigenpairs of `DP` by decreasing modulus (ties by decreasing real
 /// part, then imaginary part); `None` when `DP` is not finite or the
 /// decomposition fails.
-fn sorted_eigen(dp: &[[f64; 5]; 5]) -> Option<[(Multiplier, crate::linalg::ComplexVector<5>); 5]> {
-    if !dp.iter().flatten().all(|x| x.is_finite()) {
+fn sorted_eigen(dp: &Mat5) -> Option<[(Multiplier, crate::linalg::ComplexVector<5>); 5]> {
+    if !dp.iter().all(|x| x.is_finite()) {
         return None;
     }
     let mut pairs = eigen(dp)?;
@@ -334,7 +328,7 @@ fn sorted_eigen(dp: &[[f64; 5]; 5]) -> Option<[(Multiplier, crate::linalg::Compl
 /// order, any normalisation): [`floquet_multipliers`] with the tangent
 /// normalised to `t_vx = 1`, and the continuation at a fold with its unit
 /// tangent.
-pub(crate) fn multipliers_along(dp: &[[f64; 5]; 5], t: &[f64; 5]) -> Option<Multipliers> {
+pub(crate) fn multipliers_along(dp: &Mat5, t: &[f64; 5]) -> Option<Multipliers> {
     let pairs = sorted_eigen(dp)?;
     let all = pairs.map(|(m, _)| m);
     let align = |v: &[(f64, f64); 5]| {
@@ -643,8 +637,8 @@ mod tests {
         let m = [Multiplier { re: 0.5, im: 0.0 }, Multiplier { re: f64::NAN, im: 0.0 }];
         assert_eq!(max_modulus(&m), f64::INFINITY);
         // A Jacobian holding NaN has no multipliers.
-        let mut dp = [[0.0; 5]; 5];
-        dp[2][3] = f64::NAN;
+        let mut dp = Mat5::zeros();
+        dp[(2, 3)] = f64::NAN;
         assert!(floquet_multipliers(&dp, Formulation::Family).is_none());
     }
 
@@ -686,10 +680,7 @@ mod tests {
         // DP = diag(1, 0.5, 0.2, -0.3, 0.9) with the family along vx: the
         // tangent is e_vx and the trivial multiplier is the 1 at index 0 of
         // the sorted list (1, 0.9, 0.5, -0.3, 0.2).
-        let mut dp = [[0.0; 5]; 5];
-        for (i, v) in [0.5, 1.0, 0.2, -0.3, 0.9].into_iter().enumerate() {
-            dp[i][i] = v;
-        }
+        let dp = Mat5::from_diagonal(&SVector::from([0.5, 1.0, 0.2, -0.3, 0.9]));
         let m = floquet_multipliers(&dp, Formulation::Family).unwrap();
         let k = m.trivial.unwrap();
         assert_eq!((m.all[k].re, k), (1.0, 0));

@@ -1,20 +1,26 @@
-//! The small dense linear algebra of the fixed-point finder, done with faer
-//! (sequentially: these 5 x 5 problems run inside rayon tasks).
+//! The small dense linear algebra of the fixed-point finder. Matrices and
+//! vectors are nalgebra's fixed-size types ([`Mat5`] for `DP`); the
+//! decompositions (LU, column-pivoted QR, SVD, eigen) are faer's, run
+//! sequentially: these 5 x 5 problems run inside rayon tasks.
 
 use crate::types::Multiplier;
 use faer::Mat;
 use faer::linalg::solvers::{Solve, SolveLstsq};
+use nalgebra::{SMatrix, SVector};
+
+/// A 5 x 5 matrix: the Jacobian `DP` of the step map, `DP - I`.
+pub type Mat5 = SMatrix<f64, 5, 5>;
 
 /// Condition number above which a Newton matrix counts as singular.
 pub const SINGULAR_CONDITION: f64 = 1e12;
 
-fn to_mat<const R: usize, const C: usize>(a: &[[f64; C]; R]) -> Mat<f64> {
-    Mat::from_fn(R, C, |i, j| a[i][j])
+fn to_mat<const R: usize, const C: usize>(a: &SMatrix<f64, R, C>) -> Mat<f64> {
+    Mat::from_fn(R, C, |i, j| a[(i, j)])
 }
 
 /// Ratio of the largest to the smallest singular value (infinite when the
 /// decomposition fails or the smallest is zero).
-pub fn condition_number<const R: usize, const C: usize>(a: &[[f64; C]; R]) -> f64 {
+pub fn condition_number<const R: usize, const C: usize>(a: &SMatrix<f64, R, C>) -> f64 {
     match to_mat(a).singular_values() {
         Ok(s) if !s.is_empty() => {
             let max = s.iter().copied().fold(0.0, f64::max);
@@ -28,34 +34,37 @@ pub fn condition_number<const R: usize, const C: usize>(a: &[[f64; C]; R]) -> f6
 /// Solves the square system `a x = b` by LU with partial pivoting; `None`
 /// when `a` is singular to working precision (condition above
 /// [`SINGULAR_CONDITION`]) or the result is not finite.
-pub fn solve_square<const N: usize>(a: &[[f64; N]; N], b: &[f64; N]) -> Option<[f64; N]> {
+pub fn solve_square<const N: usize>(a: &SMatrix<f64, N, N>, b: &SVector<f64, N>) -> Option<SVector<f64, N>> {
     if condition_number(a) > SINGULAR_CONDITION {
         return None;
     }
     let m = to_mat(a);
     let rhs = Mat::from_fn(N, 1, |i, _| b[i]);
     let x = m.partial_piv_lu().solve(&rhs);
-    let out: [f64; N] = std::array::from_fn(|i| x[(i, 0)]);
+    let out = SVector::<f64, N>::from_fn(|i, _| x[(i, 0)]);
     out.iter().all(|v| v.is_finite()).then_some(out)
 }
 
 /// Least-squares solution of the overdetermined `a x = b` (R x C, R >= C) by
 /// column-pivoted QR; `None` when `a` is rank deficient (condition above
 /// [`SINGULAR_CONDITION`]).
-pub fn solve_least_squares<const R: usize, const C: usize>(a: &[[f64; C]; R], b: &[f64; R]) -> Option<[f64; C]> {
+pub fn solve_least_squares<const R: usize, const C: usize>(
+    a: &SMatrix<f64, R, C>,
+    b: &SVector<f64, R>,
+) -> Option<SVector<f64, C>> {
     if condition_number(a) > SINGULAR_CONDITION {
         return None;
     }
     let m = to_mat(a);
     let rhs = Mat::from_fn(R, 1, |i, _| b[i]);
     let x = m.col_piv_qr().solve_lstsq(&rhs);
-    let out: [f64; C] = std::array::from_fn(|i| x[(i, 0)]);
+    let out = SVector::<f64, C>::from_fn(|i, _| x[(i, 0)]);
     out.iter().all(|v| v.is_finite()).then_some(out)
 }
 
 /// All eigenvalues of `a` (the Floquet multipliers when `a = DP`), ordered
 /// by decreasing modulus, ties by decreasing real part, then imaginary part.
-pub fn eigenvalues<const N: usize>(a: &[[f64; N]; N]) -> Option<[Multiplier; N]> {
+pub fn eigenvalues<const N: usize>(a: &SMatrix<f64, N, N>) -> Option<[Multiplier; N]> {
     let ev = to_mat(a).eigenvalues().ok()?;
     if ev.len() != N {
         return None;
@@ -69,7 +78,7 @@ pub fn eigenvalues<const N: usize>(a: &[[f64; N]; N]) -> Option<[Multiplier; N]>
 pub type ComplexVector<const N: usize> = [(f64, f64); N];
 
 /// Eigenvalues with unit eigenvectors, unordered.
-pub fn eigen<const N: usize>(a: &[[f64; N]; N]) -> Option<Vec<(Multiplier, ComplexVector<N>)>> {
+pub fn eigen<const N: usize>(a: &SMatrix<f64, N, N>) -> Option<Vec<(Multiplier, ComplexVector<N>)>> {
     let e = to_mat(a).eigen().ok()?;
     let (s, u) = (e.S(), e.U());
     let vals = s.column_vector();
@@ -95,38 +104,29 @@ mod tests {
         // block-diagonal B (the complex pair as a rotation-scaling block),
         // similarity by an upper-triangular V with unit diagonal, whose
         // inverse is computed exactly by back substitution below.
-        let b = [
-            [2.0, 0.0, 0.0, 0.0, 0.0],
-            [0.0, -0.5, 0.0, 0.0, 0.0],
-            [0.0, 0.0, 0.3, -0.6, 0.0],
-            [0.0, 0.0, 0.6, 0.3, 0.0],
-            [0.0, 0.0, 0.0, 0.0, 1.0],
-        ];
-        let v = [
-            [1.0, 0.5, -0.2, 0.1, 0.3],
-            [0.0, 1.0, 0.4, -0.3, 0.2],
-            [0.0, 0.0, 1.0, 0.7, -0.1],
-            [0.0, 0.0, 0.0, 1.0, 0.6],
-            [0.0, 0.0, 0.0, 0.0, 1.0],
-        ];
-        let mut vinv = [[0.0; 5]; 5];
+        let b = Mat5::from_row_slice(&[
+            2.0, 0.0, 0.0, 0.0, 0.0, //
+            0.0, -0.5, 0.0, 0.0, 0.0, //
+            0.0, 0.0, 0.3, -0.6, 0.0, //
+            0.0, 0.0, 0.6, 0.3, 0.0, //
+            0.0, 0.0, 0.0, 0.0, 1.0,
+        ]);
+        let v = Mat5::from_row_slice(&[
+            1.0, 0.5, -0.2, 0.1, 0.3, //
+            0.0, 1.0, 0.4, -0.3, 0.2, //
+            0.0, 0.0, 1.0, 0.7, -0.1, //
+            0.0, 0.0, 0.0, 1.0, 0.6, //
+            0.0, 0.0, 0.0, 0.0, 1.0,
+        ]);
+        let mut vinv = Mat5::zeros();
         for col in 0..5 {
             for i in (0..5).rev() {
                 let e = if i == col { 1.0 } else { 0.0 };
-                let s: f64 = (i + 1..5).map(|k| v[i][k] * vinv[k][col]).sum();
-                vinv[i][col] = e - s;
+                let s: f64 = (i + 1..5).map(|k| v[(i, k)] * vinv[(k, col)]).sum();
+                vinv[(i, col)] = e - s;
             }
         }
-        let mul = |x: &[[f64; 5]; 5], y: &[[f64; 5]; 5]| {
-            let mut r = [[0.0; 5]; 5];
-            for i in 0..5 {
-                for j in 0..5 {
-                    r[i][j] = (0..5).map(|k| x[i][k] * y[k][j]).sum();
-                }
-            }
-            r
-        };
-        let a = mul(&mul(&v, &b), &vinv);
+        let a = v * b * vinv;
         let ev = eigenvalues(&a).unwrap();
         let expect = [(2.0, 0.0), (1.0, 0.0), (0.3, 0.6), (0.3, -0.6), (-0.5, 0.0)];
         for (m, (re, im)) in ev.iter().zip(expect) {
@@ -136,14 +136,14 @@ mod tests {
 
     #[test]
     fn solves_and_detects_singularity() {
-        let a = [[4.0, 1.0], [2.0, 3.0]];
-        let x = solve_square(&a, &[1.0, 2.0]).unwrap();
+        let a = SMatrix::<f64, 2, 2>::new(4.0, 1.0, 2.0, 3.0);
+        let x = solve_square(&a, &SVector::from([1.0, 2.0])).unwrap();
         // Cramer's rule: det = 10, x = (1*3 - 1*2)/10, (4*2 - 2*1)/10.
         assert!((x[0] - 0.1).abs() < 1e-15 && (x[1] - 0.6).abs() < 1e-15);
-        assert!(solve_square(&[[1.0, 2.0], [2.0, 4.0]], &[1.0, 2.0]).is_none());
+        assert!(solve_square(&SMatrix::<f64, 2, 2>::new(1.0, 2.0, 2.0, 4.0), &SVector::from([1.0, 2.0])).is_none());
         // Consistent overdetermined system: exact solution (1, -1).
-        let a3 = [[1.0, 0.0], [0.0, 1.0], [1.0, 1.0]];
-        let x = solve_least_squares(&a3, &[1.0, -1.0, 0.0]).unwrap();
+        let a3 = SMatrix::<f64, 3, 2>::new(1.0, 0.0, 0.0, 1.0, 1.0, 1.0);
+        let x = solve_least_squares(&a3, &SVector::from([1.0, -1.0, 0.0])).unwrap();
         assert!((x[0] - 1.0).abs() < 1e-14 && (x[1] + 1.0).abs() < 1e-14);
     }
 }

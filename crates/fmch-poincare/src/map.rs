@@ -1,6 +1,7 @@
 //! The step map `P` on the mid-stance section and its Jacobian by central
 //! finite differences.
 
+use crate::linalg::Mat5;
 use fmch_model::{Model, NoObserver, ParamError, Params, SectionState, SimOptions, Stats, Step, StepFailure, step};
 
 /// The Poincaré (step) map `z -> P(z)` of one parameter set, counting its
@@ -53,8 +54,8 @@ impl StepMap {
     /// `DP(z)` by central differences, column `j` with step
     /// `h_j = rel_step * max(|z_j|, 1)`: 10 map evaluations, error
     /// `O(h^2) + O(tol / h)`.
-    pub fn jacobian_fd(&mut self, z: &[f64; 5], rel_step: f64) -> Result<[[f64; 5]; 5], StepFailure> {
-        let mut jac = [[0.0; 5]; 5];
+    pub fn jacobian_fd(&mut self, z: &[f64; 5], rel_step: f64) -> Result<Mat5, StepFailure> {
+        let mut jac = Mat5::zeros();
         for j in 0..5 {
             let h = rel_step * z[j].abs().max(1.0);
             let mut zp = *z;
@@ -64,7 +65,7 @@ impl StepMap {
             let fp = self.eval(&zp)?;
             let fm = self.eval(&zm)?;
             for i in 0..5 {
-                jac[i][j] = (fp[i] - fm[i]) / (2.0 * h);
+                jac[(i, j)] = (fp[i] - fm[i]) / (2.0 * h);
             }
         }
         Ok(jac)
@@ -74,8 +75,8 @@ impl StepMap {
     /// `(8 (P(z + h) - P(z - h)) - (P(z + 2h) - P(z - 2h))) / (12 h)`, with
     /// `h_j = rel_step * max(|z_j|, 1)`: 20 map evaluations, truncation error
     /// `O(h^4)`. Used to check the variational Jacobian independently.
-    pub fn jacobian_fd4(&mut self, z: &[f64; 5], rel_step: f64) -> Result<[[f64; 5]; 5], StepFailure> {
-        let mut jac = [[0.0; 5]; 5];
+    pub fn jacobian_fd4(&mut self, z: &[f64; 5], rel_step: f64) -> Result<Mat5, StepFailure> {
+        let mut jac = Mat5::zeros();
         for j in 0..5 {
             let h = rel_step * z[j].abs().max(1.0);
             let at = |map: &mut Self, k: f64| {
@@ -85,7 +86,7 @@ impl StepMap {
             };
             let (p1, m1, p2, m2) = (at(self, 1.0)?, at(self, -1.0)?, at(self, 2.0)?, at(self, -2.0)?);
             for i in 0..5 {
-                jac[i][j] = (8.0 * (p1[i] - m1[i]) - (p2[i] - m2[i])) / (12.0 * h);
+                jac[(i, j)] = (8.0 * (p1[i] - m1[i]) - (p2[i] - m2[i])) / (12.0 * h);
             }
         }
         Ok(jac)
@@ -121,10 +122,10 @@ mod tests {
             let (p1, j1) = StepMap::new(&params, &opts).unwrap().jacobian_variational(&z).unwrap();
             let (p2, j2) = used.jacobian_variational(&z).unwrap();
             assert_eq!(p1.map(f64::to_bits), p2.map(f64::to_bits));
-            assert_eq!(j1.map(|r| r.map(f64::to_bits)), j2.map(|r| r.map(f64::to_bits)));
+            assert_eq!(j1.map(f64::to_bits), j2.map(f64::to_bits));
             let f1 = StepMap::new(&params, &opts).unwrap().jacobian_fd(&z, 1e-5).unwrap();
             let f2 = used.jacobian_fd(&z, 1e-5).unwrap();
-            assert_eq!(f1.map(|r| r.map(f64::to_bits)), f2.map(|r| r.map(f64::to_bits)));
+            assert_eq!(f1.map(f64::to_bits), f2.map(f64::to_bits));
         }
     }
 }

@@ -32,7 +32,9 @@ use fmch_model::{
     Dual, FailureReason, Model, Phase, PhaseProblem, Problem, Scalar, SectionState, StepFailure, integrator::Direction,
 };
 
+use crate::linalg::Mat5;
 use crate::map::StepMap;
+use nalgebra::{SMatrix, SMatrixView, SMatrixViewMut, SVector};
 
 /// The smallest `|Dg F| / (|Dg| |F|)` (the cosine between the guard's
 /// gradient and the flow, norms over the six states) at which a saltation
@@ -92,25 +94,40 @@ impl Problem<NA, 5> for VarProblem<'_> {
     }
 }
 
+/// The sensitivity block `Phi = dQ/dz` (7 x 5).
+type Phi = SMatrix<f64, NQ, NZ>;
+/// A gradient over the extended state `Q = (q, x_B)`.
+type Grad = SVector<f64, NQ>;
+
+/// `Phi` from the augmented state, where it is stored row by row after `Q`
+/// (so that row `i`, the sensitivity of `Q_i`, is contiguous for the dual
+/// numbers of the vector field); nalgebra, column-major, sees that memory as
+/// `Phi^T`.
+fn phi_of(y: &[f64; NA]) -> Phi {
+    SMatrixView::<f64, NZ, NQ>::from_slice(&y[NQ..]).transpose()
+}
+
+/// Stores `phi` into the augmented state (the layout of [`phi_of`]).
+fn store_phi(y: &mut [f64; NA], phi: &Phi) {
+    SMatrixViewMut::<f64, NZ, NQ>::from_slice(&mut y[NQ..]).copy_from(&phi.transpose());
+}
+
 /// Gradient of a scalar function of `(q, x_B)` by dual numbers.
-fn gradient<F: Fn(&[Dual<NQ>; 6], Dual<NQ>) -> Dual<NQ>>(q: &[f64; 6], foot_b: f64, f: F) -> [f64; NQ] {
+fn gradient<F: Fn(&[Dual<NQ>; 6], Dual<NQ>) -> Dual<NQ>>(q: &[f64; 6], foot_b: f64, f: F) -> Grad {
     let mut qd = [Dual::<NQ>::cst(0.0); 6];
     for (i, qi) in qd.iter_mut().enumerate() {
         *qi = Dual::var(q[i], i);
     }
-    f(&qd, Dual::var(foot_b, 6)).d
-}
-
-fn dot<const K: usize>(a: &[f64; K], b: &[f64; K]) -> f64 {
-    a.iter().zip(b).map(|(x, y)| x * y).sum()
+    Grad::from(f(&qd, Dual::var(foot_b, 6)).d)
 }
 
 /// The saltation denominator `Dg F` of a guard gradient `dg` (over the six
 /// states) and a field `f`, or why it cannot be divided by: non-finite, or
 /// grazing (`|Dg F| <= GRAZING_COS |Dg| |F|`, which includes `Dg F = 0`).
 pub fn saltation_denominator(dg: &[f64; 6], f: &[f64; 6]) -> Result<f64, FailureReason> {
-    let d = dot(dg, f);
-    let scale = dot(dg, dg).sqrt() * dot(f, f).sqrt();
+    let (dg, f) = (SVector::from(*dg), SVector::from(*f));
+    let d = dg.dot(&f);
+    let scale = dg.norm() * f.norm();
     if !(d.is_finite() && scale.is_finite()) {
         return Err(FailureReason::NonFinite);
     }
@@ -118,27 +135,6 @@ pub fn saltation_denominator(dg: &[f64; 6], f: &[f64; 6]) -> Result<f64, Failure
         return Err(FailureReason::Grazing);
     }
     Ok(d)
-}
-
-/// `Dg Phi` (1 x 5) for a gradient over the extended state.
-fn grad_phi(g: &[f64; NQ], y: &[f64; NA]) -> [f64; NZ] {
-    let mut out = [0.0; NZ];
-    for i in 0..NQ {
-        let row = phi_row(y, i);
-        for j in 0..NZ {
-            out[j] += g[i] * row[j];
-        }
-    }
-    out
-}
-
-/// Adds `a (x) b / s` to the `q` rows of `Phi` (a rank-one saltation update).
-fn rank_one(y: &mut [f64; NA], a: &[f64; 6], b: &[f64; NZ], s: f64) {
-    for i in 0..6 {
-        for j in 0..NZ {
-            y[NQ + NZ * i + j] += a[i] * b[j] / s;
-        }
-    }
 }
 
 /// The step's flow with its sensitivities: the state `(q, x_B, Phi)` and
@@ -154,25 +150,27 @@ impl HybridFlow<NA> for Variational<'_> {
         VarProblem { phase }
     }
     /// `(q0, 0, dQ0/dz)`: `x = r_h cos phi`, `y = y_h + r_h sin phi`, the
-    /// rest identity; `x_B` is set at touchdown.
+    /// rest identity; `x_B` (and its row) is set at touchdown.
     fn initial(&mut self, q0: &[f64; 6]) -> [f64; NA] {
         let r_h = self.model.r_h;
         let mut y = [0.0; NA];
         y[..6].copy_from_slice(q0);
         let (s, c) = q0[fmch_model::idx::PHI].sin_cos();
-        let rows: [[f64; NZ]; 6] = [
-            [0.0, 0.0, 0.0, -r_h * s, 0.0],
-            [1.0, 0.0, 0.0, r_h * c, 0.0],
-            [0.0, 0.0, 0.0, 1.0, 0.0],
-            [0.0, 1.0, 0.0, 0.0, 0.0],
-            [0.0, 0.0, 1.0, 0.0, 0.0],
-            [0.0, 0.0, 0.0, 0.0, 1.0],
-        ];
-        for (i, r) in rows.iter().enumerate() {
-            y[NQ + NZ * i..NQ + NZ * (i + 1)].copy_from_slice(r);
-        }
+        #[rustfmt::skip]
+        let phi0 = Phi::from_row_slice(&[
+            0.0, 0.0, 0.0, -r_h * s, 0.0,
+            1.0, 0.0, 0.0, r_h * c, 0.0,
+            0.0, 0.0, 0.0, 1.0, 0.0,
+            0.0, 1.0, 0.0, 0.0, 0.0,
+            0.0, 0.0, 1.0, 0.0, 0.0,
+            0.0, 0.0, 0.0, 0.0, 1.0,
+            0.0, 0.0, 0.0, 0.0, 0.0,
+        ]);
+        store_phi(&mut y, &phi0);
         y
     }
+    /// The saltation update `Phi+ = DR Phi- + (F+ - DR F-) (Dg Phi-) / (Dg
+    /// F-)` (module docs) at the event that ends `before`.
     fn reset(
         &mut self,
         before: &PhaseProblem<'_>,
@@ -181,38 +179,31 @@ impl HybridFlow<NA> for Variational<'_> {
     ) -> Result<(), FailureReason> {
         let qv = body(y);
         let fb = y[6];
-        let f_minus = before.rhs_generic(&qv, fb);
+        let mut phi = phi_of(y);
+        let f_minus = SVector::from(before.rhs_generic(&qv, fb));
         let g = gradient(&qv, fb, |q, b| before.primary_guard(q, b));
-        let dg_f = saltation_denominator(&g[..6].try_into().expect("6"), &f_minus)?;
-        let dg_phi = grad_phi(&g, y);
-        match (before.phase, after) {
+        let dg_f = saltation_denominator(&g.fixed_rows::<6>(0).into(), &f_minus.into())?;
+        let dg_phi = g.transpose() * phi;
+        // The jump of the field across the event (F+ - F- on q; at the
+        // section, where the flow stops, -F-).
+        let jump = match (before.phase, after) {
             (Phase::SingleSupportA, Some(next)) => {
-                // The driver has placed the foot: x_B = touchdown_foot(q).
+                // The driver has placed the foot: x_B = touchdown_foot(q),
+                // whose row is Dfoot Phi - (Dfoot F-) (Dg Phi) / (Dg F-).
                 let foot = next.foot_b;
                 let dfoot = gradient(&qv, 0.0, |q, _| self.model.touchdown_foot(q));
-                let dfoot6: [f64; 6] = dfoot[..6].try_into().expect("6");
-                // x_B row: Dfoot Phi_q - (Dfoot F-) (Dg Phi) / (Dg F-).
-                let dfoot_phi = grad_phi(&dfoot, y);
-                let dfoot_f = dot(&dfoot6, &f_minus);
-                for j in 0..NZ {
-                    y[NQ + NZ * 6 + j] = dfoot_phi[j] - dfoot_f * dg_phi[j] / dg_f;
-                }
+                let dfoot_f = dfoot.fixed_rows::<6>(0).dot(&f_minus);
+                let row = dfoot.transpose() * phi - dg_phi * (dfoot_f / dg_f);
+                phi.set_row(6, &row);
                 y[6] = foot;
-                let f_plus = next.rhs_generic(&qv, foot);
-                let diff: [f64; 6] = std::array::from_fn(|i| f_plus[i] - f_minus[i]);
-                rank_one(y, &diff, &dg_phi, dg_f);
+                SVector::from(next.rhs_generic(&qv, foot)) - f_minus
             }
-            (_, Some(next)) => {
-                let f_plus = next.rhs_generic(&qv, fb);
-                let diff: [f64; 6] = std::array::from_fn(|i| f_plus[i] - f_minus[i]);
-                rank_one(y, &diff, &dg_phi, dg_f);
-            }
-            (_, None) => {
-                // The step ends on the section: time correction only.
-                let neg: [f64; 6] = std::array::from_fn(|i| -f_minus[i]);
-                rank_one(y, &neg, &dg_phi, dg_f);
-            }
-        }
+            (_, Some(next)) => SVector::from(next.rhs_generic(&qv, fb)) - f_minus,
+            (_, None) => -f_minus,
+        };
+        let mut phi_q = phi.fixed_rows_mut::<6>(0);
+        phi_q += jump * dg_phi / dg_f;
+        store_phi(y, &phi);
         Ok(())
     }
 }
@@ -224,7 +215,7 @@ impl StepMap {
     /// ([`fmch_model::walk::drive`]). The first trial step comes from the
     /// initial-step rule at `z`, as in the plain map: the result depends on
     /// `z` alone.
-    pub fn jacobian_variational(&mut self, z: &[f64; 5]) -> Result<([f64; 5], [[f64; 5]; 5]), StepFailure> {
+    pub fn jacobian_variational(&mut self, z: &[f64; 5]) -> Result<([f64; 5], Mat5), StepFailure> {
         self.variational_evaluations += 1;
         let model = self.model;
         let opts = self.opts;
@@ -234,17 +225,14 @@ impl StepMap {
         let q_end = body(&y);
         let next = SectionState::from_q(&q_end, model.r_h).to_array();
         let (_, c_end) = q_end[2].sin_cos();
-        let row = |i| phi_row(&y, i);
-        let (ry, rphi) = (row(1), row(2));
-        let mut dp = [[0.0; 5]; 5];
-        for j in 0..NZ {
-            dp[0][j] = ry[j] - model.r_h * c_end * rphi[j];
+        // z = (y - r_h sin phi, x', y', phi, phi') of Q.
+        let phi = phi_of(&y);
+        let mut dp = Mat5::zeros();
+        dp.set_row(0, &(phi.row(1) - phi.row(2) * (model.r_h * c_end)));
+        for (k, i) in [(1, 3), (2, 4), (3, 2), (4, 5)] {
+            dp.set_row(k, &phi.row(i));
         }
-        dp[1] = row(3);
-        dp[2] = row(4);
-        dp[3] = rphi;
-        dp[4] = row(5);
-        if !dp.iter().flatten().chain(&next).all(|v| v.is_finite()) {
+        if !dp.iter().chain(&next).all(|v| v.is_finite()) {
             return Err(StepFailure {
                 reason: FailureReason::NonFinite,
                 phase: Phase::SingleSupportB,

@@ -150,8 +150,8 @@ fn assert_jacobians_agree(params: &Params, z: &SectionState) {
     for i in 0..5 {
         assert!((p[i] - p_plain[i]).abs() < 1e-10);
         for j in 0..5 {
-            let d = (jv[i][j] - jf[i][j]).abs();
-            assert!(d < 1e-6, "{:?} DP[{i}][{j}]: variational {} fd {} diff {d:e}", params.hip, jv[i][j], jf[i][j]);
+            let d = (jv[(i, j)] - jf[(i, j)]).abs();
+            assert!(d < 1e-6, "{:?} DP[{i}][{j}]: variational {} fd {} diff {d:e}", params.hip, jv[(i, j)], jf[(i, j)]);
         }
     }
 }
