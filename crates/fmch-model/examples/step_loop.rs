@@ -1,23 +1,27 @@
 //! A fixed amount of Poincaré-step work for profilers: `N` Table II steps
 //! from the paper's section state at the given tolerances (default 2000,
-//! rtol = atol = 1e-8), each started from the previous step's step size.
+//! rtol = atol = 1e-8) and method (`dopri5`, default, or `dop853`), each
+//! started from the previous step's step size.
 //!
 //! ```sh
 //! cargo build --profile profiling -p fmch-model --example step_loop
-//! perf record -g target/profiling/examples/step_loop 20000 1e-8 1e-8
+//! perf record -g target/profiling/examples/step_loop 20000 1e-8 1e-8 dop853
 //! valgrind --tool=callgrind target/profiling/examples/step_loop 2000
 //! ```
 //!
 //! Speed itself is measured by `cargo bench -p fmch-model`, not here.
 
-use fmch_model::{Model, NoObserver, Params, SectionState, SimOptions, Stats, step};
+use fmch_model::{Method, Model, NoObserver, Params, SectionState, SimOptions, Stats, step};
 
 fn main() {
-    let mut args = std::env::args().skip(1);
-    let mut arg = |default: f64| args.next().and_then(|a| a.parse::<f64>().ok()).unwrap_or(default);
-    let n = arg(2000.0) as usize;
-    let mut opts = SimOptions::with_rtol(arg(1e-8));
-    opts.integrator.atol = arg(opts.integrator.rtol);
+    let args: Vec<String> = std::env::args().skip(1).collect();
+    let arg = |k: usize, default: f64| args.get(k).and_then(|a| a.parse::<f64>().ok()).unwrap_or(default);
+    let n = arg(0, 2000.0) as usize;
+    let mut opts = SimOptions::with_rtol(arg(1, 1e-8));
+    opts.integrator.atol = arg(2, opts.integrator.rtol);
+    if args.get(3).is_some_and(|m| m == "dop853") {
+        opts.integrator.method = Method::Dop853;
+    }
     let model = Model::new(&Params::default());
     let z = SectionState::default();
     let mut stats = Stats::default();
@@ -28,5 +32,11 @@ fn main() {
             sum += s.next.vx;
         }
     }
-    println!("{n} steps, {:.1} rhs evaluations per step, checksum {sum:.12e}", stats.rhs_evals as f64 / (n + 1) as f64);
+    let per = |x: u64| x as f64 / (n + 1) as f64;
+    println!(
+        "{n} steps, {:.1} rhs evaluations, {:.1} accepted + {:.1} rejected steps per step, checksum {sum:.12e}",
+        per(stats.rhs_evals),
+        per(stats.accepted),
+        per(stats.rejected)
+    );
 }

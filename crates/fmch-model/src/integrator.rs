@@ -7,10 +7,13 @@
 //! the heap. This module does neither:
 //!
 //! * the state is a `[f64; N]` array; one step allocates nothing;
-//! * the method is Dormand & Prince's RK5(4)7FM (FSAL, 6 new right-hand-side
-//!   evaluations per step) with the PI step-size controller and the 4th-order
-//!   continuous extension of Hairer, Nørsett & Wanner, *Solving Ordinary
-//!   Differential Equations I*, 2nd ed., Sec. II.4–II.6 (code `DOPRI5`);
+//! * the method ([`Method`]) is Dormand & Prince's RK5(4)7FM (FSAL, 6 new
+//!   right-hand-side evaluations per step) with the PI step-size controller
+//!   and the 4th-order continuous extension of Hairer, Nørsett & Wanner,
+//!   *Solving Ordinary Differential Equations I*, 2nd ed., Sec. II.4–II.6
+//!   (code `DOPRI5`), or their 8(5,3) pair `DOP853` (Sec. II.10; 12
+//!   evaluations per step) with its 7th-order continuous extension, built
+//!   (3 more evaluations) only for the steps that need it;
 //! * after every accepted step each event function `g_k(t, y)` is compared
 //!   with its value at the start of the step; a sign change in the requested
 //!   direction is located on the dense output by the Illinois variant of
@@ -139,6 +142,8 @@ pub struct IntegratorOptions {
     /// When set, take steps of exactly this size with no error control
     /// (used to measure the order of the method). Default `None`.
     pub fixed_step: Option<f64>,
+    /// The Runge–Kutta pair; default [`Method::Dopri5`].
+    pub method: Method,
 }
 
 impl Default for IntegratorOptions {
@@ -151,6 +156,7 @@ impl Default for IntegratorOptions {
             max_steps: 100_000,
             event_tol: 1e-13,
             fixed_step: None,
+            method: Method::Dopri5,
         }
     }
 }
@@ -236,22 +242,66 @@ pub struct Segment<const N: usize> {
     pub h: f64,
     /// Where the step is cut: `t0 + h`, or an event time inside it.
     pub t_end: f64,
-    rcont: [[f64; N]; 5],
+    /// The interpolant's coefficient vectors (Hairer's `RCONT`): five for
+    /// DOPRI5's 4th-order extension, eight for DOP853's 7th-order one.
+    rcont: [[f64; N]; 8],
+    /// Whether all eight are used.
+    high: bool,
 }
 
 impl<const N: usize> Segment<N> {
-    /// The 4th-order continuous extension at `t` in `[t0, t0 + h]`.
+    /// The continuous extension at `t` in `[t0, t0 + h]` (4th order for
+    /// [`Method::Dopri5`], 7th for [`Method::Dop853`]): with `s = (t - t0) /
+    /// h`, `r0 + s (r1 + (1 - s) (r2 + s (r3 + (1 - s) (r4 + ...))))`.
     #[inline]
     pub fn eval(&self, t: f64) -> [f64; N] {
         let th = (t - self.t0) / self.h;
         let th1 = 1.0 - th;
         let r = &self.rcont;
         let mut y = [0.0; N];
-        for i in 0..N {
-            y[i] = r[0][i] + th * (r[1][i] + th1 * (r[2][i] + th * (r[3][i] + th1 * r[4][i])));
+        if self.high {
+            for i in 0..N {
+                let tail = r[4][i] + th * (r[5][i] + th1 * (r[6][i] + th * r[7][i]));
+                y[i] = r[0][i] + th * (r[1][i] + th1 * (r[2][i] + th * (r[3][i] + th1 * tail)));
+            }
+        } else {
+            for i in 0..N {
+                y[i] = r[0][i] + th * (r[1][i] + th1 * (r[2][i] + th * (r[3][i] + th1 * r[4][i])));
+            }
         }
         y
     }
+}
+
+/// Receives the accepted steps of an integration.
+pub trait SegmentObserver<const N: usize> {
+    /// Whether [`SegmentObserver::segment`] is to be called. When not, a
+    /// step's continuous extension is built only when an event needs it
+    /// (for DOP853 it costs three extra evaluations of the field).
+    fn wants_segments(&self) -> bool {
+        true
+    }
+    /// One accepted step, cut at the event time for the last one.
+    fn segment(&mut self, seg: &Segment<N>);
+}
+
+impl<const N: usize, F: FnMut(&Segment<N>)> SegmentObserver<N> for F {
+    #[inline]
+    fn segment(&mut self, seg: &Segment<N>) {
+        self(seg)
+    }
+}
+
+/// An observer of nothing: the integrator builds no continuous extension it
+/// does not need.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct NoSegments;
+
+impl<const N: usize> SegmentObserver<N> for NoSegments {
+    fn wants_segments(&self) -> bool {
+        false
+    }
+    fn segment(&mut self, _: &Segment<N>) {}
 }
 
 // Dormand–Prince RK5(4)7FM coefficients (Hairer, Nørsett & Wanner, Table II.5.2).
@@ -294,12 +344,9 @@ const D5: f64 = 701980252875.0 / 199316789632.0;
 const D6: f64 = -1453857185.0 / 822651844.0;
 const D7: f64 = 69997945.0 / 29380423.0;
 
-// PI controller constants of DOPRI5.
+// Step-size control (Hairer's DOPRI5 and DOP853).
 const SAFE: f64 = 0.9;
-const BETA: f64 = 0.04;
-const EXPO1: f64 = 0.2 - BETA * 0.75;
-const FAC_MIN: f64 = 0.2; // step may shrink by at most 5x
-const FAC_MAX: f64 = 10.0; // and grow by at most 10x
+const DP5_BETA: f64 = 0.04;
 
 #[inline]
 fn all_finite<const N: usize>(y: &[f64; N]) -> bool {
@@ -373,7 +420,183 @@ fn fast_exp2(y: f64) -> f64 {
     p * f64::from_bits(((k as i64 + 1023) as u64) << 52)
 }
 
-/// A starting step size from the vector field alone (Hairer's `HINIT`).
+mod dop853;
+use dop853::Dop853;
+
+/// The Runge–Kutta pair of an integration.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Method {
+    /// Dormand & Prince 5(4), 7 stages with FSAL (6 new evaluations per
+    /// step), PI step control and a free 4th-order continuous extension.
+    #[default]
+    Dopri5,
+    /// Dormand & Prince 8(5,3), 12 stages (12 evaluations per step with the
+    /// one at the new point), and a 7th-order continuous extension that
+    /// costs 3 more evaluations in the steps that need it (an event to
+    /// locate, a dip to sample, an observer that wants every step).
+    Dop853,
+}
+
+/// A Runge–Kutta pair as the loop of [`integrate`] uses it. `k1` is the
+/// field at the step's start and `k_new` at its end (the loop evaluates it
+/// together with the events; it is the next step's `k1`).
+trait Pair<const N: usize> {
+    /// The stage derivatives between `k1` and `k_new` a trial step keeps for
+    /// its error estimate and continuous extension.
+    type Stages: Copy;
+    /// Order of the propagated solution (for the initial step).
+    const ORDER: f64;
+    /// Whether the continuous extension uses all eight coefficient vectors.
+    const HIGH: bool;
+    /// Step-size controller: `h_new = h / fac`, `fac = err^EXPO1 /
+    /// err_old^BETA / SAFE` clamped to `[1 / FAC_MAX, 1 / FAC_MIN]`.
+    const EXPO1: f64;
+    /// Weight of the previous accepted error (PI control; 0 for plain I).
+    const BETA: f64;
+    /// Smallest step-size factor.
+    const FAC_MIN: f64;
+    /// Evaluations of the field per trial step, `k_new` included.
+    const EVALS: u64;
+    /// Largest step-size factor.
+    const FAC_MAX: f64;
+    /// The new state of a trial step of size `h` (the last stage is taken at
+    /// `t_new`, exactly `t_end` for the last step) and its stages.
+    fn trial<const M: usize, P: Problem<N, M>>(
+        p: &P,
+        t: f64,
+        y: &[f64; N],
+        k1: &[f64; N],
+        h: f64,
+        t_new: f64,
+    ) -> ([f64; N], Self::Stages);
+    /// The scaled error norm of a trial step over its first `nd` components
+    /// (accepted when <= 1).
+    #[allow(clippy::too_many_arguments)]
+    fn error(
+        h: f64,
+        k1: &[f64; N],
+        stages: &Self::Stages,
+        k_new: &[f64; N],
+        y: &[f64; N],
+        y_new: &[f64; N],
+        opts: &IntegratorOptions,
+        nd: usize,
+    ) -> f64;
+    /// The coefficient vectors of the continuous extension of an accepted
+    /// step (extra evaluations are added to `stats`).
+    #[allow(clippy::too_many_arguments)]
+    fn dense<const M: usize, P: Problem<N, M>>(
+        p: &P,
+        t: f64,
+        y: &[f64; N],
+        k1: &[f64; N],
+        h: f64,
+        y_new: &[f64; N],
+        k_new: &[f64; N],
+        stages: &Self::Stages,
+        stats: &mut Stats,
+    ) -> [[f64; N]; 8];
+}
+
+/// Dormand–Prince 5(4) ([`Method::Dopri5`]).
+struct Dopri5;
+
+impl<const N: usize> Pair<N> for Dopri5 {
+    /// `k2 .. k6`.
+    type Stages = [[f64; N]; 5];
+    const ORDER: f64 = 5.0;
+    const HIGH: bool = false;
+    const EXPO1: f64 = 0.2 - DP5_BETA * 0.75;
+    const BETA: f64 = DP5_BETA;
+    const FAC_MIN: f64 = 0.2; // a step may shrink by at most 5x
+    const FAC_MAX: f64 = 10.0; // and grow by at most 10x
+    const EVALS: u64 = 6;
+    #[inline]
+    fn trial<const M: usize, P: Problem<N, M>>(
+        p: &P,
+        t: f64,
+        y: &[f64; N],
+        k1: &[f64; N],
+        h: f64,
+        t_new: f64,
+    ) -> ([f64; N], [[f64; N]; 5]) {
+        let mut yt = [0.0; N];
+        for i in 0..N {
+            yt[i] = y[i] + h * A21 * k1[i];
+        }
+        let k2 = p.rhs(t + C2 * h, &yt);
+        for i in 0..N {
+            yt[i] = y[i] + h * (A31 * k1[i] + A32 * k2[i]);
+        }
+        let k3 = p.rhs(t + C3 * h, &yt);
+        for i in 0..N {
+            yt[i] = y[i] + h * (A41 * k1[i] + A42 * k2[i] + A43 * k3[i]);
+        }
+        let k4 = p.rhs(t + C4 * h, &yt);
+        for i in 0..N {
+            yt[i] = y[i] + h * (A51 * k1[i] + A52 * k2[i] + A53 * k3[i] + A54 * k4[i]);
+        }
+        let k5 = p.rhs(t + C5 * h, &yt);
+        for i in 0..N {
+            yt[i] = y[i] + h * (A61 * k1[i] + A62 * k2[i] + A63 * k3[i] + A64 * k4[i] + A65 * k5[i]);
+        }
+        let k6 = p.rhs(t_new, &yt);
+        let mut y_new = [0.0; N];
+        for i in 0..N {
+            y_new[i] = y[i] + h * (A71 * k1[i] + A73 * k3[i] + A74 * k4[i] + A75 * k5[i] + A76 * k6[i]);
+        }
+        (y_new, [k2, k3, k4, k5, k6])
+    }
+    #[inline]
+    fn error(
+        h: f64,
+        k1: &[f64; N],
+        k: &[[f64; N]; 5],
+        k7: &[f64; N],
+        y: &[f64; N],
+        y_new: &[f64; N],
+        opts: &IntegratorOptions,
+        nd: usize,
+    ) -> f64 {
+        let [_, k3, k4, k5, k6] = k;
+        let mut s = 0.0;
+        for i in 0..nd {
+            let e = h * (E1 * k1[i] + E3 * k3[i] + E4 * k4[i] + E5 * k5[i] + E6 * k6[i] + E7 * k7[i]);
+            let sc = opts.atol + opts.rtol * y[i].abs().max(y_new[i].abs());
+            s += (e / sc) * (e / sc);
+        }
+        (s / nd as f64).sqrt()
+    }
+    #[inline]
+    fn dense<const M: usize, P: Problem<N, M>>(
+        _p: &P,
+        _t: f64,
+        y: &[f64; N],
+        k1: &[f64; N],
+        h: f64,
+        y_new: &[f64; N],
+        k7: &[f64; N],
+        k: &[[f64; N]; 5],
+        _stats: &mut Stats,
+    ) -> [[f64; N]; 8] {
+        let [_, k3, k4, k5, k6] = k;
+        let mut r = [[0.0; N]; 8];
+        for i in 0..N {
+            let ydiff = y_new[i] - y[i];
+            let bspl = h * k1[i] - ydiff;
+            r[0][i] = y[i];
+            r[1][i] = ydiff;
+            r[2][i] = bspl;
+            r[3][i] = ydiff - h * k7[i] - bspl;
+            r[4][i] = h * (D1 * k1[i] + D3 * k3[i] + D4 * k4[i] + D5 * k5[i] + D6 * k6[i] + D7 * k7[i]);
+        }
+        r
+    }
+}
+
+/// A starting step size from the vector field alone (Hairer's `HINIT`), for
+/// a method of order `order`.
 pub fn initial_step<const N: usize, const M: usize, P: Problem<N, M>>(
     p: &P,
     t0: f64,
@@ -382,6 +605,10 @@ pub fn initial_step<const N: usize, const M: usize, P: Problem<N, M>>(
     opts: &IntegratorOptions,
     stats: &mut Stats,
 ) -> f64 {
+    let order = match opts.method {
+        Method::Dopri5 => <Dopri5 as Pair<N>>::ORDER,
+        Method::Dop853 => <Dop853 as Pair<N>>::ORDER,
+    };
     let nd = p.error_dims().clamp(1, N);
     let sc = |i: usize| opts.atol + opts.rtol * y0[i].abs();
     let (mut dnf, mut dny) = (0.0, 0.0);
@@ -403,15 +630,17 @@ pub fn initial_step<const N: usize, const M: usize, P: Problem<N, M>>(
     }
     let der2 = der2.sqrt() / h;
     let der12 = der2.max(dnf.sqrt());
-    let h1 = if der12 <= 1e-15 { (h * 1e-3).max(1e-6) } else { (0.01 / der12).powf(0.2) };
+    let h1 = if der12 <= 1e-15 { (h * 1e-3).max(1e-6) } else { (0.01 / der12).powf(1.0 / order) };
     (100.0 * h).min(h1).min(opts.h_max).max(opts.h_min * 10.0)
 }
 
-/// Integrates `p` from `(t0, y0)` until the first event or `t_end`.
+/// Integrates `p` from `(t0, y0)` until the first event or `t_end`, with the
+/// pair [`IntegratorOptions::method`].
 ///
 /// `h0` is the first trial step (`None`: estimated with [`initial_step`]).
-/// `observe` is called once per accepted step with its continuous extension,
-/// cut at the event time for the last one. Work is added to `stats`.
+/// `observe` receives each accepted step with its continuous extension, cut
+/// at the event time for the last one (a closure `|seg| ...` is an
+/// observer; [`NoSegments`] observes nothing). Work is added to `stats`.
 // Each argument is a distinct input of one integration; bundling them would
 // only move the list into a struct literal at every call.
 #[allow(clippy::too_many_arguments)]
@@ -423,11 +652,39 @@ pub fn integrate<const N: usize, const M: usize, P, O>(
     h0: Option<f64>,
     opts: &IntegratorOptions,
     stats: &mut Stats,
+    observe: O,
+) -> Result<Stop<N>, IntegratorError>
+where
+    P: Problem<N, M>,
+    O: SegmentObserver<N>,
+{
+    match opts.method {
+        Method::Dopri5 => run::<Dopri5, N, M, P, O>(p, t0, y0, t_end, h0, opts, stats, observe),
+        Method::Dop853 => run::<Dop853, N, M, P, O>(p, t0, y0, t_end, h0, opts, stats, observe),
+    }
+}
+
+/// The continuous extension of the accepted step in `slot`, built on first
+/// use.
+#[inline]
+fn segment_in<const N: usize>(slot: &mut Option<Segment<N>>, make: impl FnOnce() -> Segment<N>) -> &Segment<N> {
+    slot.get_or_insert_with(make)
+}
+
+#[allow(clippy::too_many_arguments)]
+fn run<A: Pair<N>, const N: usize, const M: usize, P, O>(
+    p: &P,
+    t0: f64,
+    y0: [f64; N],
+    t_end: f64,
+    h0: Option<f64>,
+    opts: &IntegratorOptions,
+    stats: &mut Stats,
     mut observe: O,
 ) -> Result<Stop<N>, IntegratorError>
 where
     P: Problem<N, M>,
-    O: FnMut(&Segment<N>),
+    O: SegmentObserver<N>,
 {
     opts.validate()?;
     if !all_finite(&y0) || !t0.is_finite() {
@@ -435,6 +692,7 @@ where
     }
     let dirs = p.directions();
     let nd = p.error_dims().clamp(1, N);
+    let wants_segments = observe.wants_segments();
     let mut t = t0;
     let mut y = y0;
     let mut k1 = p.rhs(t, &y);
@@ -478,49 +736,18 @@ where
             });
         }
         steps += 1;
-        // The six new stages.
-        let mut yt = [0.0; N];
-        for i in 0..N {
-            yt[i] = y[i] + h * A21 * k1[i];
-        }
-        let k2 = p.rhs(t + C2 * h, &yt);
-        for i in 0..N {
-            yt[i] = y[i] + h * (A31 * k1[i] + A32 * k2[i]);
-        }
-        let k3 = p.rhs(t + C3 * h, &yt);
-        for i in 0..N {
-            yt[i] = y[i] + h * (A41 * k1[i] + A42 * k2[i] + A43 * k3[i]);
-        }
-        let k4 = p.rhs(t + C4 * h, &yt);
-        for i in 0..N {
-            yt[i] = y[i] + h * (A51 * k1[i] + A52 * k2[i] + A53 * k3[i] + A54 * k4[i]);
-        }
-        let k5 = p.rhs(t + C5 * h, &yt);
-        for i in 0..N {
-            yt[i] = y[i] + h * (A61 * k1[i] + A62 * k2[i] + A63 * k3[i] + A64 * k4[i] + A65 * k5[i]);
-        }
         let t_new = if last { t_end } else { t + h };
-        let k6 = p.rhs(t_new, &yt);
-        let mut y_new = [0.0; N];
-        for i in 0..N {
-            y_new[i] = y[i] + h * (A71 * k1[i] + A73 * k3[i] + A74 * k4[i] + A75 * k5[i] + A76 * k6[i]);
-        }
-        let (k7, g_new) = p.rhs_and_events(t_new, &y_new);
-        stats.rhs_evals += 6;
+        let (y_new, stages) = A::trial(p, t, &y, &k1, h, t_new);
+        let (k_new, g_new) = p.rhs_and_events(t_new, &y_new);
+        stats.rhs_evals += A::EVALS;
 
-        let finite = all_finite(&y_new) && all_finite(&k7);
+        let finite = all_finite(&y_new) && all_finite(&k_new);
         let err = if opts.fixed_step.is_some() {
             0.0
         } else if !finite {
             f64::INFINITY
         } else {
-            let mut s = 0.0;
-            for i in 0..nd {
-                let e = h * (E1 * k1[i] + E3 * k3[i] + E4 * k4[i] + E5 * k5[i] + E6 * k6[i] + E7 * k7[i]);
-                let sc = opts.atol + opts.rtol * y[i].abs().max(y_new[i].abs());
-                s += (e / sc) * (e / sc);
-            }
-            (s / nd as f64).sqrt()
+            A::error(h, &k1, &stages, &k_new, &y, &y_new, opts, nd)
         };
         if opts.fixed_step.is_some() && !finite {
             return Err(IntegratorError::NonFinite { t: t_new });
@@ -529,18 +756,15 @@ where
         if err <= 1.0 {
             // Accepted.
             stats.accepted += 1;
-            let mut rcont = [[0.0; N]; 5];
-            for i in 0..N {
-                let ydiff = y_new[i] - y[i];
-                let bspl = h * k1[i] - ydiff;
-                rcont[0][i] = y[i];
-                rcont[1][i] = ydiff;
-                rcont[2][i] = bspl;
-                rcont[3][i] = ydiff - h * k7[i] - bspl;
-                rcont[4][i] = h * (D1 * k1[i] + D3 * k3[i] + D4 * k4[i] + D5 * k5[i] + D6 * k6[i] + D7 * k7[i]);
-            }
-            let mut seg = Segment { t0: t, h, t_end: t_new, rcont };
             stats.event_evals += 1;
+            let mut seg: Option<Segment<N>> = None;
+            let make = |stats: &mut Stats| Segment {
+                t0: t,
+                h,
+                t_end: t_new,
+                rcont: A::dense(p, t, &y, &k1, h, &y_new, &k_new, &stages, stats),
+                high: A::HIGH,
+            };
 
             // Earliest event crossed in this step: a sign change between the
             // step ends, or a dip across zero and back inside the step.
@@ -548,18 +772,20 @@ where
             let mut g_mid: Option<[f64; M]> = None;
             for k in 0..M {
                 let tk = if dirs[k].crossed(g_prev[k], g_new[k]) {
-                    Some(locate(p, &seg, k, (t, g_prev[k]), (t_new, g_new[k]), g_prev[k], opts.event_tol, stats))
+                    let sg = segment_in(&mut seg, || make(stats));
+                    Some(locate(p, sg, k, (t, g_prev[k]), (t_new, g_new[k]), g_prev[k], opts.event_tol, stats))
                 } else {
                     let s = dirs[k].orientation(g_prev[k]);
                     if s != 0.0
                         && may_dip(s, hist.as_ref().map(|(ta, ga)| (*ta, ga[k])), (t, g_prev[k]), (t_new, g_new[k]))
                     {
+                        let sg = segment_in(&mut seg, || make(stats));
                         let gm = *g_mid.get_or_insert_with(|| {
                             let tm = 0.5 * (t + t_new);
                             stats.event_evals += 1;
-                            p.events(tm, &seg.eval(tm))
+                            p.events(tm, &sg.eval(tm))
                         });
-                        find_dip(p, &seg, k, s, [g_prev[k], gm[k], g_new[k]], opts.event_tol, stats)
+                        find_dip(p, sg, k, s, [g_prev[k], gm[k], g_new[k]], opts.event_tol, stats)
                     } else {
                         None
                     }
@@ -570,13 +796,14 @@ where
                     first = Some((k, tk));
                 }
             }
-            // Next step size from the PI controller.
+            // Next step size from the step-size controller.
             let h_next = if opts.fixed_step.is_some() {
                 h
             } else {
-                // err^EXPO1 / facold^BETA / SAFE, PI controller of DOPRI5.
+                // err^EXPO1 / facold^BETA / SAFE (Hairer's DOPRI5 and DOP853).
                 let log_err = fast_log2(err.max(1e-300));
-                let fac = (fast_exp2(EXPO1 * log_err - BETA * log_facold) / SAFE).clamp(1.0 / FAC_MAX, 1.0 / FAC_MIN);
+                let fac = (fast_exp2(A::EXPO1 * log_err - A::BETA * log_facold) / SAFE)
+                    .clamp(1.0 / A::FAC_MAX, 1.0 / A::FAC_MIN);
                 log_facold = log_err.max(fast_log2(1e-4));
                 let mut hn = h / fac;
                 if reject {
@@ -586,16 +813,22 @@ where
             };
             reject = false;
             if let Some((k, tk)) = first {
-                seg.t_end = tk;
-                let yk = if tk >= t_new { y_new } else { seg.eval(tk) };
-                observe(&seg);
+                let sg = segment_in(&mut seg, || make(stats));
+                let yk = if tk >= t_new { y_new } else { sg.eval(tk) };
+                if wants_segments {
+                    let mut cut = *sg;
+                    cut.t_end = tk;
+                    observe.segment(&cut);
+                }
                 return Ok(Stop { t: tk, y: yk, event: Some(k), h_next: h_next.max(opts.h_min * 10.0) });
             }
-            observe(&seg);
+            if wants_segments {
+                observe.segment(segment_in(&mut seg, || make(stats)));
+            }
             hist = Some((t, g_prev));
             t = t_new;
             y = y_new;
-            k1 = k7;
+            k1 = k_new;
             g_prev = g_new;
             if last {
                 return Ok(Stop { t, y, event: None, h_next });
@@ -606,7 +839,8 @@ where
             stats.rejected += 1;
             reject = true;
             nonfinite_reject = !finite;
-            let shrink = if err.is_finite() { (err.powf(EXPO1) / SAFE).min(1.0 / FAC_MIN) } else { 1.0 / FAC_MIN };
+            let shrink =
+                if err.is_finite() { (err.powf(A::EXPO1) / SAFE).min(1.0 / A::FAC_MIN) } else { 1.0 / A::FAC_MIN };
             h /= shrink;
             if h < opts.h_min {
                 return Err(if nonfinite_reject {
@@ -795,110 +1029,115 @@ mod tests {
         }
     }
 
-    fn no_obs<const N: usize>(_: &Segment<N>) {}
+    const METHODS: [Method; 2] = [Method::Dopri5, Method::Dop853];
 
-    #[test]
-    fn fifth_order_convergence_with_fixed_steps() {
-        // Exact solution sin/cos; the global error of an order-5 method
-        // falls by 2^5 = 32 when the step is halved.
-        let errs: Vec<f64> = [0.2, 0.1, 0.05]
-            .iter()
-            .map(|&h| {
-                struct Free;
-                impl Problem<2, 0> for Free {
-                    fn rhs(&self, _t: f64, y: &[f64; 2]) -> [f64; 2] {
-                        [y[1], -y[0]]
-                    }
-                    fn events(&self, _t: f64, _y: &[f64; 2]) -> [f64; 0] {
-                        []
-                    }
-                    fn directions(&self) -> [Direction; 0] {
-                        []
-                    }
-                }
-                let opts = IntegratorOptions { fixed_step: Some(h), ..Default::default() };
-                let mut st = Stats::default();
-                let s = integrate(&Free, 0.0, [0.0, 1.0], 4.0, None, &opts, &mut st, no_obs).unwrap();
-                ((s.y[0] - 4f64.sin()).powi(2) + (s.y[1] - 4f64.cos()).powi(2)).sqrt()
-            })
-            .collect();
-        for w in errs.windows(2) {
-            let order = (w[0] / w[1]).log2();
-            assert!((order - 5.0).abs() < 0.3, "observed order {order}, errors {errs:?}");
+    /// The harmonic oscillator without events.
+    struct Free;
+    impl Problem<2, 0> for Free {
+        fn rhs(&self, _t: f64, y: &[f64; 2]) -> [f64; 2] {
+            [y[1], -y[0]]
+        }
+        fn events(&self, _t: f64, _y: &[f64; 2]) -> [f64; 0] {
+            []
+        }
+        fn directions(&self) -> [Direction; 0] {
+            []
         }
     }
 
     #[test]
-    fn dense_output_is_fourth_order() {
-        // The continuous extension has order 4: the midpoint error of one
-        // step from t = 0 falls by about 2^5 (local error O(h^5)).
-        let mut errs = vec![];
-        for &h in &[0.4, 0.2, 0.1] {
-            let opts = IntegratorOptions { fixed_step: Some(h), ..Default::default() };
-            let mut st = Stats::default();
-            let mut mid = f64::NAN;
-            struct Free;
-            impl Problem<2, 0> for Free {
-                fn rhs(&self, _t: f64, y: &[f64; 2]) -> [f64; 2] {
-                    [y[1], -y[0]]
-                }
-                fn events(&self, _t: f64, _y: &[f64; 2]) -> [f64; 0] {
-                    []
-                }
-                fn directions(&self) -> [Direction; 0] {
-                    []
-                }
+    fn convergence_orders_with_fixed_steps() {
+        // Exact solution sin/cos; the global error of an order-p method
+        // falls by 2^p when the step is halved: 5 for DOPRI5, 8 for DOP853
+        // (which checks its coefficients' order conditions).
+        for (method, hs, p) in [(Method::Dopri5, [0.2, 0.1, 0.05], 5.0), (Method::Dop853, [0.8, 0.4, 0.2], 8.0)] {
+            let errs: Vec<f64> = hs
+                .iter()
+                .map(|&h| {
+                    let opts = IntegratorOptions { fixed_step: Some(h), method, ..Default::default() };
+                    let mut st = Stats::default();
+                    let s = integrate(&Free, 0.0, [0.0, 1.0], 4.0, None, &opts, &mut st, NoSegments).unwrap();
+                    ((s.y[0] - 4f64.sin()).powi(2) + (s.y[1] - 4f64.cos()).powi(2)).sqrt()
+                })
+                .collect();
+            for w in errs.windows(2) {
+                let order = (w[0] / w[1]).log2();
+                assert!((order - p).abs() < 0.3, "{method:?}: observed order {order}, errors {errs:?}");
             }
-            integrate(&Free, 0.0, [0.0, 1.0], h, None, &opts, &mut st, |s: &Segment<2>| {
-                let tm = s.t0 + 0.5 * s.h;
-                mid = (s.eval(tm)[0] - tm.sin()).abs();
-            })
-            .unwrap();
-            errs.push(mid);
         }
-        for w in errs.windows(2) {
-            let order = (w[0] / w[1]).log2();
-            assert!(order > 4.5, "local dense-output order {order}, errors {errs:?}");
+    }
+
+    #[test]
+    fn dense_output_orders() {
+        // The continuous extension has order 4 (DOPRI5) or 7 (DOP853): the
+        // midpoint error of one step from t = 0 falls by about 2^5 or 2^8
+        // (local error O(h^(q+1))).
+        for (method, min_order) in [(Method::Dopri5, 4.5), (Method::Dop853, 7.5)] {
+            let mut errs = vec![];
+            for &h in &[0.4, 0.2, 0.1] {
+                let opts = IntegratorOptions { fixed_step: Some(h), method, ..Default::default() };
+                let mut st = Stats::default();
+                let mut mid = f64::NAN;
+                integrate(&Free, 0.0, [0.0, 1.0], h, None, &opts, &mut st, |s: &Segment<2>| {
+                    let tm = s.t0 + 0.5 * s.h;
+                    mid = (s.eval(tm)[0] - tm.sin()).abs();
+                })
+                .unwrap();
+                errs.push(mid);
+            }
+            for w in errs.windows(2) {
+                let order = (w[0] / w[1]).log2();
+                assert!(order > min_order, "{method:?}: local dense-output order {order}, errors {errs:?}");
+            }
         }
     }
 
     #[test]
     fn adaptive_error_tracks_tolerance() {
-        // sin t over 10 periods, against the exact solution.
-        for &tol in &[1e-6, 1e-9, 1e-12] {
-            struct Free;
-            impl Problem<2, 0> for Free {
-                fn rhs(&self, _t: f64, y: &[f64; 2]) -> [f64; 2] {
-                    [y[1], -y[0]]
-                }
-                fn events(&self, _t: f64, _y: &[f64; 2]) -> [f64; 0] {
-                    []
-                }
-                fn directions(&self) -> [Direction; 0] {
-                    []
-                }
+        // sin t over 10 periods, against the exact solution; the evaluation
+        // count is the stages of every trial step plus the first field and
+        // the initial-step probe (no observer, no events: no extension).
+        for method in METHODS {
+            for &tol in &[1e-6, 1e-9, 1e-12] {
+                let opts = IntegratorOptions { rtol: tol, atol: tol, h_max: 1.0, method, ..Default::default() };
+                let mut st = Stats::default();
+                let tf = 20.0 * std::f64::consts::PI;
+                let s = integrate(&Free, 0.0, [0.0, 1.0], tf, None, &opts, &mut st, NoSegments).unwrap();
+                let e = (s.y[0] - tf.sin()).abs().max((s.y[1] - tf.cos()).abs());
+                assert!(e < 200.0 * tol, "{method:?} tol {tol}: error {e}");
+                let per_step = if method == Method::Dopri5 { 6 } else { 12 };
+                assert_eq!(st.rhs_evals, per_step * (st.accepted + st.rejected) + 2, "{method:?}");
             }
-            let opts = IntegratorOptions { rtol: tol, atol: tol, h_max: 1.0, ..Default::default() };
-            let mut st = Stats::default();
-            let tf = 20.0 * std::f64::consts::PI;
-            let s = integrate(&Free, 0.0, [0.0, 1.0], tf, None, &opts, &mut st, no_obs).unwrap();
-            let e = (s.y[0] - tf.sin()).abs().max((s.y[1] - tf.cos()).abs());
-            assert!(e < 200.0 * tol, "tol {tol}: error {e}");
-            assert_eq!(st.rhs_evals, 6 * (st.accepted + st.rejected) + 2);
         }
+    }
+
+    #[test]
+    fn dop853_takes_fewer_steps_than_dopri5_at_tight_tolerances() {
+        // The reason to have the 8th-order pair (README, Speed): at 1e-10
+        // over 10 periods it needs far fewer evaluations for the same error.
+        let evals = |method| {
+            let opts = IntegratorOptions { rtol: 1e-10, atol: 1e-10, h_max: 1.0, method, ..Default::default() };
+            let mut st = Stats::default();
+            integrate(&Free, 0.0, [0.0, 1.0], 20.0 * std::f64::consts::PI, None, &opts, &mut st, NoSegments).unwrap();
+            st.rhs_evals
+        };
+        let (a, b) = (evals(Method::Dopri5), evals(Method::Dop853));
+        assert!(2 * b < a, "DOPRI5 {a} evaluations, DOP853 {b}");
     }
 
     #[test]
     fn event_time_matches_analytic_crossing() {
         // sin t = 0.5 rising first at t = pi/6.
-        let opts = IntegratorOptions { rtol: 1e-10, atol: 1e-12, h_max: 1.0, ..Default::default() };
-        let mut st = Stats::default();
-        let s = integrate(&Oscillator, 0.0, [0.0, 1.0], 10.0, None, &opts, &mut st, no_obs).unwrap();
-        assert_eq!(s.event, Some(0));
-        let exact = std::f64::consts::PI / 6.0;
-        assert!((s.t - exact).abs() < 1e-9, "event at {} vs {exact}", s.t);
-        // On the far side of the crossing, within the event tolerance.
-        assert!(s.y[0] >= 0.5 - 1e-9);
+        for method in METHODS {
+            let opts = IntegratorOptions { rtol: 1e-10, atol: 1e-12, h_max: 1.0, method, ..Default::default() };
+            let mut st = Stats::default();
+            let s = integrate(&Oscillator, 0.0, [0.0, 1.0], 10.0, None, &opts, &mut st, NoSegments).unwrap();
+            assert_eq!(s.event, Some(0));
+            let exact = std::f64::consts::PI / 6.0;
+            assert!((s.t - exact).abs() < 1e-9, "{method:?}: event at {} vs {exact}", s.t);
+            // On the far side of the crossing, within the event tolerance.
+            assert!(s.y[0] >= 0.5 - 1e-9);
+        }
     }
 
     /// Uniform motion y = t with three thresholds crossed in one big step.
@@ -919,19 +1158,21 @@ mod tests {
     fn several_events_in_one_step_report_the_earliest_first() {
         // One fixed step of 1 s crosses y = 0.3, 0.7 rising; the third event
         // falls (0.5 - y), so the Rising filter must ignore it.
-        let opts = IntegratorOptions { fixed_step: Some(1.0), ..Default::default() };
-        let mut st = Stats::default();
-        let s = integrate(&Ramp, 0.0, [0.0], 5.0, None, &opts, &mut st, no_obs).unwrap();
-        assert_eq!(s.event, Some(1));
-        assert!((s.t - 0.3).abs() < 1e-12, "{}", s.t);
-        // Continue from there: the next one is 0.7 (0.3's function is now
-        // exactly zero or just past it and must not fire again).
-        let s2 = integrate(&Ramp, s.t, s.y, 5.0, None, &opts, &mut st, no_obs).unwrap();
-        assert_eq!(s2.event, Some(0));
-        assert!((s2.t - 0.7).abs() < 1e-12, "{}", s2.t);
-        let s3 = integrate(&Ramp, s2.t, s2.y, 5.0, None, &opts, &mut st, no_obs).unwrap();
-        assert_eq!(s3.event, None);
-        assert_eq!(s3.t, 5.0);
+        for method in METHODS {
+            let opts = IntegratorOptions { fixed_step: Some(1.0), method, ..Default::default() };
+            let mut st = Stats::default();
+            let s = integrate(&Ramp, 0.0, [0.0], 5.0, None, &opts, &mut st, NoSegments).unwrap();
+            assert_eq!(s.event, Some(1));
+            assert!((s.t - 0.3).abs() < 1e-12, "{method:?}: {}", s.t);
+            // Continue from there: the next one is 0.7 (0.3's function is now
+            // exactly zero or just past it and must not fire again).
+            let s2 = integrate(&Ramp, s.t, s.y, 5.0, None, &opts, &mut st, NoSegments).unwrap();
+            assert_eq!(s2.event, Some(0));
+            assert!((s2.t - 0.7).abs() < 1e-12, "{method:?}: {}", s2.t);
+            let s3 = integrate(&Ramp, s2.t, s2.y, 5.0, None, &opts, &mut st, NoSegments).unwrap();
+            assert_eq!(s3.event, None);
+            assert_eq!(s3.t, 5.0);
+        }
     }
 
     /// A ball under gravity, bouncing with restitution e.
@@ -958,17 +1199,19 @@ mod tests {
         for k in 1..6 {
             exact.push(exact[k - 1] + 2.0 * e.powi(k as i32) * v1 / g);
         }
-        let opts = IntegratorOptions { rtol: 1e-10, atol: 1e-12, h_max: 10.0, ..Default::default() };
-        let mut st = Stats::default();
-        let (mut t, mut y) = (0.0, [h0, 0.0]);
-        for (k, &te) in exact.iter().enumerate() {
-            let s = integrate(&Ball, t, y, 100.0, None, &opts, &mut st, no_obs).unwrap();
-            assert_eq!(s.event, Some(0), "bounce {k}");
-            // A re-trigger right after the reset would stop at s.t ~ t.
-            assert!(s.t - t > 0.1, "bounce {k} re-triggered at {}", s.t);
-            assert!((s.t - te).abs() < 1e-9, "bounce {k}: {} vs {te}", s.t);
-            t = s.t;
-            y = [s.y[0], -e * s.y[1]];
+        for method in METHODS {
+            let opts = IntegratorOptions { rtol: 1e-10, atol: 1e-12, h_max: 10.0, method, ..Default::default() };
+            let mut st = Stats::default();
+            let (mut t, mut y) = (0.0, [h0, 0.0]);
+            for (k, &te) in exact.iter().enumerate() {
+                let s = integrate(&Ball, t, y, 100.0, None, &opts, &mut st, NoSegments).unwrap();
+                assert_eq!(s.event, Some(0), "{method:?} bounce {k}");
+                // A re-trigger right after the reset would stop at s.t ~ t.
+                assert!(s.t - t > 0.1, "{method:?} bounce {k} re-triggered at {}", s.t);
+                assert!((s.t - te).abs() < 1e-9, "{method:?} bounce {k}: {} vs {te}", s.t);
+                t = s.t;
+                y = [s.y[0], -e * s.y[1]];
+            }
         }
     }
 
@@ -1019,13 +1262,15 @@ mod tests {
         // g(3) = 0.49 - eps, both positive; the guard is negative on
         // (2.3 - 1e-2, 2.3 + 1e-2). Same for the mirrored Rising guard and
         // for Either.
-        for dir in [Direction::Falling, Direction::Rising, Direction::Either] {
+        for (dir, method) in
+            [Direction::Falling, Direction::Rising, Direction::Either].into_iter().flat_map(|d| METHODS.map(|m| (d, m)))
+        {
             let p = Dip { a: 2.3, eps: 1e-4, dir };
-            let opts = IntegratorOptions { fixed_step: Some(1.0), ..Default::default() };
+            let opts = IntegratorOptions { fixed_step: Some(1.0), method, ..Default::default() };
             let mut st = Stats::default();
-            let s = integrate(&p, 0.0, [0.0], 10.0, None, &opts, &mut st, no_obs).unwrap();
-            assert_eq!(s.event, Some(0), "{dir:?}");
-            assert!((s.t - 2.29).abs() < 1e-9, "{dir:?}: event at {}", s.t);
+            let s = integrate(&p, 0.0, [0.0], 10.0, None, &opts, &mut st, NoSegments).unwrap();
+            assert_eq!(s.event, Some(0), "{dir:?} {method:?}");
+            assert!((s.t - 2.29).abs() < 1e-9, "{dir:?} {method:?}: event at {}", s.t);
         }
         // Adaptive with a loose tolerance and a large h_max: the exact
         // solution makes every error estimate zero, so the step grows by 10x
@@ -1050,7 +1295,7 @@ mod tests {
         let p = Dip { a: 2.3, eps: -1e-4, dir: Direction::Falling };
         let opts = IntegratorOptions { fixed_step: Some(1.0), ..Default::default() };
         let mut st = Stats::default();
-        let s = integrate(&p, 0.0, [0.0], 10.0, None, &opts, &mut st, no_obs).unwrap();
+        let s = integrate(&p, 0.0, [0.0], 10.0, None, &opts, &mut st, NoSegments).unwrap();
         assert_eq!(s.event, None);
         assert_eq!(s.t, 10.0);
         assert!(st.event_evals < 60, "{} event evaluations", st.event_evals);
@@ -1076,7 +1321,7 @@ mod tests {
         }
         let opts = IntegratorOptions { rtol: 1e-8, atol: 1e-8, h_max: 1.0, ..Default::default() };
         let mut st = Stats::default();
-        let s = integrate(&Far, 0.0, [0.0, 1.0], 3.0, None, &opts, &mut st, no_obs).unwrap();
+        let s = integrate(&Far, 0.0, [0.0, 1.0], 3.0, None, &opts, &mut st, NoSegments).unwrap();
         assert_eq!(s.event, None);
         assert_eq!(st.event_evals, 1 + st.accepted + 1, "{st:?}");
     }
@@ -1099,21 +1344,22 @@ mod tests {
     fn a_nan_right_hand_side_is_non_finite_not_a_small_step() {
         let opts = IntegratorOptions { h_max: 0.1, ..Default::default() };
         let mut st = Stats::default();
-        let r = integrate(&NanAfter, 0.0, [0.0], 2.0, None, &opts, &mut st, no_obs);
+        let r = integrate(&NanAfter, 0.0, [0.0], 2.0, None, &opts, &mut st, NoSegments);
         match r {
             Err(IntegratorError::NonFinite { t }) => assert!((t - 0.5).abs() < 1e-6, "stopped at {t}"),
             other => panic!("expected NonFinite, got {other:?}"),
         }
         // With fixed steps the first non-finite step is the error.
         let opts = IntegratorOptions { fixed_step: Some(0.3), ..Default::default() };
-        let r = integrate(&NanAfter, 0.0, [0.0], 2.0, None, &opts, &mut st, no_obs);
+        let r = integrate(&NanAfter, 0.0, [0.0], 2.0, None, &opts, &mut st, NoSegments);
         assert!(matches!(r, Err(IntegratorError::NonFinite { .. })), "{r:?}");
     }
 
     #[test]
     fn non_finite_initial_state_is_an_error() {
         let mut st = Stats::default();
-        let r = integrate(&Oscillator, 0.0, [f64::NAN, 1.0], 1.0, None, &IntegratorOptions::default(), &mut st, no_obs);
+        let r =
+            integrate(&Oscillator, 0.0, [f64::NAN, 1.0], 1.0, None, &IntegratorOptions::default(), &mut st, NoSegments);
         assert!(matches!(r, Err(IntegratorError::NonFinite { .. })));
     }
 }

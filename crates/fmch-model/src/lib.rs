@@ -51,7 +51,10 @@ pub mod trajectory;
 pub mod walk;
 
 pub use dynamics::{Leg, Model, idx, wrap_angle};
-pub use integrator::{Direction, IntegratorError, IntegratorOptions, Problem, Segment, Stats, Stop, integrate};
+pub use integrator::{
+    Direction, IntegratorError, IntegratorOptions, Method, NoSegments, Problem, Segment, SegmentObserver, Stats, Stop,
+    integrate,
+};
 pub use params::{HipController, HipKind, LegKind, LegPlacement, PARAM_NAMES, ParamError, Params};
 pub use scalar::{Dual, Scalar};
 pub use trajectory::{LegSample, TrajectoryPoint, TrajectoryRecorder};

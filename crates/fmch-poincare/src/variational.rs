@@ -149,6 +149,9 @@ impl HybridFlow<NA> for Variational<'_> {
     fn problem<'a>(phase: PhaseProblem<'a>) -> VarProblem<'a> {
         VarProblem { phase }
     }
+    fn observes(&self) -> bool {
+        false
+    }
     /// `(q0, 0, dQ0/dz)`: `x = r_h cos phi`, `y = y_h + r_h sin phi`, the
     /// rest identity; `x_B` (and its row) is set at touchdown.
     fn initial(&mut self, q0: &[f64; 6]) -> [f64; NA] {

@@ -12,7 +12,7 @@
 use super::phase::{EV_PRIMARY, check_entry, event_failure, fail};
 use super::{FailureReason, Phase, PhaseProblem, SectionState, SimOptions, StepFailure};
 use crate::dynamics::{Model, idx};
-use crate::integrator::{IntegratorError, Problem, Segment, Stats, Stop, integrate};
+use crate::integrator::{IntegratorError, Problem, Segment, SegmentObserver, Stats, Stop, integrate};
 
 /// Times, feet and states at the events of a completed step (foot A at
 /// `x = 0`, time 0 at the starting section).
@@ -58,12 +58,21 @@ pub trait StepObserver {
     /// One accepted integration step with its dense output, cut at the event
     /// time for the last one of a phase.
     fn segment(&mut self, _phase: Phase, _feet: [Option<f64>; 2], _seg: &Segment<6>) {}
+    /// Whether [`StepObserver::segment`] wants every integration step (when
+    /// not, continuous extensions are built only where events need them).
+    fn observes(&self) -> bool {
+        true
+    }
 }
 
 /// An observer that records nothing (the Poincaré map's hot path).
 #[derive(Debug, Clone, Copy, Default)]
 pub struct NoObserver;
-impl StepObserver for NoObserver {}
+impl StepObserver for NoObserver {
+    fn observes(&self) -> bool {
+        false
+    }
+}
 
 /// What the step driver integrates: an extended state of `N` components
 /// whose first six are the body state `q = [x, y, phi, x', y', phi']`, with
@@ -94,6 +103,27 @@ pub trait HybridFlow<const N: usize> {
     /// One accepted integration step (cut at the event time for the last one
     /// of a phase).
     fn segment(&mut self, _phase: Phase, _feet: [Option<f64>; 2], _seg: &Segment<N>) {}
+    /// Whether [`HybridFlow::segment`] wants every step (when not, the
+    /// integrator skips continuous extensions no event needs).
+    fn observes(&self) -> bool {
+        true
+    }
+}
+
+/// A flow's segment hook as the integrator's observer of one phase.
+struct Sink<'f, F> {
+    flow: &'f mut F,
+    phase: Phase,
+    feet: [Option<f64>; 2],
+}
+
+impl<const N: usize, F: HybridFlow<N>> SegmentObserver<N> for Sink<'_, F> {
+    fn wants_segments(&self) -> bool {
+        self.flow.observes()
+    }
+    fn segment(&mut self, seg: &Segment<N>) {
+        self.flow.segment(self.phase, self.feet, seg);
+    }
 }
 
 /// The first six components of an extended state.
@@ -184,22 +214,22 @@ fn run_phase<const N: usize, F: HybridFlow<N>>(
     flow.phase_start(p.phase, feet, t0, &q0);
     let prob = F::problem(*p);
     let stop =
-        integrate(&prob, t0, y0, opts.limits.t_max, h0, &opts.integrator, stats, |s| flow.segment(p.phase, feet, s))
+        integrate(&prob, t0, y0, opts.limits.t_max, h0, &opts.integrator, stats, Sink { flow, phase: p.phase, feet })
             .map_err(|e| {
-                let t = match e {
-                    IntegratorError::StepSizeTooSmall { t, .. }
-                    | IntegratorError::TooManySteps { t, .. }
-                    | IntegratorError::NonFinite { t } => t,
-                    IntegratorError::BadOption { .. } => t0,
-                };
-                StepFailure {
-                    reason: FailureReason::of_integrator_error(&e),
-                    phase: p.phase,
-                    t,
-                    q: q0,
-                    integrator_error: Some(e),
-                }
-            })?;
+            let t = match e {
+                IntegratorError::StepSizeTooSmall { t, .. }
+                | IntegratorError::TooManySteps { t, .. }
+                | IntegratorError::NonFinite { t } => t,
+                IntegratorError::BadOption { .. } => t0,
+            };
+            StepFailure {
+                reason: FailureReason::of_integrator_error(&e),
+                phase: p.phase,
+                t,
+                q: q0,
+                integrator_error: Some(e),
+            }
+        })?;
     match stop.event {
         Some(EV_PRIMARY) => Ok(stop),
         Some(k) => Err(fail(event_failure(p.phase, k), p.phase, stop.t, body(&stop.y))),
@@ -234,6 +264,9 @@ impl<O: StepObserver> HybridFlow<6> for Plain<'_, O> {
     }
     fn segment(&mut self, phase: Phase, feet: [Option<f64>; 2], seg: &Segment<6>) {
         self.0.segment(phase, feet, seg);
+    }
+    fn observes(&self) -> bool {
+        self.0.observes()
     }
 }
 

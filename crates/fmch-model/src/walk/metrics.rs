@@ -155,4 +155,7 @@ impl<A: StepObserver, B: StepObserver> StepObserver for Both<'_, A, B> {
         self.0.segment(phase, feet, seg);
         self.1.segment(phase, feet, seg);
     }
+    fn observes(&self) -> bool {
+        self.0.observes() || self.1.observes()
+    }
 }

@@ -74,9 +74,17 @@ pub trait WalkObserver {
     fn phase_start(&mut self, _ctx: &StepContext, _phase: Phase, _feet: [Option<f64>; 2], _t: f64, _q: &[f64; 6]) {}
     /// As [`StepObserver::segment`].
     fn segment(&mut self, _ctx: &StepContext, _phase: Phase, _feet: [Option<f64>; 2], _seg: &Segment<6>) {}
+    /// Whether [`WalkObserver::segment`] wants every integration step.
+    fn observes(&self) -> bool {
+        true
+    }
 }
 
-impl WalkObserver for NoObserver {}
+impl WalkObserver for NoObserver {
+    fn observes(&self) -> bool {
+        false
+    }
+}
 
 /// Where a step sits in a walk.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -101,6 +109,9 @@ impl<W: WalkObserver> StepObserver for Adapter<'_, W> {
     }
     fn segment(&mut self, phase: Phase, feet: [Option<f64>; 2], seg: &Segment<6>) {
         self.inner.segment(&self.ctx, phase, feet, seg);
+    }
+    fn observes(&self) -> bool {
+        self.inner.observes()
     }
 }
 
