@@ -9,17 +9,17 @@ use crate::fixed_point_cmd::NewtonArgs;
 use crate::output::{check_output_path, print_stdout, write_atomically, write_batch_parquet};
 use crate::plot::register_font;
 use anyhow::anyhow;
-use arrow_array::{ArrayRef, BooleanArray, Float64Array, Int64Array, RecordBatch, StringArray};
-use arrow_schema::{DataType, Field, Schema};
+use arrow_array::RecordBatch;
 use clap::Args;
 use fmch_model::SectionState;
 use fmch_poincare::continuation::{Parameter, continue_along};
 use fmch_poincare::{Continuation, ContinuationOptions, ContinuationPoint};
+use fmch_sweep::row_struct;
+use fmch_sweep::rows::Row as _;
 use parquet::file::metadata::KeyValue;
 use plotters::prelude::*;
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
-use std::sync::Arc;
 
 /// Arguments of `fmch continue`.
 #[derive(Debug, Clone, Args)]
@@ -255,54 +255,153 @@ fn summary(c: &Continuation, parameter: Parameter, params: &fmch_model::Params, 
     s
 }
 
+row_struct! {
+    /// One row of the `fmch continue` table: a point of the branch (columns
+    /// documented in the README; units in the docs, not in the file).
+    #[derive(Debug, Clone, PartialEq)]
+    pub struct ContinueRow {
+        /// The continuation parameter: `speed` or a model parameter's name.
+        pub parameter: &'static str,
+        /// The parameter's value (its unit; equal to `speed` for `speed`).
+        pub value: f64,
+        /// Section speed x' at mid-stance, m/s (prescribed).
+        pub speed: f64,
+        /// Fixed point: hip height y_h, m.
+        pub y_h: f64,
+        /// Fixed point: CoM horizontal velocity x', m/s.
+        pub vx: f64,
+        /// Fixed point: CoM vertical velocity y', m/s.
+        pub vy: f64,
+        /// Fixed point: trunk angle phi, rad.
+        pub phi: f64,
+        /// Fixed point: trunk angular velocity phi', rad/s.
+        pub dphi: f64,
+        /// max |P(z*) - z*| over the five components (units of z).
+        pub residual: f64,
+        /// Arclength along the branch.
+        pub arclength: f64,
+        /// Speed component of the unit tangent (0 for a model parameter).
+        pub tangent_speed: f64,
+        /// The parameter's component of the unit tangent.
+        pub tangent_value: f64,
+        /// Multiplier 1 (by decreasing modulus), real part.
+        pub mult1_re: f64,
+        /// Multiplier 1, imaginary part.
+        pub mult1_im: f64,
+        /// Multiplier 1, modulus.
+        pub mult1_abs: f64,
+        /// Multiplier 2, real part.
+        pub mult2_re: f64,
+        /// Multiplier 2, imaginary part.
+        pub mult2_im: f64,
+        /// Multiplier 2, modulus.
+        pub mult2_abs: f64,
+        /// Multiplier 3, real part.
+        pub mult3_re: f64,
+        /// Multiplier 3, imaginary part.
+        pub mult3_im: f64,
+        /// Multiplier 3, modulus.
+        pub mult3_abs: f64,
+        /// Multiplier 4, real part.
+        pub mult4_re: f64,
+        /// Multiplier 4, imaginary part.
+        pub mult4_im: f64,
+        /// Multiplier 4, modulus.
+        pub mult4_abs: f64,
+        /// Multiplier 5, real part.
+        pub mult5_re: f64,
+        /// Multiplier 5, imaginary part.
+        pub mult5_im: f64,
+        /// Multiplier 5, modulus.
+        pub mult5_abs: f64,
+        /// The multiplier along the family, real part (0 when none).
+        pub trivial_re: f64,
+        /// The multiplier along the family, imaginary part.
+        pub trivial_im: f64,
+        /// Largest modulus of the other multipliers.
+        pub max_nontrivial: f64,
+        /// Foot-to-foot distance, m (0 without metrics).
+        pub step_length: f64,
+        /// Mid-stance to mid-stance time, s.
+        pub step_time: f64,
+        /// Double-support share of the step time.
+        pub ds_fraction: f64,
+        /// CoM displacement over the step time, m/s.
+        pub mean_speed: f64,
+        /// Positive work of both hips over a step, J.
+        pub hip_work_positive: f64,
+        /// Peak |total hip torque| on the trunk, N m.
+        pub peak_torque_total: f64,
+        /// The gait is stable.
+        pub stable: bool,
+        /// Newton status of the point's solve.
+        pub status: &'static str,
+        /// Branch: 0, then +1 at each fold.
+        pub branch: usize,
+        /// Newton iterations.
+        pub iterations: usize,
+        /// Step-map evaluations of the point's solve.
+        pub map_evaluations: usize,
+    }
+}
+
+impl ContinueRow {
+    /// The row of a point of a continuation in `parameter`.
+    pub fn new(p: &ContinuationPoint, parameter: Parameter) -> Self {
+        let fp = &p.fixed_point;
+        let [m1, m2, m3, m4, m5] = fp.multipliers;
+        let triv = fp.trivial_multiplier.unwrap_or_default();
+        let m = fp.metrics.unwrap_or_default();
+        Self {
+            parameter: parameter.name(),
+            value: p.value,
+            speed: p.speed,
+            y_h: fp.z.y_h,
+            vx: fp.z.vx,
+            vy: fp.z.vy,
+            phi: fp.z.phi,
+            dphi: fp.z.dphi,
+            residual: fp.residual,
+            arclength: p.arclength,
+            tangent_speed: if parameter == Parameter::Speed { p.tangent[1] } else { 0.0 },
+            tangent_value: p.tangent[1],
+            mult1_re: m1.re,
+            mult1_im: m1.im,
+            mult1_abs: m1.abs(),
+            mult2_re: m2.re,
+            mult2_im: m2.im,
+            mult2_abs: m2.abs(),
+            mult3_re: m3.re,
+            mult3_im: m3.im,
+            mult3_abs: m3.abs(),
+            mult4_re: m4.re,
+            mult4_im: m4.im,
+            mult4_abs: m4.abs(),
+            mult5_re: m5.re,
+            mult5_im: m5.im,
+            mult5_abs: m5.abs(),
+            trivial_re: triv.re,
+            trivial_im: triv.im,
+            max_nontrivial: fp.max_nontrivial,
+            step_length: m.step_length,
+            step_time: m.step_time,
+            ds_fraction: m.ds_fraction,
+            mean_speed: m.mean_speed,
+            hip_work_positive: m.hip_work_positive,
+            peak_torque_total: m.peak_torque_total,
+            stable: fp.stable,
+            status: fp.status.name(),
+            branch: p.branch,
+            iterations: fp.iterations,
+            map_evaluations: fp.map_evaluations,
+        }
+    }
+}
+
 /// One row per point; columns documented in the README.
 fn table(points: &[ContinuationPoint], parameter: Parameter) -> anyhow::Result<RecordBatch> {
-    let mut fields = vec![Field::new("parameter", DataType::Utf8, false)];
-    let mut cols: Vec<ArrayRef> = vec![Arc::new(StringArray::from(vec![parameter.name(); points.len()]))];
-    let mut f64col = |name: &str, v: Vec<f64>| {
-        fields.push(Field::new(name, DataType::Float64, false));
-        cols.push(Arc::new(Float64Array::from(v)));
-    };
-    let fp = |p: &ContinuationPoint| p.fixed_point;
-    f64col("value", points.iter().map(|p| p.value).collect());
-    f64col("speed", points.iter().map(|p| p.speed).collect());
-    f64col("y_h", points.iter().map(|p| fp(p).z.y_h).collect());
-    f64col("vx", points.iter().map(|p| fp(p).z.vx).collect());
-    f64col("vy", points.iter().map(|p| fp(p).z.vy).collect());
-    f64col("phi", points.iter().map(|p| fp(p).z.phi).collect());
-    f64col("dphi", points.iter().map(|p| fp(p).z.dphi).collect());
-    f64col("residual", points.iter().map(|p| fp(p).residual).collect());
-    f64col("arclength", points.iter().map(|p| p.arclength).collect());
-    let is_speed = parameter == Parameter::Speed;
-    f64col("tangent_speed", points.iter().map(|p| if is_speed { p.tangent[1] } else { 0.0 }).collect());
-    f64col("tangent_value", points.iter().map(|p| p.tangent[1]).collect());
-    for k in 0..5 {
-        f64col(&format!("mult{}_re", k + 1), points.iter().map(|p| fp(p).multipliers[k].re).collect());
-        f64col(&format!("mult{}_im", k + 1), points.iter().map(|p| fp(p).multipliers[k].im).collect());
-        f64col(&format!("mult{}_abs", k + 1), points.iter().map(|p| fp(p).multipliers[k].abs()).collect());
-    }
-    let triv = |p: &ContinuationPoint| fp(p).trivial_multiplier.unwrap_or_default();
-    f64col("trivial_re", points.iter().map(|p| triv(p).re).collect());
-    f64col("trivial_im", points.iter().map(|p| triv(p).im).collect());
-    f64col("max_nontrivial", points.iter().map(|p| fp(p).max_nontrivial).collect());
-    let m = |p: &ContinuationPoint| fp(p).metrics.unwrap_or_default();
-    f64col("step_length", points.iter().map(|p| m(p).step_length).collect());
-    f64col("step_time", points.iter().map(|p| m(p).step_time).collect());
-    f64col("ds_fraction", points.iter().map(|p| m(p).ds_fraction).collect());
-    f64col("mean_speed", points.iter().map(|p| m(p).mean_speed).collect());
-    f64col("hip_work_positive", points.iter().map(|p| m(p).hip_work_positive).collect());
-    f64col("peak_torque_total", points.iter().map(|p| m(p).peak_torque_total).collect());
-    fields.push(Field::new("stable", DataType::Boolean, false));
-    cols.push(Arc::new(BooleanArray::from(points.iter().map(|p| fp(p).stable).collect::<Vec<_>>())));
-    fields.push(Field::new("status", DataType::Utf8, false));
-    cols.push(Arc::new(StringArray::from(points.iter().map(|p| fp(p).status.name()).collect::<Vec<_>>())));
-    fields.push(Field::new("branch", DataType::Int64, false));
-    cols.push(Arc::new(Int64Array::from(points.iter().map(|p| p.branch as i64).collect::<Vec<_>>())));
-    fields.push(Field::new("iterations", DataType::Int64, false));
-    cols.push(Arc::new(Int64Array::from(points.iter().map(|p| fp(p).iterations as i64).collect::<Vec<_>>())));
-    fields.push(Field::new("map_evaluations", DataType::Int64, false));
-    cols.push(Arc::new(Int64Array::from(points.iter().map(|p| fp(p).map_evaluations as i64).collect::<Vec<_>>())));
-    Ok(RecordBatch::try_new(Arc::new(Schema::new(fields)), cols)?)
+    let rows: Vec<ContinueRow> = points.iter().map(|p| ContinueRow::new(p, parameter)).collect();
+    Ok(ContinueRow::to_record_batch(&rows)?)
 }
 
 fn draw(

@@ -4,13 +4,13 @@
 use crate::error::user;
 use crate::simulate::{RunSetup, phase_name};
 use anyhow::Context;
-use arrow_array::{ArrayRef, BooleanArray, Float64Array, Int64Array, RecordBatch, StringArray};
-use arrow_schema::{DataType, Field, Schema};
-use fmch_model::{TrajectoryPoint, Walk, idx};
+use arrow_array::RecordBatch;
+use fmch_model::{LegSample, TrajectoryPoint, Walk, idx};
+use fmch_sweep::row_struct;
+use fmch_sweep::rows::RowBuilder;
 use parquet::file::metadata::KeyValue;
 use std::io::Write;
 use std::path::{Path, PathBuf};
-use std::sync::Arc;
 
 /// A JSON number, or null when not finite (JSON has no NaN).
 pub fn json_num(x: f64) -> serde_json::Value {
@@ -99,58 +99,121 @@ pub fn write_atomically(path: &Path, write: impl FnOnce(&Path) -> anyhow::Result
     fmch_sweep::output::write_file_atomic(path, &temp_path(path), write, io)
 }
 
-/// A column under construction.
-struct Columns {
-    fields: Vec<Field>,
-    arrays: Vec<ArrayRef>,
+row_struct! {
+    /// One sample of the `fmch simulate --out` trajectory table (columns
+    /// documented in the README; units in the docs, not in the file).
+    #[derive(Debug, Clone, PartialEq)]
+    pub struct TrajectoryRow {
+        /// Time since the initial mid-stance, s.
+        pub t: f64,
+        /// Step number, from 0.
+        pub step: usize,
+        /// Phase: single_support_a, double_support or single_support_b.
+        pub phase: &'static str,
+        /// CoM horizontal position, m.
+        pub x: f64,
+        /// CoM height, m.
+        pub y: f64,
+        /// Trunk angle from the horizontal, rad.
+        pub phi: f64,
+        /// CoM horizontal velocity, m/s.
+        pub vx: f64,
+        /// CoM vertical velocity, m/s.
+        pub vy: f64,
+        /// Trunk angular velocity, rad/s.
+        pub dphi: f64,
+        /// Hip horizontal position, m.
+        pub x_h: f64,
+        /// Hip height, m.
+        pub y_h: f64,
+        /// Leg 1 (the stance leg at the initial mid-stance) is on the ground.
+        pub leg1_contact: bool,
+        /// Leg 1: foot position, m; null in the air.
+        pub leg1_foot_x: Option<f64>,
+        /// Leg 1: length, foot to hip, m; null in the air.
+        pub leg1_length: Option<f64>,
+        /// Leg 1: spring force, N, compression positive; 0 in the air.
+        pub leg1_force: f64,
+        /// Leg 1: hip angle theta - phi, rad; null in the air.
+        pub leg1_psi: Option<f64>,
+        /// Leg 1: hip torque on the trunk, N m; 0 in the air.
+        pub leg1_torque: f64,
+        /// Leg 1: horizontal ground reaction force, N; 0 in the air.
+        pub leg1_grf_x: f64,
+        /// Leg 1: vertical ground reaction force, N; 0 in the air.
+        pub leg1_grf_y: f64,
+        /// Leg 1: power of the hip actuator, W; 0 in the air.
+        pub leg1_hip_power: f64,
+        /// Leg 2 (the other leg) is on the ground.
+        pub leg2_contact: bool,
+        /// Leg 2: foot position, m; null in the air.
+        pub leg2_foot_x: Option<f64>,
+        /// Leg 2: length, foot to hip, m; null in the air.
+        pub leg2_length: Option<f64>,
+        /// Leg 2: spring force, N, compression positive; 0 in the air.
+        pub leg2_force: f64,
+        /// Leg 2: hip angle theta - phi, rad; null in the air.
+        pub leg2_psi: Option<f64>,
+        /// Leg 2: hip torque on the trunk, N m; 0 in the air.
+        pub leg2_torque: f64,
+        /// Leg 2: horizontal ground reaction force, N; 0 in the air.
+        pub leg2_grf_x: f64,
+        /// Leg 2: vertical ground reaction force, N; 0 in the air.
+        pub leg2_grf_y: f64,
+        /// Leg 2: power of the hip actuator, W; 0 in the air.
+        pub leg2_hip_power: f64,
+        /// leg1_torque + leg2_torque, N m.
+        pub torque_total: f64,
+    }
 }
 
-impl Columns {
-    fn f64(&mut self, name: &str, values: impl Iterator<Item = f64>) {
-        self.fields.push(Field::new(name, DataType::Float64, false));
-        self.arrays.push(Arc::new(Float64Array::from_iter_values(values)));
-    }
-    fn f64_opt(&mut self, name: &str, values: impl Iterator<Item = Option<f64>>) {
-        self.fields.push(Field::new(name, DataType::Float64, true));
-        self.arrays.push(Arc::new(values.collect::<Float64Array>()));
+impl TrajectoryRow {
+    /// The row of a sample (the geometric leg columns are null in the air).
+    pub fn new(p: &TrajectoryPoint) -> Self {
+        let [l1, l2] = &p.legs;
+        let geometric = |l: &LegSample, v: f64| l.contact.then_some(v);
+        Self {
+            t: p.t,
+            step: p.step,
+            phase: phase_name(p.phase),
+            x: p.q[idx::X],
+            y: p.q[idx::Y],
+            phi: p.q[idx::PHI],
+            vx: p.q[idx::VX],
+            vy: p.q[idx::VY],
+            dphi: p.q[idx::DPHI],
+            x_h: p.hip.0,
+            y_h: p.hip.1,
+            leg1_contact: l1.contact,
+            leg1_foot_x: geometric(l1, l1.foot_x),
+            leg1_length: geometric(l1, l1.length),
+            leg1_force: l1.force,
+            leg1_psi: geometric(l1, l1.psi),
+            leg1_torque: l1.torque,
+            leg1_grf_x: l1.grf_x,
+            leg1_grf_y: l1.grf_y,
+            leg1_hip_power: l1.hip_power,
+            leg2_contact: l2.contact,
+            leg2_foot_x: geometric(l2, l2.foot_x),
+            leg2_length: geometric(l2, l2.length),
+            leg2_force: l2.force,
+            leg2_psi: geometric(l2, l2.psi),
+            leg2_torque: l2.torque,
+            leg2_grf_x: l2.grf_x,
+            leg2_grf_y: l2.grf_y,
+            leg2_hip_power: l2.hip_power,
+            torque_total: l1.torque + l2.torque,
+        }
     }
 }
 
-/// The trajectory as an Arrow record batch (columns documented in
-/// the README).
+/// The trajectory as an Arrow record batch of [`TrajectoryRow`]s.
 pub fn trajectory_batch(points: &[TrajectoryPoint]) -> anyhow::Result<RecordBatch> {
-    let mut c = Columns { fields: Vec::new(), arrays: Vec::new() };
-    c.f64("t", points.iter().map(|p| p.t));
-    c.fields.push(Field::new("step", DataType::Int64, false));
-    c.arrays
-        .push(Arc::new(Int64Array::from_iter_values(points.iter().map(|p| i64::try_from(p.step).unwrap_or(i64::MAX)))));
-    c.fields.push(Field::new("phase", DataType::Utf8, false));
-    c.arrays.push(Arc::new(StringArray::from_iter_values(points.iter().map(|p| phase_name(p.phase)))));
-    for (name, k) in
-        [("x", idx::X), ("y", idx::Y), ("phi", idx::PHI), ("vx", idx::VX), ("vy", idx::VY), ("dphi", idx::DPHI)]
-    {
-        c.f64(name, points.iter().map(|p| p.q[k]));
+    let mut b = RowBuilder::<TrajectoryRow>::with_capacity(points.len());
+    for p in points {
+        b.push(&TrajectoryRow::new(p));
     }
-    c.f64("x_h", points.iter().map(|p| p.hip.0));
-    c.f64("y_h", points.iter().map(|p| p.hip.1));
-    for leg in 0..2 {
-        let pre = format!("leg{}_", leg + 1);
-        let legs = || points.iter().map(move |p| &p.legs[leg]);
-        c.fields.push(Field::new(format!("{pre}contact"), DataType::Boolean, false));
-        c.arrays.push(Arc::new(legs().map(|l| Some(l.contact)).collect::<BooleanArray>()));
-        let geometric = |v: f64, contact: bool| if contact { Some(v) } else { None };
-        c.f64_opt(&format!("{pre}foot_x"), legs().map(|l| geometric(l.foot_x, l.contact)));
-        c.f64_opt(&format!("{pre}length"), legs().map(|l| geometric(l.length, l.contact)));
-        c.f64(&format!("{pre}force"), legs().map(|l| l.force));
-        c.f64_opt(&format!("{pre}psi"), legs().map(|l| geometric(l.psi, l.contact)));
-        c.f64(&format!("{pre}torque"), legs().map(|l| l.torque));
-        c.f64(&format!("{pre}grf_x"), legs().map(|l| l.grf_x));
-        c.f64(&format!("{pre}grf_y"), legs().map(|l| l.grf_y));
-        c.f64(&format!("{pre}hip_power"), legs().map(|l| l.hip_power));
-    }
-    c.f64("torque_total", points.iter().map(|p| p.legs[0].torque + p.legs[1].torque));
-    let schema = Arc::new(Schema::new(c.fields));
-    RecordBatch::try_new(schema, c.arrays).context("building the trajectory table")
+    b.finish().context("building the trajectory table")
 }
 
 /// The Parquet key-value metadata of a simulate run.
@@ -171,11 +234,6 @@ pub fn run_metadata(setup: &RunSetup, w: &Walk) -> anyhow::Result<Vec<KeyValue>>
         kv("failure", serde_json::to_string(&failure)?),
         kv("stats", serde_json::to_string(&w.stats)?),
     ])
-}
-
-/// The schema of the trajectory table (that of [`trajectory_batch`]).
-pub fn trajectory_schema() -> arrow_schema::SchemaRef {
-    trajectory_batch(&[]).map(|b| b.schema()).unwrap_or_else(|_| Arc::new(arrow_schema::Schema::empty()))
 }
 
 /// Writes one record batch to a Parquet file with the tool's one Parquet

@@ -13,6 +13,7 @@ use fmch_model::{
     TrajectoryRecorder, Walk, WalkObserver, walk,
 };
 use fmch_sweep::output::ParquetStream;
+use fmch_sweep::rows::Row as _;
 use std::f64::consts::FRAC_PI_2;
 use std::fmt::Write as _;
 use std::path::PathBuf;
@@ -89,7 +90,7 @@ pub fn run(args: SimulateArgs) -> anyhow::Result<()> {
             let mut result = None;
             output::write_atomically(path, |tmp| {
                 let mut stream =
-                    ParquetStream::create(tmp, output::trajectory_schema(), vec![]).map_err(anyhow::Error::new)?;
+                    ParquetStream::create(tmp, output::TrajectoryRow::schema(), vec![]).map_err(anyhow::Error::new)?;
                 let mut sink = TrajectorySink::new(Model::new(&params), &setup, plot, Some(&mut stream));
                 let w = walk(&params, &opts, &z0, steps, &mut sink).map_err(invalid)?;
                 sink.drain(true);

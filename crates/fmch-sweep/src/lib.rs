@@ -47,6 +47,8 @@
 //!   the fastest axis) and parts (one Parquet file each).
 //! * [`analysis`]: the `fixed-points` and `survival` analyses and their rows.
 //! * [`table`]: the output schemas, every column with its unit.
+//! * [`rows`]: typed rows ([`row_struct!`]): a table declared once as a
+//!   struct, its Arrow schema and column builders generated from it.
 //! * [`basin`]: basins of attraction (`analysis = "basin"`): maps of initial
 //!   states around a gait, refinement, fractions with standard errors,
 //!   basin entropy, `_basins.parquet`; critical perturbations
@@ -87,6 +89,7 @@ pub mod heatmap;
 pub mod output;
 pub mod plan;
 pub mod points;
+pub mod rows;
 pub mod run;
 pub mod sample;
 pub mod spec;

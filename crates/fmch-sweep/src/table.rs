@@ -26,7 +26,7 @@ pub enum Kind {
 }
 
 impl Kind {
-    fn data_type(self) -> DataType {
+    pub(crate) fn data_type(self) -> DataType {
         match self {
             Kind::F64 => DataType::Float64,
             Kind::I64 => DataType::Int64,

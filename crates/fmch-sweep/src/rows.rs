@@ -1,0 +1,497 @@
+//! Typed rows: a table declared once as a struct, with [`row_struct!`]
+//! generating its Arrow schema and the column builders from the same field
+//! list.
+//!
+//! ```
+//! use fmch_sweep::row_struct;
+//! use fmch_sweep::rows::{Row, RowBuilder};
+//!
+//! row_struct! {
+//!     /// One sample.
+//!     #[derive(Debug, Clone, PartialEq)]
+//!     pub struct Sample {
+//!         /// Time since the start.
+//!         pub t: f64 [unit "s"],
+//!         /// Step number, from 0 (stored as i64).
+//!         pub step: u64,
+//!         /// Failure reason, null when none.
+//!         pub failure: Option<String>,
+//!     }
+//! }
+//!
+//! let mut b = RowBuilder::<Sample>::with_capacity(2);
+//! b.push(&Sample { t: 0.5, step: 0, failure: None });
+//! b.push(&Sample { t: 1.0, step: 1, failure: Some("fell".into()) });
+//! let batch = b.finish()?;
+//! assert_eq!(batch.schema(), Sample::schema());
+//! assert_eq!(batch.schema().field(0).metadata()["unit"], "s");
+//! assert_eq!(batch.column(2).null_count(), 1);
+//! # Ok::<(), arrow_schema::ArrowError>(())
+//! ```
+//!
+//! Every column comes from a field and every field is appended to its own
+//! column, in declaration order: a column cannot be skipped, swapped or
+//! given a value of another type without the compiler seeing it. Field
+//! types map to Arrow as [`Cell`] says (unsigned integers are stored as
+//! `Int64`, saturating; `Option<T>` is a nullable column of `T`).
+//!
+//! A field's doc comment is the column's meaning ([`Row::columns`], the
+//! form of the README tables and `_schema.json`); `[unit "..."]` after its
+//! type is its unit, written to the Arrow field metadata `unit` as in the
+//! sweep tables. Fields without a unit get no field metadata (and `-` in
+//! [`Row::columns`]).
+//!
+//! Rows go to Arrow through a [`RowBuilder`] (values as they are, NaN
+//! included), or cell by cell into a [`TableBuilder`] after columns the
+//! struct does not hold ([`Row::put`]; non-finite floats become null there,
+//! as in every sweep table, so a float that may not be finite must be an
+//! `Option<f64>` field).
+
+use crate::table::{Column, Kind, TableBuilder};
+use arrow_array::builder::{ArrayBuilder, BooleanBuilder, Float64Builder, Int64Builder, StringBuilder};
+use arrow_array::RecordBatch;
+#[doc(no_inline)]
+pub use arrow_array::ArrayRef;
+use arrow_schema::{ArrowError, Field, Schema, SchemaRef};
+use std::collections::HashMap;
+use std::sync::Arc;
+
+/// One column of a row struct, as [`row_struct!`] declares it.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct RowField {
+    /// Column name: the field's name.
+    pub name: &'static str,
+    /// Value type.
+    pub kind: Kind,
+    /// Whether it may be null (an `Option` field).
+    pub nullable: bool,
+    /// Unit, when declared.
+    pub unit: Option<&'static str>,
+    /// Meaning: the field's doc comment.
+    pub doc: &'static str,
+}
+
+/// A table row declared with [`row_struct!`] (implement it with the macro,
+/// not by hand).
+pub trait Row: Sized {
+    /// The column builders, one per field in order (a tuple).
+    type Builders;
+    /// The columns, in order.
+    const FIELDS: &'static [RowField];
+
+    /// Empty column builders with room for `rows` rows.
+    fn builders(rows: usize) -> Self::Builders;
+    /// Appends every field of the row to its column.
+    fn append(&self, builders: &mut Self::Builders);
+    /// The columns built so far, in order; the builders are left empty.
+    fn finish(builders: &mut Self::Builders) -> Vec<ArrayRef>;
+    /// Writes every field, in order, as the next cells of `t` (whose
+    /// columns must continue with [`Row::columns`]).
+    fn put(&self, t: &mut TableBuilder);
+
+    /// The columns with unit (`-` when none is declared) and meaning, for
+    /// the README tables and `_schema.json`.
+    fn columns() -> Vec<Column> {
+        Self::FIELDS
+            .iter()
+            .map(|f| Column {
+                name: f.name.to_string(),
+                kind: f.kind,
+                nullable: f.nullable,
+                unit: f.unit.unwrap_or("-"),
+                doc: f.doc.trim(),
+            })
+            .collect()
+    }
+
+    /// The Arrow schema: per field its name, type and nullability, and the
+    /// metadata `unit` when a unit is declared.
+    fn schema() -> SchemaRef {
+        let fields: Vec<Field> = Self::FIELDS
+            .iter()
+            .map(|f| {
+                let field = Field::new(f.name, f.kind.data_type(), f.nullable);
+                match f.unit {
+                    Some(u) => field.with_metadata(HashMap::from([("unit".to_string(), u.to_string())])),
+                    None => field,
+                }
+            })
+            .collect();
+        Arc::new(Schema::new(fields))
+    }
+
+    /// The rows as one record batch.
+    fn to_record_batch(rows: &[Self]) -> Result<RecordBatch, ArrowError> {
+        let mut b = RowBuilder::<Self>::with_capacity(rows.len());
+        for r in rows {
+            b.push(r);
+        }
+        b.finish()
+    }
+}
+
+/// Builds record batches of a [`Row`] type row by row.
+pub struct RowBuilder<R: Row> {
+    builders: R::Builders,
+    schema: SchemaRef,
+    rows: usize,
+}
+
+impl<R: Row> RowBuilder<R> {
+    /// An empty batch with room for `rows` rows.
+    pub fn with_capacity(rows: usize) -> Self {
+        Self { builders: R::builders(rows), schema: R::schema(), rows: 0 }
+    }
+    /// Appends a row.
+    pub fn push(&mut self, row: &R) {
+        row.append(&mut self.builders);
+        self.rows += 1;
+    }
+    /// Rows since the last [`RowBuilder::finish`].
+    pub fn len(&self) -> usize {
+        self.rows
+    }
+    /// No rows since the last [`RowBuilder::finish`].
+    pub fn is_empty(&self) -> bool {
+        self.rows == 0
+    }
+    /// The rows so far as a record batch with [`Row::schema`]; the builder
+    /// starts again empty.
+    pub fn finish(&mut self) -> Result<RecordBatch, ArrowError> {
+        self.rows = 0;
+        RecordBatch::try_new(self.schema.clone(), R::finish(&mut self.builders))
+    }
+}
+
+/// The column builder of a [`Cell`] type.
+pub trait CellBuilder {
+    /// An empty builder with room for `rows` values.
+    fn with_capacity(rows: usize) -> Self;
+    /// The values so far as an array; the builder is left empty.
+    fn finish_array(&mut self) -> ArrayRef;
+}
+
+macro_rules! cell_builder {
+    ($($b:ty => $new:expr),* $(,)?) => {$(
+        impl CellBuilder for $b {
+            fn with_capacity(rows: usize) -> Self {
+                ($new)(rows)
+            }
+            fn finish_array(&mut self) -> ArrayRef {
+                ArrayBuilder::finish(self)
+            }
+        }
+    )*};
+}
+
+cell_builder! {
+    Float64Builder => Float64Builder::with_capacity,
+    Int64Builder => Int64Builder::with_capacity,
+    BooleanBuilder => BooleanBuilder::with_capacity,
+    StringBuilder => |rows: usize| StringBuilder::with_capacity(rows, 16 * rows),
+}
+
+/// A field type of a row struct: its column type and how a value is
+/// appended.
+pub trait Cell {
+    /// Column type.
+    const KIND: Kind;
+    /// Whether the column is nullable (`Option<T>`).
+    const NULLABLE: bool;
+    /// The Arrow builder of the column.
+    type Builder: CellBuilder;
+    /// Appends the value to its column.
+    fn append(&self, b: &mut Self::Builder);
+    /// Writes the value as cell `name` of `t`.
+    fn put(&self, t: &mut TableBuilder, name: &str);
+}
+
+fn saturating_i64(x: u64) -> i64 {
+    i64::try_from(x).unwrap_or(i64::MAX)
+}
+
+/// `Cell` for a type and its `Option`: kind, builder, the stored value of
+/// `&Self` and of `&Option<Self>`, and the [`TableBuilder`] method.
+macro_rules! cell {
+    ($t:ty, $kind:ident, $builder:ty, |$v:ident| $value:expr, |$o:ident| $opt:expr, |$tb:ident, $n:ident, $x:ident| $put:expr, |$ot:ident, $on:ident, $ox:ident| $oput:expr) => {
+        impl Cell for $t {
+            const KIND: Kind = Kind::$kind;
+            const NULLABLE: bool = false;
+            type Builder = $builder;
+            fn append(&self, b: &mut $builder) {
+                let $v = self;
+                b.append_value($value);
+            }
+            fn put(&self, $tb: &mut TableBuilder, $n: &str) {
+                let $x = self;
+                $put
+            }
+        }
+        impl Cell for Option<$t> {
+            const KIND: Kind = Kind::$kind;
+            const NULLABLE: bool = true;
+            type Builder = $builder;
+            fn append(&self, b: &mut $builder) {
+                let $o = self;
+                b.append_option($opt);
+            }
+            fn put(&self, $ot: &mut TableBuilder, $on: &str) {
+                let $ox = self;
+                $oput
+            }
+        }
+    };
+}
+
+cell!(f64, F64, Float64Builder, |v| *v, |o| *o, |t, n, x| t.f64(n, *x), |t, n, x| t.f64(n, *x));
+cell!(i64, I64, Int64Builder, |v| *v, |o| *o, |t, n, x| t.i64(n, *x), |t, n, x| t.i64(n, *x));
+cell!(
+    u64,
+    I64,
+    Int64Builder,
+    |v| saturating_i64(*v),
+    |o| o.map(saturating_i64),
+    |t, n, x| t.count(n, Some(*x)),
+    |t, n, x| t.count(n, *x)
+);
+cell!(
+    usize,
+    I64,
+    Int64Builder,
+    |v| saturating_i64(*v as u64),
+    |o| o.map(|v| saturating_i64(v as u64)),
+    |t, n, x| t.count(n, Some(*x as u64)),
+    |t, n, x| t.count(n, x.map(|v| v as u64))
+);
+cell!(
+    u32,
+    I64,
+    Int64Builder,
+    |v| i64::from(*v),
+    |o| o.map(i64::from),
+    |t, n, x| t.i64(n, i64::from(*x)),
+    |t, n, x| t.i64(n, x.map(i64::from))
+);
+cell!(bool, Bool, BooleanBuilder, |v| *v, |o| *o, |t, n, x| t.bool(n, *x), |t, n, x| t.bool(n, *x));
+cell!(
+    String,
+    Str,
+    StringBuilder,
+    |v| v,
+    |o| o.as_deref(),
+    |t, n, x| t.str(n, Some(x)),
+    |t, n, x| t.str(n, x.as_deref())
+);
+cell!(
+    &'static str,
+    Str,
+    StringBuilder,
+    |v| v,
+    |o| *o,
+    |t, n, x| t.str(n, Some(*x)),
+    |t, n, x| t.str(n, *x)
+);
+
+/// Declares a table row: a struct whose fields are the table's columns, in
+/// order, and its [`Row`] implementation (Arrow schema, column builders,
+/// [`TableBuilder`] cells). See the [module docs](crate::rows).
+///
+/// Field syntax: `/// meaning` doc comments, then `[pub] name: Type`,
+/// optionally followed by `[unit "m/s"]`. Types: those implementing
+/// [`Cell`] (`f64`, `i64`, `u64`, `usize`, `u32`, `bool`, `String`,
+/// `&'static str` and their `Option`s).
+#[macro_export]
+macro_rules! row_struct {
+    (
+        $(#[$meta:meta])*
+        $vis:vis struct $name:ident {
+            $(
+                $(#[doc = $doc:literal])*
+                $fvis:vis $field:ident : $ty:ty $([unit $unit:literal])?
+            ),+ $(,)?
+        }
+    ) => {
+        $(#[$meta])*
+        $vis struct $name {
+            $(
+                $(#[doc = $doc])*
+                $fvis $field: $ty,
+            )+
+        }
+
+        impl $crate::rows::Row for $name {
+            type Builders = ($(<$ty as $crate::rows::Cell>::Builder,)+);
+            const FIELDS: &'static [$crate::rows::RowField] = &[$(
+                $crate::rows::RowField {
+                    name: ::core::stringify!($field),
+                    kind: <$ty as $crate::rows::Cell>::KIND,
+                    nullable: <$ty as $crate::rows::Cell>::NULLABLE,
+                    unit: $crate::__row_unit!($($unit)?),
+                    doc: ::core::concat!($($doc),*),
+                },
+            )+];
+
+            fn builders(rows: usize) -> Self::Builders {
+                ($(<<$ty as $crate::rows::Cell>::Builder as $crate::rows::CellBuilder>::with_capacity(rows),)+)
+            }
+            fn append(&self, builders: &mut Self::Builders) {
+                let ($($field,)+) = builders;
+                $($crate::rows::Cell::append(&self.$field, $field);)+
+            }
+            fn finish(builders: &mut Self::Builders) -> ::std::vec::Vec<$crate::rows::ArrayRef> {
+                let ($($field,)+) = builders;
+                ::std::vec![$($crate::rows::CellBuilder::finish_array($field),)+]
+            }
+            fn put(&self, table: &mut $crate::table::TableBuilder) {
+                $($crate::rows::Cell::put(&self.$field, table, ::core::stringify!($field));)+
+            }
+        }
+    };
+}
+
+/// `Some(unit)` or `None` (used by [`row_struct!`]).
+#[doc(hidden)]
+#[macro_export]
+macro_rules! __row_unit {
+    () => {
+        ::core::option::Option::None
+    };
+    ($unit:literal) => {
+        ::core::option::Option::Some($unit)
+    };
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use arrow_array::{Array, BooleanArray, Float64Array, Int64Array, StringArray};
+    use arrow_schema::DataType;
+
+    crate::row_struct! {
+        /// Every supported type.
+        #[derive(Debug, Clone, PartialEq)]
+        struct All {
+            /// A float
+            /// over two lines.
+            a: f64 [unit "m/s"],
+            b: Option<f64> [unit "rad"],
+            c: i64,
+            d: Option<i64>,
+            e: u64,
+            f: Option<u64>,
+            g: usize,
+            h: Option<usize>,
+            i: u32,
+            j: Option<u32>,
+            k: bool,
+            l: Option<bool>,
+            /// A name.
+            m: String,
+            n: Option<String>,
+            o: &'static str,
+            p: Option<&'static str>,
+        }
+    }
+
+    fn row(x: f64) -> All {
+        All {
+            a: x,
+            b: None,
+            c: -3,
+            d: Some(4),
+            e: u64::MAX,
+            f: None,
+            g: 7,
+            h: Some(8),
+            i: 9,
+            j: None,
+            k: true,
+            l: Some(false),
+            m: "em".into(),
+            n: None,
+            o: "oh",
+            p: Some("pe"),
+        }
+    }
+
+    #[test]
+    fn fields_are_declared_in_order_with_types_units_and_docs() {
+        let names: Vec<&str> = All::FIELDS.iter().map(|f| f.name).collect();
+        assert_eq!(names, ["a", "b", "c", "d", "e", "f", "g", "h", "i", "j", "k", "l", "m", "n", "o", "p"]);
+        let s = All::schema();
+        let types: Vec<(DataType, bool)> =
+            s.fields().iter().map(|f| (f.data_type().clone(), f.is_nullable())).collect();
+        use DataType::*;
+        let want = [Float64, Int64, Int64, Int64, Int64, Boolean, Utf8, Utf8];
+        for (k, (t, nullable)) in types.iter().enumerate() {
+            assert_eq!((t, *nullable), (&want[k / 2], k % 2 == 1), "column {}", names[k]);
+        }
+        assert_eq!(s.field(0).metadata()["unit"], "m/s");
+        assert_eq!(s.field(1).metadata()["unit"], "rad");
+        assert!(s.field(2).metadata().is_empty());
+        let c = All::columns();
+        assert_eq!((c[0].unit, c[0].doc, c[2].unit, c[2].doc), ("m/s", "A float over two lines.", "-", ""));
+        assert_eq!(c[12].doc, "A name.");
+    }
+
+    #[test]
+    fn batches_hold_every_field_in_its_column() {
+        let mut b = RowBuilder::<All>::with_capacity(1);
+        b.push(&row(f64::NAN));
+        b.push(&row(2.5));
+        assert_eq!(b.len(), 2);
+        let batch = b.finish().unwrap();
+        assert!(b.is_empty());
+        assert_eq!(batch.schema(), All::schema());
+        assert_eq!(batch.num_rows(), 2);
+        let f = |k: usize| batch.column(k).as_any().downcast_ref::<Float64Array>().unwrap().clone();
+        let i = |k: usize| batch.column(k).as_any().downcast_ref::<Int64Array>().unwrap().clone();
+        // NaN is kept (RowBuilder writes values as they are).
+        assert!(f(0).value(0).is_nan() && f(0).is_valid(0) && f(0).value(1) == 2.5);
+        assert_eq!(f(1).null_count(), 2);
+        assert_eq!((i(2).value(1), i(3).value(1), i(4).value(1)), (-3, 4, i64::MAX));
+        assert_eq!((i(5).null_count(), i(6).value(0), i(7).value(0), i(8).value(0)), (2, 7, 8, 9));
+        assert_eq!(i(9).null_count(), 2);
+        let bools = |k: usize| batch.column(k).as_any().downcast_ref::<BooleanArray>().unwrap().clone();
+        assert!(bools(10).value(0) && !bools(11).value(0));
+        let s = |k: usize| batch.column(k).as_any().downcast_ref::<StringArray>().unwrap().clone();
+        assert_eq!((s(12).value(0), s(13).null_count(), s(14).value(1), s(15).value(1)), ("em", 2, "oh", "pe"));
+        // The builder starts again after finish.
+        b.push(&row(1.0));
+        assert_eq!(b.finish().unwrap().num_rows(), 1);
+        assert_eq!(All::to_record_batch(&[row(2.5)]).unwrap(), batch.slice(1, 1));
+    }
+
+    #[test]
+    fn cells_go_to_a_table_builder_by_name() {
+        let mut cols = vec![crate::table::Column {
+            name: "before".into(),
+            kind: Kind::I64,
+            nullable: false,
+            unit: "-",
+            doc: "",
+        }];
+        cols.extend(All::columns());
+        let mut t = TableBuilder::new(cols);
+        t.i64("before", 1);
+        let r = All { b: Some(f64::INFINITY), ..row(1.5) };
+        r.put(&mut t);
+        t.end_row();
+        let batch = t.finish().unwrap();
+        assert_eq!(batch.num_columns(), 17);
+        assert_eq!(batch.column(1).as_any().downcast_ref::<Float64Array>().unwrap().value(0), 1.5);
+        // Non-finite floats are null in a TableBuilder.
+        assert_eq!(batch.column(2).null_count(), 1);
+        // ... which a non-nullable column refuses.
+        let mut t = TableBuilder::new(All::columns());
+        row(f64::NAN).put(&mut t);
+        t.end_row();
+        assert!(t.finish().is_err());
+        // A row put where the table has other columns is an error.
+        let mut t = TableBuilder::new(All::columns());
+        t.i64("before", 1);
+        row(1.0).put(&mut t);
+        t.end_row();
+        assert!(t.finish().is_err());
+    }
+}
