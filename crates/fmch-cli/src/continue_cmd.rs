@@ -504,3 +504,83 @@ fn draw(
     root.present().map_err(|x| e(&x))?;
     Ok(())
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::output::test_support::{Scratch, assert_schema, cols, numbers, read_back, strings};
+    use arrow_schema::DataType::{Boolean, Float64, Int64, Utf8};
+
+    /// The table as `fmch continue` writes it has the declared columns,
+    /// and every column holds its quantity of the points.
+    #[test]
+    fn the_continuation_file_is_the_row_struct() {
+        let params = fmch_model::Params::default();
+        let c = continue_along(&params, Parameter::Speed, 1.1, None, &[1.2], &ContinuationOptions::default()).unwrap();
+        let points = &c.points;
+        assert!(points.len() >= 3, "{}", points.len());
+        let file = Scratch::new("continue");
+        write_batch_parquet(&file.0, &table(points, Parameter::Speed).unwrap(), vec![]).unwrap();
+
+        let (schema, batches) = read_back(&file.0);
+        let mut want = cols("parameter", Utf8, false);
+        let mults: String = (1..=5).map(|k| format!("mult{k}_re mult{k}_im mult{k}_abs ")).collect();
+        want.extend(cols(
+            &format!(
+                "value speed y_h vx vy phi dphi residual arclength tangent_speed tangent_value {mults} trivial_re \
+                 trivial_im max_nontrivial step_length step_time ds_fraction mean_speed hip_work_positive \
+                 peak_torque_total"
+            ),
+            Float64,
+            false,
+        ));
+        want.extend(cols("stable", Boolean, false));
+        want.extend(cols("status", Utf8, false));
+        want.extend(cols("branch iterations map_evaluations", Int64, false));
+        assert_schema::<ContinueRow>(&schema, &want);
+
+        assert_eq!(strings(&batches, "parameter"), vec!["speed"; points.len()]);
+        let status: Vec<&str> = points.iter().map(|p| p.fixed_point.status.name()).collect();
+        assert_eq!(strings(&batches, "status"), status);
+        let check = |name: &str, f: &dyn Fn(&ContinuationPoint) -> f64| {
+            let want: Vec<Option<f64>> = points.iter().map(|p| Some(f(p))).collect();
+            assert_eq!(numbers(&batches, name), want, "column {name}");
+        };
+        let fp = |p: &ContinuationPoint| p.fixed_point;
+        let m = |p: &ContinuationPoint| fp(p).metrics.unwrap();
+        check("value", &|p| p.value);
+        check("speed", &|p| p.speed);
+        check("y_h", &|p| fp(p).z.y_h);
+        check("vx", &|p| fp(p).z.vx);
+        check("vy", &|p| fp(p).z.vy);
+        check("phi", &|p| fp(p).z.phi);
+        check("dphi", &|p| fp(p).z.dphi);
+        check("residual", &|p| fp(p).residual);
+        check("arclength", &|p| p.arclength);
+        check("tangent_speed", &|p| p.tangent[1]);
+        check("tangent_value", &|p| p.tangent[1]);
+        for k in 0..5 {
+            check(&format!("mult{}_re", k + 1), &|p| fp(p).multipliers[k].re);
+            check(&format!("mult{}_im", k + 1), &|p| fp(p).multipliers[k].im);
+            check(&format!("mult{}_abs", k + 1), &|p| fp(p).multipliers[k].abs());
+        }
+        check("trivial_re", &|p| fp(p).trivial_multiplier.unwrap().re);
+        check("trivial_im", &|p| fp(p).trivial_multiplier.unwrap().im);
+        check("max_nontrivial", &|p| fp(p).max_nontrivial);
+        check("step_length", &|p| m(p).step_length);
+        check("step_time", &|p| m(p).step_time);
+        check("ds_fraction", &|p| m(p).ds_fraction);
+        check("mean_speed", &|p| m(p).mean_speed);
+        check("hip_work_positive", &|p| m(p).hip_work_positive);
+        check("peak_torque_total", &|p| m(p).peak_torque_total);
+        check("stable", &|p| f64::from(u8::from(fp(p).stable)));
+        check("branch", &|p| p.branch as f64);
+        check("iterations", &|p| fp(p).iterations as f64);
+        check("map_evaluations", &|p| fp(p).map_evaluations as f64);
+
+        // A model parameter: its name in every row, no speed tangent.
+        let t = table(&points[..1], Parameter::parse("mu").unwrap()).unwrap();
+        assert_eq!(strings(std::slice::from_ref(&t), "parameter"), ["mu"]);
+        assert_eq!(numbers(std::slice::from_ref(&t), "tangent_speed"), [Some(0.0)]);
+    }
+}

@@ -246,3 +246,176 @@ pub fn write_batch_parquet(path: &Path, batch: &RecordBatch, metadata: Vec<KeyVa
     })
     .with_context(|| format!("writing `{}`", path.display()))
 }
+
+/// Helpers for the typed-row tests: a scratch file and reading a Parquet
+/// file back with parquet's Arrow reader.
+#[cfg(test)]
+pub(crate) mod test_support {
+    use arrow_array::{Array, BooleanArray, Float64Array, Int64Array, RecordBatch, StringArray};
+    use arrow_schema::{DataType, SchemaRef};
+    use fmch_sweep::rows::Row;
+    use parquet::arrow::arrow_reader::ParquetRecordBatchReaderBuilder;
+    use std::path::{Path, PathBuf};
+
+    /// A file name in the system's temporary folder, removed on drop.
+    pub struct Scratch(pub PathBuf);
+
+    impl Scratch {
+        pub fn new(name: &str) -> Self {
+            Self(std::env::temp_dir().join(format!("fmch-typed-rows-{}-{name}.parquet", std::process::id())))
+        }
+    }
+
+    impl Drop for Scratch {
+        fn drop(&mut self) {
+            let _ = std::fs::remove_file(&self.0);
+        }
+    }
+
+    /// The Arrow schema the file holds and its rows.
+    pub fn read_back(path: &Path) -> (SchemaRef, Vec<RecordBatch>) {
+        let b = ParquetRecordBatchReaderBuilder::try_new(std::fs::File::open(path).unwrap()).unwrap();
+        let schema = b.schema().clone();
+        (schema, b.build().unwrap().collect::<Result<_, _>>().unwrap())
+    }
+
+    /// Checks that the file's columns are `R`'s declared schema (names,
+    /// types, nullability, field metadata) and the list `want` (name,
+    /// type, nullable), which spells the file format out independently of
+    /// the struct.
+    pub fn assert_schema<R: Row>(file: &SchemaRef, want: &[(String, DataType, bool)]) {
+        assert_eq!(file.fields(), R::schema().fields(), "the file's columns are not the row struct's");
+        let got: Vec<(String, DataType, bool)> =
+            file.fields().iter().map(|f| (f.name().clone(), f.data_type().clone(), f.is_nullable())).collect();
+        assert_eq!(got, want);
+    }
+
+    /// Column `name` of the batches as optional floats (booleans as 0/1,
+    /// integers converted): one comparable form for every column but
+    /// strings.
+    pub fn numbers(batches: &[RecordBatch], name: &str) -> Vec<Option<f64>> {
+        batches.iter().flat_map(|b| batch_numbers(b, name)).collect()
+    }
+
+    fn batch_numbers(b: &RecordBatch, name: &str) -> Vec<Option<f64>> {
+        let a = b.column_by_name(name).unwrap_or_else(|| panic!("column {name}"));
+        let any = a.as_any();
+        (0..a.len())
+            .map(|i| {
+                a.is_valid(i).then(|| {
+                    if let Some(x) = any.downcast_ref::<Float64Array>() {
+                        x.value(i)
+                    } else if let Some(x) = any.downcast_ref::<Int64Array>() {
+                        x.value(i) as f64
+                    } else if let Some(x) = any.downcast_ref::<BooleanArray>() {
+                        f64::from(u8::from(x.value(i)))
+                    } else {
+                        panic!("column {name} is not numeric")
+                    }
+                })
+            })
+            .collect()
+    }
+
+    /// Column `name` of the batches as strings.
+    pub fn strings(batches: &[RecordBatch], name: &str) -> Vec<String> {
+        let col =
+            |b: &RecordBatch| b.column_by_name(name).unwrap().as_any().downcast_ref::<StringArray>().unwrap().clone();
+        batches
+            .iter()
+            .flat_map(|b| {
+                let a = col(b);
+                (0..a.len()).map(move |i| a.value(i).to_string())
+            })
+            .collect()
+    }
+
+    /// `(name, type, nullable)` for each of the space-separated `names`.
+    pub fn cols(names: &str, t: DataType, nullable: bool) -> Vec<(String, DataType, bool)> {
+        names.split_whitespace().map(|n| (n.to_string(), t.clone(), nullable)).collect()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::test_support::{Scratch, assert_schema, cols, numbers, read_back, strings};
+    use super::*;
+    use arrow_schema::DataType::{Boolean, Float64, Int64, Utf8};
+    use fmch_model::{Model, Params, SectionState, SimOptions, TrajectoryRecorder, walk};
+    use fmch_sweep::output::ParquetStream;
+    use fmch_sweep::rows::Row as _;
+
+    /// The trajectory file, written as `simulate --out` writes it (the
+    /// stream, in two batches), has the declared columns, and every column
+    /// holds its quantity of the samples.
+    #[test]
+    fn the_trajectory_file_is_the_row_struct() {
+        let p = Params::default();
+        let mut rec = TrajectoryRecorder::new(Model::new(&p), 0.01);
+        walk(&p, &SimOptions::default(), &SectionState::default(), 2, &mut rec).unwrap();
+        let points = rec.points;
+        assert!(points.iter().any(|q| !q.legs[1].contact) && points.iter().any(|q| q.legs[1].contact));
+        let file = Scratch::new("trajectory");
+        let mut stream = ParquetStream::create(&file.0, TrajectoryRow::schema(), vec![]).unwrap();
+        let half = points.len() / 2;
+        for chunk in [&points[..half], &points[half..]] {
+            stream.write(&trajectory_batch(chunk).unwrap()).unwrap();
+        }
+        stream.finish(vec![]).unwrap();
+
+        let (schema, batches) = read_back(&file.0);
+        let mut want = cols("t", Float64, false);
+        want.extend(cols("step", Int64, false));
+        want.extend(cols("phase", Utf8, false));
+        want.extend(cols("x y phi vx vy dphi x_h y_h", Float64, false));
+        for leg in ["leg1", "leg2"] {
+            let c = |n: &str| format!("{leg}_{n}");
+            want.push((c("contact"), Boolean, false));
+            for (n, nullable) in [
+                ("foot_x", true),
+                ("length", true),
+                ("force", false),
+                ("psi", true),
+                ("torque", false),
+                ("grf_x", false),
+                ("grf_y", false),
+                ("hip_power", false),
+            ] {
+                want.push((c(n), Float64, nullable));
+            }
+        }
+        want.extend(cols("torque_total", Float64, false));
+        assert_schema::<TrajectoryRow>(&schema, &want);
+
+        assert_eq!(batches.iter().map(RecordBatch::num_rows).sum::<usize>(), points.len());
+        let phases: Vec<String> = points.iter().map(|q| phase_name(q.phase).to_string()).collect();
+        assert_eq!(strings(&batches, "phase"), phases);
+        let check = |name: &str, f: &dyn Fn(&TrajectoryPoint) -> Option<f64>| {
+            let want: Vec<Option<f64>> = points.iter().map(f).collect();
+            assert_eq!(numbers(&batches, name), want, "column {name}");
+        };
+        check("t", &|q| Some(q.t));
+        check("step", &|q| Some(q.step as f64));
+        for (name, k) in
+            [("x", idx::X), ("y", idx::Y), ("phi", idx::PHI), ("vx", idx::VX), ("vy", idx::VY), ("dphi", idx::DPHI)]
+        {
+            check(name, &|q| Some(q.q[k]));
+        }
+        check("x_h", &|q| Some(q.hip.0));
+        check("y_h", &|q| Some(q.hip.1));
+        for k in 0..2 {
+            let c = |n: &str| format!("leg{}_{n}", k + 1);
+            let on = |q: &TrajectoryPoint, v: f64| q.legs[k].contact.then_some(v);
+            check(&c("contact"), &|q| Some(f64::from(u8::from(q.legs[k].contact))));
+            check(&c("foot_x"), &|q| on(q, q.legs[k].foot_x));
+            check(&c("length"), &|q| on(q, q.legs[k].length));
+            check(&c("force"), &|q| Some(q.legs[k].force));
+            check(&c("psi"), &|q| on(q, q.legs[k].psi));
+            check(&c("torque"), &|q| Some(q.legs[k].torque));
+            check(&c("grf_x"), &|q| Some(q.legs[k].grf_x));
+            check(&c("grf_y"), &|q| Some(q.legs[k].grf_y));
+            check(&c("hip_power"), &|q| Some(q.legs[k].hip_power));
+        }
+        check("torque_total", &|q| Some(q.legs[0].torque + q.legs[1].torque));
+    }
+}

@@ -48,10 +48,10 @@
 //! `Option<f64>` field).
 
 use crate::table::{Column, Kind, TableBuilder};
-use arrow_array::builder::{ArrayBuilder, BooleanBuilder, Float64Builder, Int64Builder, StringBuilder};
-use arrow_array::RecordBatch;
 #[doc(no_inline)]
 pub use arrow_array::ArrayRef;
+use arrow_array::RecordBatch;
+use arrow_array::builder::{ArrayBuilder, BooleanBuilder, Float64Builder, Int64Builder, StringBuilder};
 use arrow_schema::{ArrowError, Field, Schema, SchemaRef};
 use std::collections::HashMap;
 use std::sync::Arc;
@@ -263,34 +263,12 @@ cell!(
     |t, n, x| t.count(n, Some(*x as u64)),
     |t, n, x| t.count(n, x.map(|v| v as u64))
 );
-cell!(
-    u32,
-    I64,
-    Int64Builder,
-    |v| i64::from(*v),
-    |o| o.map(i64::from),
-    |t, n, x| t.i64(n, i64::from(*x)),
-    |t, n, x| t.i64(n, x.map(i64::from))
-);
+cell!(u32, I64, Int64Builder, |v| i64::from(*v), |o| o.map(i64::from), |t, n, x| t.i64(n, i64::from(*x)), |t, n, x| t
+    .i64(n, x.map(i64::from)));
 cell!(bool, Bool, BooleanBuilder, |v| *v, |o| *o, |t, n, x| t.bool(n, *x), |t, n, x| t.bool(n, *x));
-cell!(
-    String,
-    Str,
-    StringBuilder,
-    |v| v,
-    |o| o.as_deref(),
-    |t, n, x| t.str(n, Some(x)),
-    |t, n, x| t.str(n, x.as_deref())
-);
-cell!(
-    &'static str,
-    Str,
-    StringBuilder,
-    |v| v,
-    |o| *o,
-    |t, n, x| t.str(n, Some(*x)),
-    |t, n, x| t.str(n, *x)
-);
+cell!(String, Str, StringBuilder, |v| v, |o| o.as_deref(), |t, n, x| t.str(n, Some(x)), |t, n, x| t
+    .str(n, x.as_deref()));
+cell!(&'static str, Str, StringBuilder, |v| v, |o| *o, |t, n, x| t.str(n, Some(*x)), |t, n, x| t.str(n, *x));
 
 /// Declares a table row: a struct whose fields are the table's columns, in
 /// order, and its [`Row`] implementation (Arrow schema, column builders,
@@ -464,13 +442,8 @@ mod tests {
 
     #[test]
     fn cells_go_to_a_table_builder_by_name() {
-        let mut cols = vec![crate::table::Column {
-            name: "before".into(),
-            kind: Kind::I64,
-            nullable: false,
-            unit: "-",
-            doc: "",
-        }];
+        let mut cols =
+            vec![crate::table::Column { name: "before".into(), kind: Kind::I64, nullable: false, unit: "-", doc: "" }];
         cols.extend(All::columns());
         let mut t = TableBuilder::new(cols);
         t.i64("before", 1);
