@@ -17,6 +17,7 @@ use crate::analysis::write_prefix;
 use crate::error::SweepError;
 use crate::output::{self, Manifest, column};
 use crate::plan::Plan;
+use crate::rows::Row as _;
 use crate::table::{self, TableBuilder};
 use arrow_array::{Array, BooleanArray, Float64Array, Int64Array, RecordBatch, StringArray};
 use parquet::file::metadata::KeyValue;
@@ -39,20 +40,53 @@ struct Acc {
     failure: Option<String>,
 }
 
+crate::row_struct! {
+    /// The columns of `_points.parquet` after the point's identity,
+    /// parameters and grid indices (the prefix of every table).
+    #[derive(Debug, Clone, PartialEq)]
+    pub struct PointsRow {
+        /// converged (at least one gait), else the status of the point's failure row (exhausted, no_step,
+        /// invalid_params, internal_error)
+        pub status: String [unit "-"],
+        /// distinct gaits found at the point
+        pub n_gaits: u64 [unit "-"],
+        /// of them, stable
+        pub n_stable: u64 [unit "-"],
+        /// any gait of the point is stable; null when it has none
+        pub stable: Option<bool> [unit "-"],
+        /// the `gait` index (in the part files) of the gait with the smallest max_nontrivial; null when none
+        pub best_gait: Option<i64> [unit "-"],
+        /// max_nontrivial of that gait
+        pub best_max_nontrivial: Option<f64> [unit "-"],
+        /// seed of that gait (how the search found it)
+        pub best_seed: Option<String> [unit "-"],
+        /// no gait: failure_reason of the point's failure row
+        pub failure_reason: Option<String> [unit "-"],
+    }
+}
+
 impl Acc {
     fn flush(&mut self, plan: &Plan<'_>, t: &mut TableBuilder) {
         let Some(id) = self.id.take() else { return };
+        let acc = std::mem::take(self);
+        let found = acc.n_gaits > 0;
+        let (best_max_nontrivial, best_gait, best_seed) = match acc.best {
+            Some((worst, gait, seed)) => (Some(worst), Some(gait), seed),
+            None => (None, None, None),
+        };
         write_prefix(t, &plan.point(id));
-        t.str("status", Some(if self.n_gaits > 0 { "converged" } else { &self.status }));
-        t.count("n_gaits", Some(self.n_gaits));
-        t.count("n_stable", Some(self.n_stable));
-        t.bool("stable", (self.n_gaits > 0).then_some(self.n_stable > 0));
-        t.i64("best_gait", self.best.as_ref().map(|b| b.1));
-        t.f64("best_max_nontrivial", self.best.as_ref().map(|b| b.0));
-        t.str("best_seed", self.best.as_ref().and_then(|b| b.2.as_deref()));
-        t.str("failure_reason", if self.n_gaits > 0 { None } else { self.failure.as_deref() });
+        PointsRow {
+            status: if found { "converged".to_string() } else { acc.status },
+            n_gaits: acc.n_gaits,
+            n_stable: acc.n_stable,
+            stable: found.then_some(acc.n_stable > 0),
+            best_gait,
+            best_max_nontrivial,
+            best_seed,
+            failure_reason: if found { None } else { acc.failure },
+        }
+        .put(t);
         t.end_row();
-        *self = Acc::default();
     }
 }
 

@@ -191,8 +191,121 @@ cell_builder! {
     StringBuilder => |rows: usize| StringBuilder::with_capacity(rows, 16 * rows),
 }
 
-/// A field type of a row struct: its column type and how a value is
-/// appended.
+/// A column value type: a [`Cell`] itself (a non-nullable column) and as
+/// `Option<Self>` (nullable).
+pub trait Scalar {
+    /// Column type.
+    const KIND: Kind;
+    /// The Arrow builder of the column.
+    type Builder: CellBuilder;
+    /// Appends the value, or a null, to its column.
+    fn append_to(v: Option<&Self>, b: &mut Self::Builder);
+    /// Writes the value, or a null, as cell `name` of `t`.
+    fn put_to(v: Option<&Self>, t: &mut TableBuilder, name: &str);
+}
+
+fn saturating_i64(x: u64) -> i64 {
+    i64::try_from(x).unwrap_or(i64::MAX)
+}
+
+/// A float.
+impl Scalar for f64 {
+    const KIND: Kind = Kind::F64;
+    type Builder = Float64Builder;
+    fn append_to(v: Option<&Self>, b: &mut Float64Builder) {
+        b.append_option(v.copied());
+    }
+    fn put_to(v: Option<&Self>, t: &mut TableBuilder, name: &str) {
+        t.f64(name, v.copied());
+    }
+}
+
+/// An integer.
+impl Scalar for i64 {
+    const KIND: Kind = Kind::I64;
+    type Builder = Int64Builder;
+    fn append_to(v: Option<&Self>, b: &mut Int64Builder) {
+        b.append_option(v.copied());
+    }
+    fn put_to(v: Option<&Self>, t: &mut TableBuilder, name: &str) {
+        t.i64(name, v.copied());
+    }
+}
+
+/// A count, stored as i64 (saturating).
+impl Scalar for u64 {
+    const KIND: Kind = Kind::I64;
+    type Builder = Int64Builder;
+    fn append_to(v: Option<&Self>, b: &mut Int64Builder) {
+        b.append_option(v.map(|&x| saturating_i64(x)));
+    }
+    fn put_to(v: Option<&Self>, t: &mut TableBuilder, name: &str) {
+        t.count(name, v.copied());
+    }
+}
+
+/// A count, stored as i64 (saturating).
+impl Scalar for usize {
+    const KIND: Kind = Kind::I64;
+    type Builder = Int64Builder;
+    fn append_to(v: Option<&Self>, b: &mut Int64Builder) {
+        b.append_option(v.map(|&x| saturating_i64(x as u64)));
+    }
+    fn put_to(v: Option<&Self>, t: &mut TableBuilder, name: &str) {
+        t.count(name, v.map(|&x| x as u64));
+    }
+}
+
+/// A small count, stored as i64.
+impl Scalar for u32 {
+    const KIND: Kind = Kind::I64;
+    type Builder = Int64Builder;
+    fn append_to(v: Option<&Self>, b: &mut Int64Builder) {
+        b.append_option(v.map(|&x| i64::from(x)));
+    }
+    fn put_to(v: Option<&Self>, t: &mut TableBuilder, name: &str) {
+        t.i64(name, v.map(|&x| i64::from(x)));
+    }
+}
+
+/// A boolean.
+impl Scalar for bool {
+    const KIND: Kind = Kind::Bool;
+    type Builder = BooleanBuilder;
+    fn append_to(v: Option<&Self>, b: &mut BooleanBuilder) {
+        b.append_option(v.copied());
+    }
+    fn put_to(v: Option<&Self>, t: &mut TableBuilder, name: &str) {
+        t.bool(name, v.copied());
+    }
+}
+
+/// Text.
+impl Scalar for String {
+    const KIND: Kind = Kind::Str;
+    type Builder = StringBuilder;
+    fn append_to(v: Option<&Self>, b: &mut StringBuilder) {
+        b.append_option(v);
+    }
+    fn put_to(v: Option<&Self>, t: &mut TableBuilder, name: &str) {
+        t.str(name, v.map(String::as_str));
+    }
+}
+
+/// Text known when compiling (names of enums).
+impl Scalar for &'static str {
+    const KIND: Kind = Kind::Str;
+    type Builder = StringBuilder;
+    fn append_to(v: Option<&Self>, b: &mut StringBuilder) {
+        b.append_option(v.copied());
+    }
+    fn put_to(v: Option<&Self>, t: &mut TableBuilder, name: &str) {
+        t.str(name, v.copied());
+    }
+}
+
+/// A field type of a row struct: a [`Scalar`] (non-nullable column) or
+/// an `Option` of one (nullable).
 pub trait Cell {
     /// Column type.
     const KIND: Kind;
@@ -206,78 +319,38 @@ pub trait Cell {
     fn put(&self, t: &mut TableBuilder, name: &str);
 }
 
-fn saturating_i64(x: u64) -> i64 {
-    i64::try_from(x).unwrap_or(i64::MAX)
+impl<T: Scalar> Cell for T {
+    const KIND: Kind = T::KIND;
+    const NULLABLE: bool = false;
+    type Builder = T::Builder;
+    fn append(&self, b: &mut T::Builder) {
+        T::append_to(Some(self), b);
+    }
+    fn put(&self, t: &mut TableBuilder, name: &str) {
+        T::put_to(Some(self), t, name);
+    }
 }
 
-/// `Cell` for a type and its `Option`: kind, builder, the stored value of
-/// `&Self` and of `&Option<Self>`, and the [`TableBuilder`] method.
-macro_rules! cell {
-    ($t:ty, $kind:ident, $builder:ty, |$v:ident| $value:expr, |$o:ident| $opt:expr, |$tb:ident, $n:ident, $x:ident| $put:expr, |$ot:ident, $on:ident, $ox:ident| $oput:expr) => {
-        impl Cell for $t {
-            const KIND: Kind = Kind::$kind;
-            const NULLABLE: bool = false;
-            type Builder = $builder;
-            fn append(&self, b: &mut $builder) {
-                let $v = self;
-                b.append_value($value);
-            }
-            fn put(&self, $tb: &mut TableBuilder, $n: &str) {
-                let $x = self;
-                $put
-            }
-        }
-        impl Cell for Option<$t> {
-            const KIND: Kind = Kind::$kind;
-            const NULLABLE: bool = true;
-            type Builder = $builder;
-            fn append(&self, b: &mut $builder) {
-                let $o = self;
-                b.append_option($opt);
-            }
-            fn put(&self, $ot: &mut TableBuilder, $on: &str) {
-                let $ox = self;
-                $oput
-            }
-        }
-    };
+impl<T: Scalar> Cell for Option<T> {
+    const KIND: Kind = T::KIND;
+    const NULLABLE: bool = true;
+    type Builder = T::Builder;
+    fn append(&self, b: &mut T::Builder) {
+        T::append_to(self.as_ref(), b);
+    }
+    fn put(&self, t: &mut TableBuilder, name: &str) {
+        T::put_to(self.as_ref(), t, name);
+    }
 }
-
-cell!(f64, F64, Float64Builder, |v| *v, |o| *o, |t, n, x| t.f64(n, *x), |t, n, x| t.f64(n, *x));
-cell!(i64, I64, Int64Builder, |v| *v, |o| *o, |t, n, x| t.i64(n, *x), |t, n, x| t.i64(n, *x));
-cell!(
-    u64,
-    I64,
-    Int64Builder,
-    |v| saturating_i64(*v),
-    |o| o.map(saturating_i64),
-    |t, n, x| t.count(n, Some(*x)),
-    |t, n, x| t.count(n, *x)
-);
-cell!(
-    usize,
-    I64,
-    Int64Builder,
-    |v| saturating_i64(*v as u64),
-    |o| o.map(|v| saturating_i64(v as u64)),
-    |t, n, x| t.count(n, Some(*x as u64)),
-    |t, n, x| t.count(n, x.map(|v| v as u64))
-);
-cell!(u32, I64, Int64Builder, |v| i64::from(*v), |o| o.map(i64::from), |t, n, x| t.i64(n, i64::from(*x)), |t, n, x| t
-    .i64(n, x.map(i64::from)));
-cell!(bool, Bool, BooleanBuilder, |v| *v, |o| *o, |t, n, x| t.bool(n, *x), |t, n, x| t.bool(n, *x));
-cell!(String, Str, StringBuilder, |v| v, |o| o.as_deref(), |t, n, x| t.str(n, Some(x)), |t, n, x| t
-    .str(n, x.as_deref()));
-cell!(&'static str, Str, StringBuilder, |v| v, |o| *o, |t, n, x| t.str(n, Some(*x)), |t, n, x| t.str(n, *x));
 
 /// Declares a table row: a struct whose fields are the table's columns, in
 /// order, and its [`Row`] implementation (Arrow schema, column builders,
 /// [`TableBuilder`] cells). See the [module docs](crate::rows).
 ///
 /// Field syntax: `/// meaning` doc comments, then `[pub] name: Type`,
-/// optionally followed by `[unit "m/s"]`. Types: those implementing
-/// [`Cell`] (`f64`, `i64`, `u64`, `usize`, `u32`, `bool`, `String`,
-/// `&'static str` and their `Option`s).
+/// optionally followed by `[unit "m/s"]`. Types: [`Cell`]s, i.e. the
+/// [`Scalar`]s `f64`, `i64`, `u64`, `usize`, `u32`, `bool`, `String`,
+/// `&'static str` and their `Option`s.
 #[macro_export]
 macro_rules! row_struct {
     (

@@ -189,27 +189,7 @@ fn prefixed_state(prefix: &str, doc: &'static str) -> impl Iterator<Item = Colum
 /// `fixed-points` sweep (one row per point, however many gaits it has).
 pub fn points_columns() -> Vec<Column> {
     let mut c = prefix();
-    c.push(col(
-        "status",
-        Kind::Str,
-        false,
-        "-",
-        "converged (at least one gait), else the status of the point's failure row (exhausted, no_step, \
-         invalid_params, internal_error)",
-    ));
-    c.push(col("n_gaits", Kind::I64, false, "-", "distinct gaits found at the point"));
-    c.push(col("n_stable", Kind::I64, false, "-", "of them, stable"));
-    c.push(col("stable", Kind::Bool, true, "-", "any gait of the point is stable; null when it has none"));
-    c.push(col(
-        "best_gait",
-        Kind::I64,
-        true,
-        "-",
-        "the `gait` index (in the part files) of the gait with the smallest max_nontrivial; null when none",
-    ));
-    c.push(col("best_max_nontrivial", Kind::F64, true, "-", "max_nontrivial of that gait"));
-    c.push(col("best_seed", Kind::Str, true, "-", "seed of that gait (how the search found it)"));
-    c.push(col("failure_reason", Kind::Str, true, "-", "no gait: failure_reason of the point's failure row"));
+    c.extend(<crate::points::PointsRow as crate::rows::Row>::columns());
     c
 }
 
@@ -771,6 +751,20 @@ mod tests {
             names.dedup();
             assert_eq!(names.len(), n);
         }
+    }
+
+    /// `_points.parquet` is the prefix and then exactly the columns of
+    /// [`crate::points::PointsRow`], with units in the field metadata.
+    #[test]
+    fn the_points_table_is_the_prefix_and_the_points_row() {
+        use crate::rows::Row;
+        let all = schema(&points_columns());
+        let row = crate::points::PointsRow::schema();
+        let n = prefix().len();
+        assert_eq!(all.fields().len(), n + row.fields().len());
+        assert_eq!(&all.fields()[n..], &row.fields()[..]);
+        assert_eq!(all.field(n).name(), "status");
+        assert_eq!(all.field(n).metadata()["unit"], "-");
     }
 
     /// The README's column tables are generated from the schemas (print
