@@ -1,6 +1,6 @@
-//! Typed rows: a table declared once as a struct, with [`row_struct!`]
-//! generating its Arrow schema and the column builders from the same field
-//! list.
+//! Typed rows: a table declared once as a struct, with
+//! [`row_struct!`](crate::row_struct) generating its Arrow schema and the
+//! column builders from the same field list.
 //!
 //! ```
 //! use fmch_sweep::row_struct;
@@ -56,7 +56,7 @@ use arrow_schema::{ArrowError, Field, Schema, SchemaRef};
 use std::collections::HashMap;
 use std::sync::Arc;
 
-/// One column of a row struct, as [`row_struct!`] declares it.
+/// One column of a row struct, as [`row_struct!`](crate::row_struct) declares it.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct RowField {
     /// Column name: the field's name.
@@ -71,8 +71,8 @@ pub struct RowField {
     pub doc: &'static str,
 }
 
-/// A table row declared with [`row_struct!`] (implement it with the macro,
-/// not by hand).
+/// A table row declared with [`row_struct!`](crate::row_struct)
+/// (implement it with the macro, not by hand).
 pub trait Row: Sized {
     /// The column builders, one per field in order (a tuple).
     type Builders;
@@ -400,7 +400,7 @@ macro_rules! row_struct {
     };
 }
 
-/// `Some(unit)` or `None` (used by [`row_struct!`]).
+/// `Some(unit)` or `None` (used by [`row_struct!`](crate::row_struct)).
 #[doc(hidden)]
 #[macro_export]
 macro_rules! __row_unit {
