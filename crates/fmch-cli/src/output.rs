@@ -4,13 +4,13 @@
 use crate::error::user;
 use crate::simulate::{RunSetup, phase_name};
 use anyhow::Context;
-use arrow_array::{ArrayRef, BooleanArray, Float64Array, Int64Array, RecordBatch, StringArray};
-use arrow_schema::{DataType, Field, Schema};
-use fmch_model::{TrajectoryPoint, Walk, idx};
+use arrow_array::RecordBatch;
+use fmch_model::{LegSample, TrajectoryPoint, Walk, idx};
+use fmch_sweep::row_struct;
+use fmch_sweep::rows::RowBuilder;
 use parquet::file::metadata::KeyValue;
 use std::io::Write;
 use std::path::{Path, PathBuf};
-use std::sync::Arc;
 
 /// A JSON number, or null when not finite (JSON has no NaN).
 pub fn json_num(x: f64) -> serde_json::Value {
@@ -99,58 +99,121 @@ pub fn write_atomically(path: &Path, write: impl FnOnce(&Path) -> anyhow::Result
     fmch_sweep::output::write_file_atomic(path, &temp_path(path), write, io)
 }
 
-/// A column under construction.
-struct Columns {
-    fields: Vec<Field>,
-    arrays: Vec<ArrayRef>,
+row_struct! {
+    /// One sample of the `fmch simulate --out` trajectory table (columns
+    /// documented in the README; units in the docs, not in the file).
+    #[derive(Debug, Clone, PartialEq)]
+    pub struct TrajectoryRow {
+        /// Time since the initial mid-stance, s.
+        pub t: f64,
+        /// Step number, from 0.
+        pub step: usize,
+        /// Phase: single_support_a, double_support or single_support_b.
+        pub phase: &'static str,
+        /// CoM horizontal position, m.
+        pub x: f64,
+        /// CoM height, m.
+        pub y: f64,
+        /// Trunk angle from the horizontal, rad.
+        pub phi: f64,
+        /// CoM horizontal velocity, m/s.
+        pub vx: f64,
+        /// CoM vertical velocity, m/s.
+        pub vy: f64,
+        /// Trunk angular velocity, rad/s.
+        pub dphi: f64,
+        /// Hip horizontal position, m.
+        pub x_h: f64,
+        /// Hip height, m.
+        pub y_h: f64,
+        /// Leg 1 (the stance leg at the initial mid-stance) is on the ground.
+        pub leg1_contact: bool,
+        /// Leg 1: foot position, m; null in the air.
+        pub leg1_foot_x: Option<f64>,
+        /// Leg 1: length, foot to hip, m; null in the air.
+        pub leg1_length: Option<f64>,
+        /// Leg 1: spring force, N, compression positive; 0 in the air.
+        pub leg1_force: f64,
+        /// Leg 1: hip angle theta - phi, rad; null in the air.
+        pub leg1_psi: Option<f64>,
+        /// Leg 1: hip torque on the trunk, N m; 0 in the air.
+        pub leg1_torque: f64,
+        /// Leg 1: horizontal ground reaction force, N; 0 in the air.
+        pub leg1_grf_x: f64,
+        /// Leg 1: vertical ground reaction force, N; 0 in the air.
+        pub leg1_grf_y: f64,
+        /// Leg 1: power of the hip actuator, W; 0 in the air.
+        pub leg1_hip_power: f64,
+        /// Leg 2 (the other leg) is on the ground.
+        pub leg2_contact: bool,
+        /// Leg 2: foot position, m; null in the air.
+        pub leg2_foot_x: Option<f64>,
+        /// Leg 2: length, foot to hip, m; null in the air.
+        pub leg2_length: Option<f64>,
+        /// Leg 2: spring force, N, compression positive; 0 in the air.
+        pub leg2_force: f64,
+        /// Leg 2: hip angle theta - phi, rad; null in the air.
+        pub leg2_psi: Option<f64>,
+        /// Leg 2: hip torque on the trunk, N m; 0 in the air.
+        pub leg2_torque: f64,
+        /// Leg 2: horizontal ground reaction force, N; 0 in the air.
+        pub leg2_grf_x: f64,
+        /// Leg 2: vertical ground reaction force, N; 0 in the air.
+        pub leg2_grf_y: f64,
+        /// Leg 2: power of the hip actuator, W; 0 in the air.
+        pub leg2_hip_power: f64,
+        /// leg1_torque + leg2_torque, N m.
+        pub torque_total: f64,
+    }
 }
 
-impl Columns {
-    fn f64(&mut self, name: &str, values: impl Iterator<Item = f64>) {
-        self.fields.push(Field::new(name, DataType::Float64, false));
-        self.arrays.push(Arc::new(Float64Array::from_iter_values(values)));
-    }
-    fn f64_opt(&mut self, name: &str, values: impl Iterator<Item = Option<f64>>) {
-        self.fields.push(Field::new(name, DataType::Float64, true));
-        self.arrays.push(Arc::new(values.collect::<Float64Array>()));
+impl TrajectoryRow {
+    /// The row of a sample (the geometric leg columns are null in the air).
+    pub fn new(p: &TrajectoryPoint) -> Self {
+        let [l1, l2] = &p.legs;
+        let geometric = |l: &LegSample, v: f64| l.contact.then_some(v);
+        Self {
+            t: p.t,
+            step: p.step,
+            phase: phase_name(p.phase),
+            x: p.q[idx::X],
+            y: p.q[idx::Y],
+            phi: p.q[idx::PHI],
+            vx: p.q[idx::VX],
+            vy: p.q[idx::VY],
+            dphi: p.q[idx::DPHI],
+            x_h: p.hip.0,
+            y_h: p.hip.1,
+            leg1_contact: l1.contact,
+            leg1_foot_x: geometric(l1, l1.foot_x),
+            leg1_length: geometric(l1, l1.length),
+            leg1_force: l1.force,
+            leg1_psi: geometric(l1, l1.psi),
+            leg1_torque: l1.torque,
+            leg1_grf_x: l1.grf_x,
+            leg1_grf_y: l1.grf_y,
+            leg1_hip_power: l1.hip_power,
+            leg2_contact: l2.contact,
+            leg2_foot_x: geometric(l2, l2.foot_x),
+            leg2_length: geometric(l2, l2.length),
+            leg2_force: l2.force,
+            leg2_psi: geometric(l2, l2.psi),
+            leg2_torque: l2.torque,
+            leg2_grf_x: l2.grf_x,
+            leg2_grf_y: l2.grf_y,
+            leg2_hip_power: l2.hip_power,
+            torque_total: l1.torque + l2.torque,
+        }
     }
 }
 
-/// The trajectory as an Arrow record batch (columns documented in
-/// the README).
+/// The trajectory as an Arrow record batch of [`TrajectoryRow`]s.
 pub fn trajectory_batch(points: &[TrajectoryPoint]) -> anyhow::Result<RecordBatch> {
-    let mut c = Columns { fields: Vec::new(), arrays: Vec::new() };
-    c.f64("t", points.iter().map(|p| p.t));
-    c.fields.push(Field::new("step", DataType::Int64, false));
-    c.arrays
-        .push(Arc::new(Int64Array::from_iter_values(points.iter().map(|p| i64::try_from(p.step).unwrap_or(i64::MAX)))));
-    c.fields.push(Field::new("phase", DataType::Utf8, false));
-    c.arrays.push(Arc::new(StringArray::from_iter_values(points.iter().map(|p| phase_name(p.phase)))));
-    for (name, k) in
-        [("x", idx::X), ("y", idx::Y), ("phi", idx::PHI), ("vx", idx::VX), ("vy", idx::VY), ("dphi", idx::DPHI)]
-    {
-        c.f64(name, points.iter().map(|p| p.q[k]));
+    let mut b = RowBuilder::<TrajectoryRow>::with_capacity(points.len());
+    for p in points {
+        b.push(&TrajectoryRow::new(p));
     }
-    c.f64("x_h", points.iter().map(|p| p.hip.0));
-    c.f64("y_h", points.iter().map(|p| p.hip.1));
-    for leg in 0..2 {
-        let pre = format!("leg{}_", leg + 1);
-        let legs = || points.iter().map(move |p| &p.legs[leg]);
-        c.fields.push(Field::new(format!("{pre}contact"), DataType::Boolean, false));
-        c.arrays.push(Arc::new(legs().map(|l| Some(l.contact)).collect::<BooleanArray>()));
-        let geometric = |v: f64, contact: bool| if contact { Some(v) } else { None };
-        c.f64_opt(&format!("{pre}foot_x"), legs().map(|l| geometric(l.foot_x, l.contact)));
-        c.f64_opt(&format!("{pre}length"), legs().map(|l| geometric(l.length, l.contact)));
-        c.f64(&format!("{pre}force"), legs().map(|l| l.force));
-        c.f64_opt(&format!("{pre}psi"), legs().map(|l| geometric(l.psi, l.contact)));
-        c.f64(&format!("{pre}torque"), legs().map(|l| l.torque));
-        c.f64(&format!("{pre}grf_x"), legs().map(|l| l.grf_x));
-        c.f64(&format!("{pre}grf_y"), legs().map(|l| l.grf_y));
-        c.f64(&format!("{pre}hip_power"), legs().map(|l| l.hip_power));
-    }
-    c.f64("torque_total", points.iter().map(|p| p.legs[0].torque + p.legs[1].torque));
-    let schema = Arc::new(Schema::new(c.fields));
-    RecordBatch::try_new(schema, c.arrays).context("building the trajectory table")
+    b.finish().context("building the trajectory table")
 }
 
 /// The Parquet key-value metadata of a simulate run.
@@ -173,11 +236,6 @@ pub fn run_metadata(setup: &RunSetup, w: &Walk) -> anyhow::Result<Vec<KeyValue>>
     ])
 }
 
-/// The schema of the trajectory table (that of [`trajectory_batch`]).
-pub fn trajectory_schema() -> arrow_schema::SchemaRef {
-    trajectory_batch(&[]).map(|b| b.schema()).unwrap_or_else(|_| Arc::new(arrow_schema::Schema::empty()))
-}
-
 /// Writes one record batch to a Parquet file with the tool's one Parquet
 /// writer ([`fmch_sweep::output::write_parquet_file`]), atomically, with
 /// key-value metadata.
@@ -187,4 +245,177 @@ pub fn write_batch_parquet(path: &Path, batch: &RecordBatch, metadata: Vec<KeyVa
         fmch_sweep::output::write_parquet_file(tmp, batch.schema(), metadata, batches).map_err(anyhow::Error::new)
     })
     .with_context(|| format!("writing `{}`", path.display()))
+}
+
+/// Helpers for the typed-row tests: a scratch file and reading a Parquet
+/// file back with parquet's Arrow reader.
+#[cfg(test)]
+pub(crate) mod test_support {
+    use arrow_array::{Array, BooleanArray, Float64Array, Int64Array, RecordBatch, StringArray};
+    use arrow_schema::{DataType, SchemaRef};
+    use fmch_sweep::rows::Row;
+    use parquet::arrow::arrow_reader::ParquetRecordBatchReaderBuilder;
+    use std::path::{Path, PathBuf};
+
+    /// A file name in the system's temporary folder, removed on drop.
+    pub struct Scratch(pub PathBuf);
+
+    impl Scratch {
+        pub fn new(name: &str) -> Self {
+            Self(std::env::temp_dir().join(format!("fmch-typed-rows-{}-{name}.parquet", std::process::id())))
+        }
+    }
+
+    impl Drop for Scratch {
+        fn drop(&mut self) {
+            let _ = std::fs::remove_file(&self.0);
+        }
+    }
+
+    /// The Arrow schema the file holds and its rows.
+    pub fn read_back(path: &Path) -> (SchemaRef, Vec<RecordBatch>) {
+        let b = ParquetRecordBatchReaderBuilder::try_new(std::fs::File::open(path).unwrap()).unwrap();
+        let schema = b.schema().clone();
+        (schema, b.build().unwrap().collect::<Result<_, _>>().unwrap())
+    }
+
+    /// Checks that the file's columns are `R`'s declared schema (names,
+    /// types, nullability, field metadata) and the list `want` (name,
+    /// type, nullable), which spells the file format out independently of
+    /// the struct.
+    pub fn assert_schema<R: Row>(file: &SchemaRef, want: &[(String, DataType, bool)]) {
+        assert_eq!(file.fields(), R::schema().fields(), "the file's columns are not the row struct's");
+        let got: Vec<(String, DataType, bool)> =
+            file.fields().iter().map(|f| (f.name().clone(), f.data_type().clone(), f.is_nullable())).collect();
+        assert_eq!(got, want);
+    }
+
+    /// Column `name` of the batches as optional floats (booleans as 0/1,
+    /// integers converted): one comparable form for every column but
+    /// strings.
+    pub fn numbers(batches: &[RecordBatch], name: &str) -> Vec<Option<f64>> {
+        batches.iter().flat_map(|b| batch_numbers(b, name)).collect()
+    }
+
+    fn batch_numbers(b: &RecordBatch, name: &str) -> Vec<Option<f64>> {
+        let a = b.column_by_name(name).unwrap_or_else(|| panic!("column {name}"));
+        let any = a.as_any();
+        (0..a.len())
+            .map(|i| {
+                a.is_valid(i).then(|| {
+                    if let Some(x) = any.downcast_ref::<Float64Array>() {
+                        x.value(i)
+                    } else if let Some(x) = any.downcast_ref::<Int64Array>() {
+                        x.value(i) as f64
+                    } else if let Some(x) = any.downcast_ref::<BooleanArray>() {
+                        f64::from(u8::from(x.value(i)))
+                    } else {
+                        panic!("column {name} is not numeric")
+                    }
+                })
+            })
+            .collect()
+    }
+
+    /// Column `name` of the batches as strings.
+    pub fn strings(batches: &[RecordBatch], name: &str) -> Vec<String> {
+        let col =
+            |b: &RecordBatch| b.column_by_name(name).unwrap().as_any().downcast_ref::<StringArray>().unwrap().clone();
+        batches
+            .iter()
+            .flat_map(|b| {
+                let a = col(b);
+                (0..a.len()).map(move |i| a.value(i).to_string())
+            })
+            .collect()
+    }
+
+    /// `(name, type, nullable)` for each of the space-separated `names`.
+    pub fn cols(names: &str, t: DataType, nullable: bool) -> Vec<(String, DataType, bool)> {
+        names.split_whitespace().map(|n| (n.to_string(), t.clone(), nullable)).collect()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::test_support::{Scratch, assert_schema, cols, numbers, read_back, strings};
+    use super::*;
+    use arrow_schema::DataType::{Boolean, Float64, Int64, Utf8};
+    use fmch_model::{Model, Params, SectionState, SimOptions, TrajectoryRecorder, walk};
+    use fmch_sweep::output::ParquetStream;
+    use fmch_sweep::rows::Row as _;
+
+    /// The trajectory file, written as `simulate --out` writes it (the
+    /// stream, in two batches), has the declared columns, and every column
+    /// holds its quantity of the samples.
+    #[test]
+    fn the_trajectory_file_is_the_row_struct() {
+        let p = Params::default();
+        let mut rec = TrajectoryRecorder::new(Model::new(&p), 0.01);
+        walk(&p, &SimOptions::default(), &SectionState::default(), 2, &mut rec).unwrap();
+        let points = rec.points;
+        assert!(points.iter().any(|q| !q.legs[1].contact) && points.iter().any(|q| q.legs[1].contact));
+        let file = Scratch::new("trajectory");
+        let mut stream = ParquetStream::create(&file.0, TrajectoryRow::schema(), vec![]).unwrap();
+        let half = points.len() / 2;
+        for chunk in [&points[..half], &points[half..]] {
+            stream.write(&trajectory_batch(chunk).unwrap()).unwrap();
+        }
+        stream.finish(vec![]).unwrap();
+
+        let (schema, batches) = read_back(&file.0);
+        let mut want = cols("t", Float64, false);
+        want.extend(cols("step", Int64, false));
+        want.extend(cols("phase", Utf8, false));
+        want.extend(cols("x y phi vx vy dphi x_h y_h", Float64, false));
+        for leg in ["leg1", "leg2"] {
+            let c = |n: &str| format!("{leg}_{n}");
+            want.push((c("contact"), Boolean, false));
+            for (n, nullable) in [
+                ("foot_x", true),
+                ("length", true),
+                ("force", false),
+                ("psi", true),
+                ("torque", false),
+                ("grf_x", false),
+                ("grf_y", false),
+                ("hip_power", false),
+            ] {
+                want.push((c(n), Float64, nullable));
+            }
+        }
+        want.extend(cols("torque_total", Float64, false));
+        assert_schema::<TrajectoryRow>(&schema, &want);
+
+        assert_eq!(batches.iter().map(RecordBatch::num_rows).sum::<usize>(), points.len());
+        let phases: Vec<String> = points.iter().map(|q| phase_name(q.phase).to_string()).collect();
+        assert_eq!(strings(&batches, "phase"), phases);
+        let check = |name: &str, f: &dyn Fn(&TrajectoryPoint) -> Option<f64>| {
+            let want: Vec<Option<f64>> = points.iter().map(f).collect();
+            assert_eq!(numbers(&batches, name), want, "column {name}");
+        };
+        check("t", &|q| Some(q.t));
+        check("step", &|q| Some(q.step as f64));
+        for (name, k) in
+            [("x", idx::X), ("y", idx::Y), ("phi", idx::PHI), ("vx", idx::VX), ("vy", idx::VY), ("dphi", idx::DPHI)]
+        {
+            check(name, &|q| Some(q.q[k]));
+        }
+        check("x_h", &|q| Some(q.hip.0));
+        check("y_h", &|q| Some(q.hip.1));
+        for k in 0..2 {
+            let c = |n: &str| format!("leg{}_{n}", k + 1);
+            let on = |q: &TrajectoryPoint, v: f64| q.legs[k].contact.then_some(v);
+            check(&c("contact"), &|q| Some(f64::from(u8::from(q.legs[k].contact))));
+            check(&c("foot_x"), &|q| on(q, q.legs[k].foot_x));
+            check(&c("length"), &|q| on(q, q.legs[k].length));
+            check(&c("force"), &|q| Some(q.legs[k].force));
+            check(&c("psi"), &|q| on(q, q.legs[k].psi));
+            check(&c("torque"), &|q| Some(q.legs[k].torque));
+            check(&c("grf_x"), &|q| Some(q.legs[k].grf_x));
+            check(&c("grf_y"), &|q| Some(q.legs[k].grf_y));
+            check(&c("hip_power"), &|q| Some(q.legs[k].hip_power));
+        }
+        check("torque_total", &|q| Some(q.legs[0].torque + q.legs[1].torque));
+    }
 }
