@@ -25,8 +25,8 @@
 //!
 //! ## Modules
 //!
-//! * [`params`]: [`Params`] (every parameter, with units, ranges and the
-//!   paper's defaults), [`HipController`], [`LegPlacement`], validation.
+//! * [`params`]: [`Params`] and [`PARAMS`] (every parameter declared once,
+//!   with its unit, allowed range and the paper's default), [`HipController`], [`LegPlacement`], validation.
 //! * [`dynamics`]: the equations of motion (eq. 1–5) on any [`Scalar`].
 //! * [`walk`]: the hybrid cycle (single support, touchdown, double support,
 //!   takeoff, mid-stance section), failures, metrics.
@@ -52,7 +52,10 @@ pub mod walk;
 
 pub use dynamics::{Leg, Model, idx, wrap_angle};
 pub use integrator::{Direction, IntegratorError, IntegratorOptions, Problem, Segment, Stats, Stop, integrate};
-pub use params::{HipController, HipKind, LegKind, LegPlacement, PARAM_NAMES, ParamError, Params};
+pub use params::{
+    HipController, HipKind, LegKind, LegPlacement, Limit, N_PARAMS, PARAM_NAMES, PARAMS, ParamError, ParamInfo, Params,
+    Range, param_info,
+};
 pub use scalar::{Dual, Scalar};
 pub use trajectory::{LegSample, TrajectoryPoint, TrajectoryRecorder};
 pub use walk::{

@@ -76,83 +76,302 @@ impl LegKind {
     }
 }
 
-/// Every physical and control parameter of the model.
-///
-/// The struct is flat so that sweeps and command-line flags can address any
-/// parameter by name ([`Params::set`]); `hip` and `leg` decide which of the
-/// controller parameters are used. Defaults are the paper's Table I and II.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields, default)]
-pub struct Params {
-    /// Trunk (whole-body) mass `m`, kg, > 0; default 80 (Table I).
-    pub m: f64,
-    /// Trunk pitch inertia about the CoM `J`, kg m^2, > 0; default 4.6 (Table I).
-    pub j: f64,
-    /// Hip distance below the CoM on the trunk axis `r_h`, m, in [0, l0);
-    /// default 0.1 (Table I).
-    pub r_h: f64,
-    /// Leg rest length `l0`, m, > 0; default 1 (Table I).
-    pub l0: f64,
-    /// Gravitational acceleration `g`, m/s^2, > 0; default 9.81 (Table I).
-    pub g: f64,
-    /// Normalised leg stiffness `k_N = K l0 / (m g)`, > 0, typically
-    /// [10, 40]; default 40 (Table II).
-    pub k_n: f64,
-    /// The hip controller; default FMCH.
-    pub hip: HipKind,
-    /// FMCH gain `c` (eq. 12), m, |c| < l0, typically [0.1, 0.5]; default
-    /// 0.26 (Table II).
-    pub c: f64,
-    /// Hip rest angle `psi0` (eq. 7, 12, linear spring), rad, in
-    /// [-pi/2, pi/2], typically [0, 0.1]; default 0 (Table II).
-    pub psi0: f64,
-    /// General FMCH stiffness `k0` (eq. 8), N m/rad, finite; default
-    /// `0.26 * 80 * 9.81` (so that it equals the default FMCH at `F = F_n`).
-    pub k0: f64,
-    /// General FMCH force normalisation `F_n` (eq. 8), N, > 0; default
-    /// `m g` = 784.8.
-    pub f_n: f64,
-    /// Linear hip spring stiffness `k_hip`, N m/rad, finite, typically
-    /// [50, 500]; default 200 (about `c m g` at the default `c`).
-    pub k_hip: f64,
-    /// VPP distance above the CoM `r_vpp` (eq. 10), m, finite, |r_vpp| < 10;
-    /// default 0.25.
-    pub r_vpp: f64,
-    /// VPP deviation from the trunk axis `gamma` (eq. 10), rad, in
-    /// [-pi/2, pi/2]; default 0.
-    pub gamma: f64,
-    /// Leg placement rule; default VBLA.
-    pub leg: LegKind,
-    /// VBLA weight `mu` (eq. 6), in [0, 1], typically [0.2, 0.4]; default
-    /// 0.34 (Table II).
-    pub mu: f64,
-    /// Fixed angle of attack `alpha0` to the ground, rad, in (0, pi);
-    /// default 1.2 (about 69 degrees).
-    pub alpha0: f64,
+/// A bound of an allowed [`Range`].
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Limit {
+    /// A fixed value, with the text messages print for it (e.g. `pi/2`).
+    Value(f64, &'static str),
+    /// The value of another numeric parameter of the same [`Params`] (e.g.
+    /// `l0`), by name.
+    Param(&'static str),
 }
 
-impl Default for Params {
-    fn default() -> Self {
-        Self {
-            m: 80.0,
-            j: 4.6,
-            r_h: 0.1,
-            l0: 1.0,
-            g: 9.81,
-            k_n: 40.0,
-            hip: HipKind::Fmch,
-            c: 0.26,
-            psi0: 0.0,
-            k0: 0.26 * 80.0 * 9.81,
-            f_n: 80.0 * 9.81,
-            k_hip: 200.0,
-            r_vpp: 0.25,
-            gamma: 0.0,
-            leg: LegKind::Vbla,
-            mu: 0.34,
-            alpha0: 1.2,
+impl Limit {
+    /// The text of the bound: the value's text or the parameter's name.
+    pub fn text(&self) -> &'static str {
+        match *self {
+            Limit::Value(_, t) => t,
+            Limit::Param(n) => n,
         }
     }
+
+    /// The bound at `p` (a [`Limit::Param`] of an unknown name is NaN, so
+    /// nothing is inside it).
+    pub fn value(&self, p: &Params) -> f64 {
+        match *self {
+            Limit::Value(v, _) => v,
+            Limit::Param(n) => p.get(n).unwrap_or(f64::NAN),
+        }
+    }
+
+    /// The bound as text at `p`: a value's own text, a parameter's value.
+    fn resolved(&self, p: &Params) -> String {
+        match *self {
+            Limit::Value(_, t) => t.to_string(),
+            Limit::Param(_) => format!("{}", self.value(p)),
+        }
+    }
+}
+
+/// The allowed values of a numeric parameter; every range also requires a
+/// finite value. [`Params::validate`] checks it and its [`Range::describe`]
+/// text is what errors, the command-line help and the sweep specs print.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Range {
+    /// Any finite value: `finite`.
+    Finite,
+    /// A finite value > 0: `finite and > 0`.
+    Positive,
+    /// An interval, e.g. `in [0, l0)`; `lo_closed` and `hi_closed` say
+    /// whether the bounds themselves are allowed.
+    Interval {
+        /// Lower bound.
+        lo: Limit,
+        /// Whether `lo` itself is allowed.
+        lo_closed: bool,
+        /// Upper bound.
+        hi: Limit,
+        /// Whether `hi` itself is allowed.
+        hi_closed: bool,
+    },
+    /// `|v| < limit`: `finite with |name| < limit`.
+    AbsBelow(Limit),
+}
+
+impl Range {
+    /// `[lo, hi]`.
+    pub const fn closed(lo: Limit, hi: Limit) -> Range {
+        Range::Interval { lo, lo_closed: true, hi, hi_closed: true }
+    }
+
+    /// `(lo, hi)`.
+    pub const fn open(lo: Limit, hi: Limit) -> Range {
+        Range::Interval { lo, lo_closed: false, hi, hi_closed: false }
+    }
+
+    /// `[lo, hi)`.
+    pub const fn closed_open(lo: Limit, hi: Limit) -> Range {
+        Range::Interval { lo, lo_closed: true, hi, hi_closed: false }
+    }
+
+    /// Whether `v` is allowed at `p` (whose other parameters give the
+    /// [`Limit::Param`] bounds).
+    pub fn contains(&self, v: f64, p: &Params) -> bool {
+        v.is_finite()
+            && match *self {
+                Range::Finite => true,
+                Range::Positive => v > 0.0,
+                Range::Interval { lo, lo_closed, hi, hi_closed } => {
+                    let (lo, hi) = (lo.value(p), hi.value(p));
+                    (if lo_closed { v >= lo } else { v > lo }) && (if hi_closed { v <= hi } else { v < hi })
+                }
+                Range::AbsBelow(limit) => v.abs() < limit.value(p),
+            }
+    }
+
+    /// Whether a bound is the parameter `name` (which must then be valid
+    /// before this range can be checked).
+    pub fn refers_to(&self, name: &str) -> bool {
+        let is = |l: Limit| matches!(l, Limit::Param(n) if n == name);
+        match *self {
+            Range::Finite | Range::Positive => false,
+            Range::Interval { lo, hi, .. } => is(lo) || is(hi),
+            Range::AbsBelow(limit) => is(limit),
+        }
+    }
+
+    /// The range as text for parameter `name`, e.g. `in [0, l0)`; with
+    /// `at`, the bounds that are other parameters are also given as values:
+    /// `in [0, l0) = [0, 0.4)`, `finite with |c| < l0 = 0.4`.
+    pub fn describe(&self, name: &str, at: Option<&Params>) -> String {
+        match *self {
+            Range::Finite => "finite".into(),
+            Range::Positive => "finite and > 0".into(),
+            Range::Interval { lo, lo_closed, hi, hi_closed } => {
+                let (open, close) = (if lo_closed { "[" } else { "(" }, if hi_closed { "]" } else { ")" });
+                let mut s = format!("in {open}{}, {}{close}", lo.text(), hi.text());
+                if let Some(p) = at.filter(|_| matches!(lo, Limit::Param(_)) || matches!(hi, Limit::Param(_))) {
+                    s += &format!(" = {open}{}, {}{close}", lo.resolved(p), hi.resolved(p));
+                }
+                s
+            }
+            Range::AbsBelow(limit) => {
+                let mut s = format!("finite with |{name}| < {}", limit.text());
+                if let (Some(p), Limit::Param(_)) = (at, limit) {
+                    s += &format!(" = {}", limit.resolved(p));
+                }
+                s
+            }
+        }
+    }
+}
+
+/// One numeric model parameter, declared once in [`PARAMS`]: everything
+/// that addresses parameters by name (get/set, validation, the sweep
+/// tables and specs, the command-line flags) is derived from it.
+#[derive(Debug, Clone, Copy)]
+pub struct ParamInfo {
+    /// The name: the [`Params`] field, the sweep column and spec key, and
+    /// the command-line flag (`_` written `-`).
+    pub name: &'static str,
+    /// The unit (`-` when dimensionless).
+    pub unit: &'static str,
+    /// What it is, in a few words (the column meaning of the sweep tables).
+    pub doc: &'static str,
+    /// The allowed values.
+    pub range: Range,
+    /// The default value (the paper's Tables I and II where they give one).
+    pub default: f64,
+    get: fn(&Params) -> f64,
+    set: fn(&mut Params, f64),
+}
+
+impl ParamInfo {
+    /// The parameter's value in `p`.
+    pub fn value(&self, p: &Params) -> f64 {
+        (self.get)(p)
+    }
+
+    /// Sets the parameter's value in `p`.
+    pub fn set_value(&self, p: &mut Params, v: f64) {
+        (self.set)(p, v)
+    }
+
+    /// The allowed range as text, without values for bounds that are other
+    /// parameters (e.g. `in [0, l0)`).
+    pub fn range_text(&self) -> String {
+        self.range.describe(self.name, None)
+    }
+}
+
+/// The declaration of [`Params`]: every field once, in order. A numeric
+/// parameter also gives `{ unit, range, doc }`; it becomes an entry of
+/// [`PARAMS`] (and so of [`PARAM_NAMES`], [`Params::get`], [`Params::set`],
+/// [`Params::range_of`] and [`Params::validate`]).
+macro_rules! declare_params {
+    ($(
+        $(#[$attr:meta])*
+        $name:ident : $ty:ty = $default:expr
+            $(=> { unit: $unit:literal, range: $range:expr, doc: $doc:literal $(,)? })? ;
+    )*) => {
+        /// Every physical and control parameter of the model.
+        ///
+        /// The struct is flat so that sweeps and command-line flags can
+        /// address any numeric parameter by name ([`Params::set`]); `hip`
+        /// and `leg` decide which of the controller parameters are used.
+        /// Units, allowed ranges and defaults are in [`PARAMS`]; the
+        /// defaults are the paper's Tables I and II.
+        #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+        #[serde(deny_unknown_fields, default)]
+        pub struct Params {
+            $(
+                $(
+                    #[doc = concat!($doc, " (", $unit, "); default `", stringify!($default), "`. Range: see [`PARAMS`].")]
+                    #[doc = ""]
+                )?
+                $(#[$attr])*
+                pub $name: $ty,
+            )*
+        }
+
+        impl Default for Params {
+            fn default() -> Self {
+                Self { $( $name: $default, )* }
+            }
+        }
+
+        impl Params {
+            /// Every field's name, in declaration order (the numeric
+            /// parameters of [`PARAMS`] and `hip`, `leg`).
+            pub const FIELDS: &'static [&'static str] = &[ $( stringify!($name), )* ];
+        }
+
+        /// The numeric parameters, in canonical order (the order of the
+        /// output columns and of [`PARAM_NAMES`]).
+        pub const PARAMS: &[ParamInfo] = &[
+            $( $(
+                ParamInfo {
+                    name: stringify!($name),
+                    unit: $unit,
+                    doc: $doc,
+                    range: $range,
+                    default: $default,
+                    get: |p: &Params| p.$name,
+                    set: |p: &mut Params, v: f64| p.$name = v,
+                },
+            )? )*
+        ];
+    };
+}
+
+declare_params! {
+    /// Trunk (whole-body) mass `m`; Table I.
+    m: f64 = 80.0 => { unit: "kg", range: Range::Positive, doc: "trunk mass m" };
+    /// Trunk pitch inertia about the CoM `J`; Table I.
+    j: f64 = 4.6 => { unit: "kg m^2", range: Range::Positive, doc: "trunk pitch inertia J about the CoM" };
+    /// Hip distance below the CoM on the trunk axis `r_h`; Table I.
+    r_h: f64 = 0.1 => {
+        unit: "m",
+        range: Range::closed_open(Limit::Value(0.0, "0"), Limit::Param("l0")),
+        doc: "hip distance below the CoM r_h",
+    };
+    /// Leg rest length `l0`; Table I.
+    l0: f64 = 1.0 => { unit: "m", range: Range::Positive, doc: "leg rest length l0" };
+    /// Gravitational acceleration `g`; Table I.
+    g: f64 = 9.81 => { unit: "m/s^2", range: Range::Positive, doc: "gravitational acceleration g" };
+    /// Normalised leg stiffness `k_N = K l0 / (m g)`, typically [10, 40];
+    /// Table II.
+    k_n: f64 = 40.0 => { unit: "-", range: Range::Positive, doc: "normalised leg stiffness k_N = K l0 / (m g)" };
+    /// The hip controller; default FMCH.
+    hip: HipKind = HipKind::Fmch;
+    /// FMCH gain `c` (eq. 12), typically [0.1, 0.5] m; Table II.
+    c: f64 = 0.26 => { unit: "m", range: Range::AbsBelow(Limit::Param("l0")), doc: "FMCH gain c (eq. 12)" };
+    /// Hip rest angle `psi0` (eq. 7, 12, linear spring), typically [0, 0.1]
+    /// rad; Table II.
+    psi0: f64 = 0.0 => {
+        unit: "rad",
+        range: Range::closed(Limit::Value(-FRAC_PI_2, "-pi/2"), Limit::Value(FRAC_PI_2, "pi/2")),
+        doc: "hip rest angle psi0",
+    };
+    /// General FMCH stiffness `k0` (eq. 8); the default `0.26 * 80 * 9.81`
+    /// equals the default FMCH at `F = F_n`.
+    k0: f64 = 0.26 * 80.0 * 9.81 => { unit: "N m/rad", range: Range::Finite, doc: "general FMCH stiffness k0 (eq. 8)" };
+    /// General FMCH force normalisation `F_n` (eq. 8); default `m g`.
+    f_n: f64 = 80.0 * 9.81 => {
+        unit: "N",
+        range: Range::Positive,
+        doc: "general FMCH force normalisation F_n (eq. 8)",
+    };
+    /// Linear hip spring stiffness `k_hip`, typically [50, 500] N m/rad;
+    /// the default is about `c m g` at the default `c`.
+    k_hip: f64 = 200.0 => { unit: "N m/rad", range: Range::Finite, doc: "linear hip spring stiffness k_hip" };
+    /// VPP distance above the CoM `r_vpp` (eq. 10).
+    r_vpp: f64 = 0.25 => {
+        unit: "m",
+        range: Range::AbsBelow(Limit::Value(10.0, "10")),
+        doc: "VPP distance above the CoM r_vpp (eq. 10)",
+    };
+    /// VPP deviation from the trunk axis `gamma` (eq. 10).
+    gamma: f64 = 0.0 => {
+        unit: "rad",
+        range: Range::closed(Limit::Value(-FRAC_PI_2, "-pi/2"), Limit::Value(FRAC_PI_2, "pi/2")),
+        doc: "VPP angle from the trunk axis gamma (eq. 10)",
+    };
+    /// Leg placement rule; default VBLA.
+    leg: LegKind = LegKind::Vbla;
+    /// VBLA weight `mu` (eq. 6), typically [0.2, 0.4]; Table II.
+    mu: f64 = 0.34 => {
+        unit: "-",
+        range: Range::closed(Limit::Value(0.0, "0"), Limit::Value(1.0, "1")),
+        doc: "VBLA weight mu (eq. 6)",
+    };
+    /// Fixed angle of attack `alpha0` to the ground (about 69 degrees by
+    /// default).
+    alpha0: f64 = 1.2 => {
+        unit: "rad",
+        range: Range::open(Limit::Value(0.0, "0"), Limit::Value(PI, "pi")),
+        doc: "fixed angle of attack alpha0",
+    };
 }
 
 /// A parameter outside its allowed range.
@@ -167,10 +386,25 @@ pub struct ParamError {
     pub expected: String,
 }
 
-/// The numeric parameters addressable by name, with their allowed ranges as
-/// text (used by the command line and the sweep specs).
-pub const PARAM_NAMES: [&str; 15] =
-    ["m", "j", "r_h", "l0", "g", "k_n", "c", "psi0", "k0", "f_n", "k_hip", "r_vpp", "gamma", "mu", "alpha0"];
+/// The number of numeric parameters.
+pub const N_PARAMS: usize = PARAMS.len();
+
+/// The names of the numeric parameters, in [`PARAMS`] order (used by the
+/// command line, the sweep specs and the output columns).
+pub const PARAM_NAMES: [&str; N_PARAMS] = {
+    let mut names = [""; N_PARAMS];
+    let mut i = 0;
+    while i < N_PARAMS {
+        names[i] = PARAMS[i].name;
+        i += 1;
+    }
+    names
+};
+
+/// The declaration of the numeric parameter `name`, if there is one.
+pub fn param_info(name: &str) -> Option<&'static ParamInfo> {
+    PARAMS.iter().find(|p| p.name == name)
+}
 
 impl Params {
     /// Leg spring stiffness `K = k_N m g / l0`, N/m.
@@ -180,89 +414,35 @@ impl Params {
 
     /// Reads a numeric parameter by name.
     pub fn get(&self, name: &str) -> Option<f64> {
-        Some(match name {
-            "m" => self.m,
-            "j" => self.j,
-            "r_h" => self.r_h,
-            "l0" => self.l0,
-            "g" => self.g,
-            "k_n" => self.k_n,
-            "c" => self.c,
-            "psi0" => self.psi0,
-            "k0" => self.k0,
-            "f_n" => self.f_n,
-            "k_hip" => self.k_hip,
-            "r_vpp" => self.r_vpp,
-            "gamma" => self.gamma,
-            "mu" => self.mu,
-            "alpha0" => self.alpha0,
-            _ => return None,
-        })
+        param_info(name).map(|p| p.value(self))
     }
 
     /// Sets a numeric parameter by name; `false` if there is no such name.
     pub fn set(&mut self, name: &str, v: f64) -> bool {
-        let slot = match name {
-            "m" => &mut self.m,
-            "j" => &mut self.j,
-            "r_h" => &mut self.r_h,
-            "l0" => &mut self.l0,
-            "g" => &mut self.g,
-            "k_n" => &mut self.k_n,
-            "c" => &mut self.c,
-            "psi0" => &mut self.psi0,
-            "k0" => &mut self.k0,
-            "f_n" => &mut self.f_n,
-            "k_hip" => &mut self.k_hip,
-            "r_vpp" => &mut self.r_vpp,
-            "gamma" => &mut self.gamma,
-            "mu" => &mut self.mu,
-            "alpha0" => &mut self.alpha0,
-            _ => return false,
-        };
-        *slot = v;
-        true
+        param_info(name).map(|p| p.set_value(self, v)).is_some()
     }
 
     /// The allowed range of a numeric parameter, as checked by
-    /// [`Params::validate`] (`l0` enters the bounds of `r_h` and `c`).
+    /// [`Params::validate`], with the bounds that are other parameters at
+    /// their values here (`l0` enters the bounds of `r_h` and `c`).
     pub fn range_of(&self, name: &str) -> Option<String> {
-        Some(match name {
-            "m" | "j" | "l0" | "g" | "k_n" | "f_n" => "finite and > 0".into(),
-            "r_h" => format!("in [0, l0) = [0, {})", self.l0),
-            "c" => format!("finite with |c| < l0 = {}", self.l0),
-            "psi0" | "gamma" => "in [-pi/2, pi/2]".into(),
-            "k0" | "k_hip" => "finite".into(),
-            "r_vpp" => "finite with |r_vpp| < 10".into(),
-            "mu" => "in [0, 1]".into(),
-            "alpha0" => "in (0, pi)".into(),
-            _ => return None,
-        })
+        param_info(name).map(|p| p.range.describe(p.name, Some(self)))
     }
 
-    /// Checks every field; the first violation is returned, naming the
-    /// field, its value and the allowed range.
+    /// Checks every numeric field against its [`Range`]; the first violation
+    /// is returned, naming the field, its value and the allowed range.
     pub fn validate(&self) -> Result<(), ParamError> {
-        // l0 first: the bounds of r_h and c are relative to it, so a bad l0
-        // must be reported as l0, not as the r_h it makes look wrong.
-        for name in std::iter::once("l0").chain(PARAM_NAMES.into_iter().filter(|n| *n != "l0")) {
-            let v = self.get(name).unwrap_or(f64::NAN);
-            let ok = v.is_finite()
-                && match name {
-                    "m" | "j" | "l0" | "g" | "k_n" | "f_n" => v > 0.0,
-                    "r_h" => v >= 0.0 && v < self.l0,
-                    "c" => v.abs() < self.l0,
-                    "psi0" | "gamma" => v.abs() <= FRAC_PI_2,
-                    "r_vpp" => v.abs() < 10.0,
-                    "mu" => (0.0..=1.0).contains(&v),
-                    "alpha0" => v > 0.0 && v < PI,
-                    _ => true,
-                };
-            if !ok {
+        // The parameters that bound others (l0) first: a bad l0 must be
+        // reported as l0, not as the r_h it makes look wrong.
+        let is_bound = |p: &&ParamInfo| PARAMS.iter().any(|q| q.range.refers_to(p.name));
+        let order = PARAMS.iter().filter(is_bound).chain(PARAMS.iter().filter(|p| !is_bound(p)));
+        for p in order {
+            let v = p.value(self);
+            if !p.range.contains(v, self) {
                 return Err(ParamError {
-                    field: name.to_string(),
+                    field: p.name.to_string(),
                     value: v,
-                    expected: self.range_of(name).unwrap_or_default(),
+                    expected: p.range.describe(p.name, Some(self)),
                 });
             }
         }
@@ -417,6 +597,127 @@ mod tests {
         assert_eq!(e.field, "r_h");
         let e = Params { k_hip: f64::INFINITY, ..Default::default() }.validate().unwrap_err();
         assert_eq!(e.field, "k_hip");
+    }
+
+    /// The range texts, exactly as the hand-written `range_of` gave them
+    /// before the declaration (error messages and tests quote them).
+    #[test]
+    fn range_texts_are_unchanged() {
+        let p = Params { l0: 0.4, ..Default::default() };
+        let want = [
+            ("m", "finite and > 0"),
+            ("j", "finite and > 0"),
+            ("r_h", "in [0, l0) = [0, 0.4)"),
+            ("l0", "finite and > 0"),
+            ("g", "finite and > 0"),
+            ("k_n", "finite and > 0"),
+            ("c", "finite with |c| < l0 = 0.4"),
+            ("psi0", "in [-pi/2, pi/2]"),
+            ("k0", "finite"),
+            ("f_n", "finite and > 0"),
+            ("k_hip", "finite"),
+            ("r_vpp", "finite with |r_vpp| < 10"),
+            ("gamma", "in [-pi/2, pi/2]"),
+            ("mu", "in [0, 1]"),
+            ("alpha0", "in (0, pi)"),
+        ];
+        assert_eq!(PARAM_NAMES.to_vec(), want.iter().map(|w| w.0).collect::<Vec<_>>());
+        for (name, text) in want {
+            assert_eq!(p.range_of(name).as_deref(), Some(text), "{name}");
+        }
+        assert_eq!(param_info("r_h").unwrap().range_text(), "in [0, l0)");
+        assert_eq!(param_info("c").unwrap().range_text(), "finite with |c| < l0");
+    }
+
+    /// The declared ranges accept exactly what the hand-written checks did
+    /// (copied here from the version before the declaration), at values on,
+    /// inside and outside every bound.
+    #[test]
+    fn validation_matches_the_hand_written_checks() {
+        let old = |name: &str, v: f64, l0: f64| {
+            v.is_finite()
+                && match name {
+                    "m" | "j" | "l0" | "g" | "k_n" | "f_n" => v > 0.0,
+                    "r_h" => v >= 0.0 && v < l0,
+                    "c" => v.abs() < l0,
+                    "psi0" | "gamma" => v.abs() <= FRAC_PI_2,
+                    "r_vpp" => v.abs() < 10.0,
+                    "mu" => (0.0..=1.0).contains(&v),
+                    "alpha0" => v > 0.0 && v < PI,
+                    _ => true,
+                }
+        };
+        let probes = [
+            f64::NAN,
+            f64::INFINITY,
+            f64::NEG_INFINITY,
+            -11.0,
+            -10.0,
+            -9.99,
+            -3.2,
+            -FRAC_PI_2,
+            -1.0,
+            -0.4,
+            -1e-300,
+            0.0,
+            1e-300,
+            0.1,
+            0.39,
+            0.4,
+            0.41,
+            1.0,
+            1.5,
+            FRAC_PI_2,
+            FRAC_PI_2 + 1e-6,
+            PI - 1e-6,
+            PI,
+            3.15,
+            9.99,
+            10.0,
+            11.0,
+        ];
+        for l0 in [0.4, 1.0] {
+            let base = Params { l0, ..Default::default() };
+            for name in PARAM_NAMES {
+                for v in probes {
+                    let mut p = base;
+                    assert!(p.set(name, v));
+                    let l0_now = p.l0;
+                    let want = old(name, v, l0_now) && (name != "l0" || (base.r_h < v && base.c.abs() < v));
+                    let got = p.validate();
+                    assert_eq!(got.is_ok(), want, "{name} = {v} at l0 = {l0}: {got:?}");
+                    if let Err(e) = got {
+                        // The field set is the one reported, except a good l0
+                        // that the base r_h or c exceeds; a bad l0 is reported as
+                        // l0, not as the r_h it makes look wrong.
+                        let field = match name {
+                            "l0" if old("l0", v, 0.0) && base.r_h >= v => "r_h",
+                            "l0" if old("l0", v, 0.0) => "c",
+                            _ => name,
+                        };
+                        assert_eq!(e.field, field, "{name} = {v}");
+                        assert_eq!(e.expected, p.range_of(&e.field).unwrap());
+                    }
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn the_declaration_covers_every_field() {
+        // Every field of the struct (as `Debug` lists them, in order) is in
+        // FIELDS, and is a numeric parameter or one of the two controller
+        // choices.
+        let debug = format!("{:?}", Params::default());
+        let inner = debug.trim_start_matches("Params { ").trim_end_matches(" }");
+        let keys: Vec<&str> = inner.split(", ").map(|kv| kv.split(':').next().unwrap_or("")).collect();
+        assert_eq!(keys, Params::FIELDS.to_vec());
+        let numeric: Vec<&str> = Params::FIELDS.iter().copied().filter(|f| !["hip", "leg"].contains(f)).collect();
+        assert_eq!(numeric, PARAM_NAMES.to_vec());
+        for p in PARAMS {
+            assert_eq!(Params::default().get(p.name), Some(p.default), "{}", p.name);
+            assert!(!p.unit.is_empty() && !p.doc.is_empty(), "{}", p.name);
+        }
     }
 
     #[test]

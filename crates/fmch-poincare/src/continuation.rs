@@ -162,16 +162,9 @@ impl Parameter {
 
     /// The unit of its values (`-` when dimensionless).
     pub fn unit(self) -> &'static str {
-        match self.name() {
-            "speed" => "m/s",
-            "m" => "kg",
-            "j" => "kg m^2",
-            "r_h" | "l0" | "c" | "r_vpp" => "m",
-            "g" => "m/s^2",
-            "psi0" | "gamma" | "alpha0" => "rad",
-            "k0" | "k_hip" => "N m/rad",
-            "f_n" => "N",
-            _ => "-",
+        match self {
+            Parameter::Speed => "m/s",
+            Parameter::Model(n) => fmch_model::param_info(n).map_or("-", |p| p.unit),
         }
     }
 

@@ -64,26 +64,11 @@ fn col(name: impl Into<String>, kind: Kind, nullable: bool, unit: &'static str, 
     Column { name: name.into(), kind, nullable, unit, doc }
 }
 
-/// Unit and meaning of a model parameter column.
+/// Unit and meaning of a model parameter column, from the parameter's
+/// declaration ([`fmch_model::PARAMS`]); `("-", "model parameter")` for a
+/// name that is not a parameter.
 pub fn param_unit(name: &str) -> (&'static str, &'static str) {
-    match name {
-        "m" => ("kg", "trunk mass m"),
-        "j" => ("kg m^2", "trunk pitch inertia J about the CoM"),
-        "r_h" => ("m", "hip distance below the CoM r_h"),
-        "l0" => ("m", "leg rest length l0"),
-        "g" => ("m/s^2", "gravitational acceleration g"),
-        "k_n" => ("-", "normalised leg stiffness k_N = K l0 / (m g)"),
-        "c" => ("m", "FMCH gain c (eq. 12)"),
-        "psi0" => ("rad", "hip rest angle psi0"),
-        "k0" => ("N m/rad", "general FMCH stiffness k0 (eq. 8)"),
-        "f_n" => ("N", "general FMCH force normalisation F_n (eq. 8)"),
-        "k_hip" => ("N m/rad", "linear hip spring stiffness k_hip"),
-        "r_vpp" => ("m", "VPP distance above the CoM r_vpp (eq. 10)"),
-        "gamma" => ("rad", "VPP angle from the trunk axis gamma (eq. 10)"),
-        "mu" => ("-", "VBLA weight mu (eq. 6)"),
-        "alpha0" => ("rad", "fixed angle of attack alpha0"),
-        _ => ("-", "model parameter"),
-    }
+    fmch_model::param_info(name).map_or(("-", "model parameter"), |p| (p.unit, p.doc))
 }
 
 /// The StepMetrics fields, in order, with units and meanings.
