@@ -1,7 +1,9 @@
 //! Command-line flags shared by the subcommands that run the model.
 //!
-//! [`ModelArgs`] holds one flag per model parameter (named after the field
-//! of [`Params`]), the integrator and failure-limit flags, and `--config`;
+//! [`ModelArgs`] holds one flag per model parameter ([`ParamArgs`]: named
+//! after the field of [`Params`], built from its declaration
+//! [`fmch_model::PARAMS`]), the integrator and failure-limit flags, and
+//! `--config`;
 //! [`InitialArgs`] holds the initial section state. Both are meant to be
 //! `#[command(flatten)]`ed into a subcommand's arguments.
 //!
@@ -11,10 +13,161 @@
 //! its allowed range.
 
 use crate::error::user;
-use clap::Args;
-use fmch_model::{HipKind, LegKind, ParamError, Params, SectionState, SimOptions};
+use clap::{Arg, ArgMatches, Args, Command, FromArgMatches};
+use fmch_model::{HipKind, LegKind, N_PARAMS, PARAMS, ParamError, ParamInfo, Params, SectionState, SimOptions};
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
+use std::sync::OnceLock;
+
+/// The help heading of the parameter flags.
+const PARAM_HEADING: &str = "Model parameters";
+
+/// The model parameter flags: one `--<name>` per numeric parameter of
+/// [`PARAMS`] (`_` written `-`, help text from its doc, unit, range and
+/// default), and `--hip` and `--leg`, in the order of the [`Params`]
+/// fields. Unset flags are `None`; [`ParamArgs::apply`] writes the set ones
+/// into a [`Params`].
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct ParamArgs {
+    /// The numeric flags given, in [`PARAMS`] order.
+    values: [Option<f64>; N_PARAMS],
+    /// `--hip`.
+    pub hip: Option<HipKind>,
+    /// `--leg`.
+    pub leg: Option<LegKind>,
+}
+
+impl ParamArgs {
+    /// Sets the flag of numeric parameter `name` (as if given on the
+    /// command line); `false` if there is no such parameter.
+    #[cfg(test)]
+    pub fn set(&mut self, name: &str, v: f64) -> bool {
+        match PARAMS.iter().position(|p| p.name == name) {
+            Some(i) => {
+                self.values[i] = Some(v);
+                true
+            }
+            None => false,
+        }
+    }
+
+    /// Writes the flags given into `params`.
+    pub fn apply(&self, params: &mut Params) {
+        for (p, v) in PARAMS.iter().zip(self.values) {
+            if let Some(v) = v {
+                p.set_value(params, v);
+            }
+        }
+        if let Some(h) = self.hip {
+            params.hip = h;
+        }
+        if let Some(l) = self.leg {
+            params.leg = l;
+        }
+    }
+}
+
+/// The flag (`r-h`) and value name (`M`) of each numeric parameter, in
+/// [`PARAMS`] order; built once, as clap keeps `&'static str`s.
+fn param_flag_names() -> &'static [(String, String)] {
+    static NAMES: OnceLock<Vec<(String, String)>> = OnceLock::new();
+    NAMES.get_or_init(|| PARAMS.iter().map(|p| (p.name.replace('_', "-"), value_name(p))).collect())
+}
+
+/// The value name of a parameter's flag: its unit in capitals (`kg m^2`:
+/// `KG_M2`, `N m/rad`: `N_M_RAD`), or its name for a dimensionless one
+/// (`K_N`, `MU`).
+fn value_name(p: &ParamInfo) -> String {
+    if p.unit == "-" {
+        p.name.to_ascii_uppercase()
+    } else {
+        p.unit.to_ascii_uppercase().replace([' ', '/'], "_").replace('^', "")
+    }
+}
+
+/// A default as the help prints it: the shortest decimal within 1e-12
+/// (relative) of it, so `0.26 * 80 * 9.81` is `204.048`.
+fn short_default(v: f64) -> String {
+    (0..17)
+        .map(|digits| format!("{v:.digits$}"))
+        .find(|s| s.parse::<f64>().is_ok_and(|x| (x - v).abs() <= 1e-12 * v.abs()))
+        .unwrap_or_else(|| v.to_string())
+}
+
+/// The help line of a parameter's flag: `Trunk mass m, kg, finite and > 0
+/// [default: 80]` (the unit left out when dimensionless).
+fn param_help(p: &ParamInfo) -> String {
+    let mut doc = p.doc.to_string();
+    if let Some(first) = doc.get(..1) {
+        doc.replace_range(..1, &first.to_ascii_uppercase());
+    }
+    let unit = if p.unit == "-" { String::new() } else { format!(", {}", p.unit) };
+    format!("{doc}{unit}, {} [default: {}]", p.range_text(), short_default(p.default))
+}
+
+fn add_param_args(mut cmd: Command) -> Command {
+    let names = param_flag_names();
+    for field in Params::FIELDS {
+        let arg = match *field {
+            "hip" => Arg::new("hip")
+                .long("hip")
+                .value_name("KIND")
+                .value_parser(parse_hip)
+                .help("Hip controller: fmch, fmch-general, linear, vpp or none [default: fmch]"),
+            "leg" => Arg::new("leg")
+                .long("leg")
+                .value_name("KIND")
+                .value_parser(parse_leg)
+                .help("Leg placement: vbla or fixed-angle [default: vbla]"),
+            name => {
+                let Some(i) = PARAMS.iter().position(|p| p.name == name) else { continue };
+                let (flag, value) = &names[i];
+                Arg::new(PARAMS[i].name)
+                    .long(flag.as_str())
+                    .value_name(value.as_str())
+                    .allow_hyphen_values(true)
+                    .value_parser(clap::value_parser!(f64))
+                    .help(param_help(&PARAMS[i]))
+            }
+        };
+        cmd = cmd.arg(arg.help_heading(PARAM_HEADING));
+    }
+    cmd
+}
+
+impl Args for ParamArgs {
+    fn augment_args(cmd: Command) -> Command {
+        add_param_args(cmd)
+    }
+    fn augment_args_for_update(cmd: Command) -> Command {
+        add_param_args(cmd)
+    }
+}
+
+impl FromArgMatches for ParamArgs {
+    fn from_arg_matches(matches: &ArgMatches) -> Result<Self, clap::Error> {
+        let mut args = ParamArgs::default();
+        args.update_from_arg_matches(matches)?;
+        Ok(args)
+    }
+
+    fn update_from_arg_matches(&mut self, matches: &ArgMatches) -> Result<(), clap::Error> {
+        // `try_get_one`: a wrong id or type is an error here, not a panic.
+        let bad = |e: clap::parser::MatchesError| clap::Error::raw(clap::error::ErrorKind::InvalidValue, e);
+        for (slot, p) in self.values.iter_mut().zip(PARAMS) {
+            if let Some(v) = matches.try_get_one::<f64>(p.name).map_err(bad)? {
+                *slot = Some(*v);
+            }
+        }
+        if let Some(h) = matches.try_get_one::<HipKind>("hip").map_err(bad)? {
+            self.hip = Some(*h);
+        }
+        if let Some(l) = matches.try_get_one::<LegKind>("leg").map_err(bad)? {
+            self.leg = Some(*l);
+        }
+        Ok(())
+    }
+}
 
 /// Model parameters, integrator options, failure limits and the config
 /// file.
@@ -26,57 +179,10 @@ pub struct ModelArgs {
     #[arg(long, value_name = "FILE.toml", help_heading = "Model parameters")]
     pub config: Option<PathBuf>,
 
-    /// Trunk (body) mass m, kg, > 0 [default: 80]
-    #[arg(long, value_name = "KG", allow_hyphen_values = true, help_heading = "Model parameters")]
-    pub m: Option<f64>,
-    /// Trunk pitch inertia J about the CoM, kg m^2, > 0 [default: 4.6]
-    #[arg(long, value_name = "KG_M2", allow_hyphen_values = true, help_heading = "Model parameters")]
-    pub j: Option<f64>,
-    /// Hip distance r_h below the CoM, m, in [0, l0) [default: 0.1]
-    #[arg(long, value_name = "M", allow_hyphen_values = true, help_heading = "Model parameters")]
-    pub r_h: Option<f64>,
-    /// Leg rest length l0, m, > 0 [default: 1]
-    #[arg(long, value_name = "M", allow_hyphen_values = true, help_heading = "Model parameters")]
-    pub l0: Option<f64>,
-    /// Gravitational acceleration g, m/s^2, > 0 [default: 9.81]
-    #[arg(long, value_name = "M_S2", allow_hyphen_values = true, help_heading = "Model parameters")]
-    pub g: Option<f64>,
-    /// Normalised leg stiffness k_N = K l0 / (m g), > 0 [default: 40]
-    #[arg(long, value_name = "K_N", allow_hyphen_values = true, help_heading = "Model parameters")]
-    pub k_n: Option<f64>,
-    /// Hip controller: fmch, fmch-general, linear, vpp or none [default: fmch]
-    #[arg(long, value_name = "KIND", value_parser = parse_hip, help_heading = "Model parameters")]
-    pub hip: Option<HipKind>,
-    /// FMCH gain c (eq. 12), m, |c| < l0 [default: 0.26]
-    #[arg(long, value_name = "M", allow_hyphen_values = true, help_heading = "Model parameters")]
-    pub c: Option<f64>,
-    /// Hip rest angle psi0 (FMCH, linear spring), rad, in [-pi/2, pi/2] [default: 0]
-    #[arg(long, value_name = "RAD", allow_hyphen_values = true, help_heading = "Model parameters")]
-    pub psi0: Option<f64>,
-    /// General FMCH stiffness k0 (eq. 8), N m/rad [default: 0.26 m g = 204.048]
-    #[arg(long, value_name = "NM_RAD", allow_hyphen_values = true, help_heading = "Model parameters")]
-    pub k0: Option<f64>,
-    /// General FMCH force normalisation F_n (eq. 8), N, > 0 [default: m g = 784.8]
-    #[arg(long, value_name = "N", allow_hyphen_values = true, help_heading = "Model parameters")]
-    pub f_n: Option<f64>,
-    /// Linear hip spring stiffness k_hip, N m/rad [default: 200]
-    #[arg(long, value_name = "NM_RAD", allow_hyphen_values = true, help_heading = "Model parameters")]
-    pub k_hip: Option<f64>,
-    /// VPP distance r_vpp above the CoM (eq. 10), m, |r_vpp| < 10 [default: 0.25]
-    #[arg(long, value_name = "M", allow_hyphen_values = true, help_heading = "Model parameters")]
-    pub r_vpp: Option<f64>,
-    /// VPP angle gamma from the trunk axis (eq. 10), rad, in [-pi/2, pi/2] [default: 0]
-    #[arg(long, value_name = "RAD", allow_hyphen_values = true, help_heading = "Model parameters")]
-    pub gamma: Option<f64>,
-    /// Leg placement: vbla or fixed-angle [default: vbla]
-    #[arg(long, value_name = "KIND", value_parser = parse_leg, help_heading = "Model parameters")]
-    pub leg: Option<LegKind>,
-    /// VBLA weight mu (eq. 6), in [0, 1] [default: 0.34]
-    #[arg(long, value_name = "MU", allow_hyphen_values = true, help_heading = "Model parameters")]
-    pub mu: Option<f64>,
-    /// Fixed angle of attack alpha0 to the ground, rad, in (0, pi) [default: 1.2]
-    #[arg(long, value_name = "RAD", allow_hyphen_values = true, help_heading = "Model parameters")]
-    pub alpha0: Option<f64>,
+    /// The model parameter flags (`--m` .. `--alpha0`, `--hip`, `--leg`),
+    /// built from the parameters' declaration.
+    #[command(flatten)]
+    pub params: ParamArgs,
 
     /// Relative tolerance of the integrator, in (0, 0.1] [default: 1e-8 in simulate; 1e-10 in fixed-point and continue]
     #[arg(long, value_name = "TOL", allow_hyphen_values = true, help_heading = "Integrator and limits")]
@@ -254,43 +360,10 @@ impl ModelArgs {
         }
     }
 
-    /// The numeric parameter flags, by [`Params`] field name.
-    fn param_flags(&self) -> [(&'static str, Option<f64>); 15] {
-        [
-            ("m", self.m),
-            ("j", self.j),
-            ("r_h", self.r_h),
-            ("l0", self.l0),
-            ("g", self.g),
-            ("k_n", self.k_n),
-            ("c", self.c),
-            ("psi0", self.psi0),
-            ("k0", self.k0),
-            ("f_n", self.f_n),
-            ("k_hip", self.k_hip),
-            ("r_vpp", self.r_vpp),
-            ("gamma", self.gamma),
-            ("mu", self.mu),
-            ("alpha0", self.alpha0),
-        ]
-    }
-
     /// Applies the flags on top of a config file's values and validates.
     pub fn resolve_from(&self, config: &ConfigFile) -> anyhow::Result<(Params, SimOptions)> {
         let mut params = config.params;
-        for (name, value) in self.param_flags() {
-            if let Some(v) = value {
-                // Every name in `param_flags` is a field of `Params`.
-                let known = params.set(name, v);
-                debug_assert!(known, "unknown parameter {name}");
-            }
-        }
-        if let Some(h) = self.hip {
-            params.hip = h;
-        }
-        if let Some(l) = self.leg {
-            params.leg = l;
-        }
+        self.params.apply(&mut params);
         let mut opts = config.options;
         let i = &mut opts.integrator;
         let l = &mut opts.limits;
@@ -362,6 +435,86 @@ impl InitialArgs {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use clap::{CommandFactory, Parser};
+    use fmch_model::PARAM_NAMES;
+
+    fn flags(given: &[(&str, f64)]) -> ParamArgs {
+        let mut f = ParamArgs::default();
+        for (name, v) in given {
+            assert!(f.set(name, *v), "{name}");
+        }
+        f
+    }
+
+    #[derive(Debug, Parser)]
+    struct Cli {
+        #[command(flatten)]
+        model: ModelArgs,
+    }
+
+    /// The parameter flags are exactly PARAM_NAMES (with `-` for `_`) and
+    /// `--hip`, `--leg`, in the order of the Params fields, as before the
+    /// flags were built from the declaration (the list below is the
+    /// hand-written flag list of that version).
+    #[test]
+    fn the_parameter_flags_are_the_declared_parameters() {
+        let cmd = Cli::command();
+        let in_heading: Vec<String> = cmd
+            .get_arguments()
+            .filter(|a| a.get_help_heading() == Some(PARAM_HEADING))
+            .filter_map(|a| a.get_long().map(str::to_string))
+            .collect();
+        let want = "config m j r-h l0 g k-n hip c psi0 k0 f-n k-hip r-vpp gamma leg mu alpha0";
+        assert_eq!(in_heading.join(" "), want);
+        for name in PARAM_NAMES {
+            let arg = cmd.get_arguments().find(|a| a.get_id() == name).expect(name);
+            assert_eq!(arg.get_long(), Some(name.replace('_', "-").as_str()));
+            let help = arg.get_help().map(|h| h.to_string()).unwrap_or_default();
+            let p = fmch_model::param_info(name).unwrap();
+            assert!(help.contains(&p.range_text()) && help.contains("[default: "), "{name}: {help}");
+        }
+    }
+
+    /// The flag table of docs/simulate.md lists the flags in the order of
+    /// the Params fields, with the declared defaults.
+    #[test]
+    fn the_docs_flag_table_is_the_declaration() {
+        let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../docs/simulate.md");
+        let text = std::fs::read_to_string(&path).unwrap();
+        let rows: Vec<Vec<&str>> = text
+            .split("### Model parameters")
+            .nth(1)
+            .and_then(|t| t.split("###").next())
+            .unwrap()
+            .lines()
+            .filter(|l| l.starts_with("| `--"))
+            .map(|l| l.split(" | ").map(|c| c.trim_matches(|ch| ch == '|' || ch == ' ')).collect())
+            .collect();
+        let flags: Vec<String> = rows.iter().map(|r| r[0].trim_matches('`').to_string()).collect();
+        let want: Vec<String> = Params::FIELDS.iter().map(|f| format!("--{}", f.replace('_', "-"))).collect();
+        assert_eq!(flags, want);
+        for (row, field) in rows.iter().zip(Params::FIELDS) {
+            if let Some(p) = fmch_model::param_info(field) {
+                let default = row[4].split_whitespace().next().unwrap_or("");
+                assert_eq!(default, short_default(p.default), "{field}");
+            }
+        }
+    }
+
+    #[test]
+    fn parameter_flags_parse_into_params() {
+        let cli = Cli::try_parse_from(["t", "--r-h", "0.05", "--psi0", "-0.01", "--hip", "linear", "--k-hip", "150"])
+            .unwrap();
+        let (p, _) = cli.model.resolve().unwrap();
+        assert_eq!((p.r_h, p.psi0, p.hip, p.k_hip, p.c), (0.05, -0.01, HipKind::Linear, 150.0, 0.26));
+        let e = Cli::try_parse_from(["t", "--mu", "x"]).unwrap_err().to_string();
+        assert!(e.contains("--mu"), "{e}");
+        // Help texts: the declaration's doc, unit, range and default.
+        assert_eq!(param_help(fmch_model::param_info("m").unwrap()), "Trunk mass m, kg, finite and > 0 [default: 80]");
+        assert_eq!(short_default(0.26 * 80.0 * 9.81), "204.048");
+        assert_eq!(value_name(fmch_model::param_info("j").unwrap()), "KG_M2");
+        assert_eq!(value_name(fmch_model::param_info("mu").unwrap()), "MU");
+    }
 
     #[test]
     fn unknown_key_names_line_and_key() {
@@ -386,7 +539,7 @@ mod tests {
     #[test]
     fn precedence_defaults_config_flags() {
         let cfg = ConfigFile::parse("[params]\nmu = 0.3\nc = 0.2\n[initial]\nvx = 1.2\n").unwrap();
-        let args = ModelArgs { c: Some(0.25), ..Default::default() };
+        let args = ModelArgs { params: flags(&[("c", 0.25)]), ..Default::default() };
         let (p, _) = args.resolve_from(&cfg).unwrap();
         assert_eq!((p.mu, p.c, p.k_n), (0.3, 0.25, 40.0));
         let init = InitialArgs { y_h: Some(0.98), ..Default::default() };
@@ -396,7 +549,7 @@ mod tests {
 
     #[test]
     fn invalid_values_are_user_errors_naming_the_range() {
-        let args = ModelArgs { mu: Some(1.5), ..Default::default() };
+        let args = ModelArgs { params: flags(&[("mu", 1.5)]), ..Default::default() };
         let e = args.resolve().unwrap_err();
         assert_eq!(crate::error::exit_code(&e), 2);
         let s = e.to_string();
