@@ -494,6 +494,10 @@ impl Spec {
     }
 
     /// Validates a spec's text; `file` names it in errors.
+    ///
+    /// serde reads the text into the raw tables (unknown keys and wrong
+    /// types are refused there); each table is then checked by a function
+    /// of its own whose errors name the key and its allowed range.
     pub fn parse(file: impl AsRef<Path>, text: &str) -> Result<Spec, SpecError> {
         let file = file.as_ref();
         let cx = Ctx { file };
@@ -505,374 +509,22 @@ impl Spec {
         let raw: RawSpec = toml::from_str(text).map_err(parse_err)?;
         let hash = hash::fnv1a64(hash::canonical(&doc).as_bytes());
 
-        // name: a plain folder name.
-        let name_ok = !raw.name.is_empty()
-            && raw.name.len() <= 100
-            && !raw.name.starts_with('.')
-            && raw.name.chars().all(|c| c.is_ascii_alphanumeric() || "-_.".contains(c));
-        if !name_ok {
-            return Err(cx.bad(
-                "name",
-                "a folder name of 1 to 100 letters, digits, `-`, `_` or `.` (not starting with `.`)",
-                format!("{:?}", raw.name),
-            ));
-        }
-
-        // hips
-        if raw.hips.is_empty() {
-            return Err(cx.bad("hips", "a non-empty list of fmch, fmch_general, linear, vpp, none", "[]"));
-        }
-        let mut hips = Vec::new();
-        for (i, h) in raw.hips.iter().enumerate() {
-            let k = HipKind::parse(h).ok_or_else(|| {
-                cx.bad(format!("hips[{i}]"), "one of fmch, fmch_general, linear, vpp, none", format!("{h:?}"))
-            })?;
-            if hips.contains(&k) {
-                return Err(cx.bad(format!("hips[{i}]"), "each controller once", format!("{h:?} twice")));
-            }
-            hips.push(k);
-        }
-
-        // [params]
-        let mut base = Params::default();
-        let mut base_speed = 1.0;
-        for (key, v) in &raw.params {
-            let k = format!("params.{key}");
-            if key == "leg" {
-                let s = v.as_str().ok_or_else(|| cx.bad(&k, "a string (vbla or fixed_angle)", toml_type(v)))?;
-                base.leg = LegKind::parse(s).ok_or_else(|| cx.bad(&k, "vbla or fixed_angle", format!("{s:?}")))?;
-                continue;
-            }
-            if key == "hip" {
-                return Err(cx.bad(&k, "no `hip` here: list the controllers in `hips`", "a `hip` key"));
-            }
-            let Some(name) = canonical_name(key) else {
-                return Err(cx.bad(&k, format!("a parameter name: {} or `leg`", expected_names()), "an unknown key"));
-            };
-            let x = match v {
-                toml::Value::Float(f) => *f,
-                toml::Value::Integer(i) => *i as f64,
-                other => return Err(cx.bad(&k, "a number", toml_type(other))),
-            };
-            let x = cx.finite(&k, x)?;
-            if name == SPEED {
-                base_speed = x;
-            } else {
-                base.set(name, x);
-            }
-        }
-
-        // [[axis]]
-        let mut axes: Vec<Axis> = Vec::new();
-        for (i, a) in raw.axis.iter().enumerate() {
-            let label = format!("axis[{i}]");
-            let name = canonical_name(&a.name)
-                .ok_or_else(|| cx.bad(format!("{label}.name"), expected_names(), format!("{:?}", a.name)))?;
-            let label = format!("axis[{name}]");
-            if axes.iter().any(|b| b.name == name) {
-                return Err(cx.bad(
-                    format!("{label}.name"),
-                    "each variable on one axis only",
-                    format!("{name:?} twice"),
-                ));
-            }
-            let values = match (&a.values, &a.linspace) {
-                (Some(v), None) => {
-                    if v.is_empty() {
-                        return Err(cx.bad(format!("{label}.values"), "a non-empty list of numbers", "[]"));
-                    }
-                    for (j, x) in v.iter().enumerate() {
-                        cx.finite(&format!("{label}.values[{j}]"), *x)?;
-                    }
-                    v.clone()
-                }
-                (None, Some(l)) => {
-                    let start = cx.finite(&format!("{label}.linspace.start"), l.start)?;
-                    let stop = cx.finite(&format!("{label}.linspace.stop"), l.stop)?;
-                    let num = cx.count(&format!("{label}.linspace.num"), l.num, 1)?;
-                    if num > 100_000_000 {
-                        return Err(cx.bad(format!("{label}.linspace.num"), "at most 100000000", num));
-                    }
-                    linspace(start, stop, num)
-                }
-                (Some(_), Some(_)) => {
-                    return Err(cx.bad(&label, "exactly one of `values` or `linspace`", "both"));
-                }
-                (None, None) => {
-                    return Err(cx.bad(&label, "exactly one of `values` or `linspace`", "neither"));
-                }
-            };
-            let axis_hips = match &a.hips {
-                None => None,
-                Some(list) => {
-                    if list.is_empty() {
-                        return Err(cx.bad(format!("{label}.hips"), "a non-empty list of controllers of `hips`", "[]"));
-                    }
-                    let mut v = Vec::new();
-                    for (j, h) in list.iter().enumerate() {
-                        match HipKind::parse(h).filter(|k| hips.contains(k)) {
-                            Some(k) => v.push(k),
-                            None => {
-                                return Err(cx.bad(
-                                    format!("{label}.hips[{j}]"),
-                                    format!("one of the controllers in `hips` ({})", raw.hips.join(", ")),
-                                    format!("{h:?}"),
-                                ));
-                            }
-                        }
-                    }
-                    Some(v)
-                }
-            };
-            axes.push(Axis { name, values, hips: axis_hips });
-        }
-
-        // [sample]
-        let sample = match &raw.sample {
-            None => None,
-            Some(s) => {
-                let method = match s.method.as_str() {
-                    "lhs" | "latin_hypercube" | "latin-hypercube" => SampleMethod::LatinHypercube,
-                    "halton" => SampleMethod::Halton,
-                    other => {
-                        return Err(cx.bad("sample.method", "\"lhs\" or \"halton\"", format!("{other:?}")));
-                    }
-                };
-                let n = cx.count("sample.n", s.n, 1)?;
-                if n > 100_000_000 {
-                    return Err(cx.bad("sample.n", "at most 100000000", n));
-                }
-                let seed = u64::try_from(s.seed).map_err(|_| cx.bad("sample.seed", "an integer >= 0", s.seed))?;
-                if s.bounds.is_empty() {
-                    return Err(cx.bad("sample.box", "at least one `name = [lo, hi]`", "an empty table"));
-                }
-                let mut dims = Vec::new();
-                for (key, b) in &s.bounds {
-                    let k = format!("sample.box.{key}");
-                    let name = canonical_name(key).ok_or_else(|| cx.bad(&k, expected_names(), "an unknown name"))?;
-                    if axes.iter().any(|a| a.name == name) {
-                        return Err(cx.bad(&k, "a variable that is not also a grid axis", format!("axis {name:?}")));
-                    }
-                    let [lo, hi] = b[..] else {
-                        return Err(cx.bad(&k, "[lo, hi]", format!("an array of {} numbers", b.len())));
-                    };
-                    let lo = cx.finite(&format!("{k}[0]"), lo)?;
-                    let hi = cx.finite(&format!("{k}[1]"), hi)?;
-                    if lo > hi {
-                        return Err(cx.bad(&k, "lo <= hi", format!("[{lo}, {hi}]")));
-                    }
-                    dims.push((name, lo, hi));
-                }
-                // Canonical order, whatever the order in the file.
-                dims.sort_by_key(|(name, _, _)| variable_names().position(|n| n == *name));
-                let unit = sample::unit_sample(method, n, dims.len(), seed);
-                let d = dims.len();
-                let points = unit
-                    .iter()
-                    .enumerate()
-                    .map(|(i, u)| {
-                        let (_, lo, hi) = dims[i % d];
-                        lo + u * (hi - lo)
-                    })
-                    .collect();
-                Some(Sample { method, n, seed, dims, points })
-            }
-        };
-
-        // Point count.
+        check_name(&cx, &raw.name)?;
+        let hips = parse_hips(&cx, &raw.hips)?;
+        let (base, base_speed) = parse_params(&cx, &raw.params)?;
+        let axes = parse_axes(&cx, &raw.axis, &raw.hips, &hips)?;
+        let sample = raw.sample.as_ref().map(|s| parse_sample(&cx, s, &axes)).transpose()?;
         let n_sample = sample.as_ref().map_or(1, |s| s.n as u64);
-        let mut total = 0u64;
-        for &h in &hips {
-            let grid =
-                axes.iter().filter(|a| a.applies(h)).fold(1u64, |acc, a| acc.saturating_mul(a.values.len() as u64));
-            total = total.saturating_add(grid.saturating_mul(n_sample));
-        }
-        if total > MAX_POINTS {
-            return Err(cx.bad("axis", format!("at most {MAX_POINTS} points in all"), total));
-        }
-
-        // [layout]
-        let longest_line = hips
-            .iter()
-            .map(|&h| axes.iter().rev().find(|a| a.applies(h)).map_or(1, |a| a.values.len()))
-            .max()
-            .unwrap_or(1);
-        let chunk_size = match raw.layout.chunk_size {
-            Some(v) => {
-                let c = cx.count("layout.chunk_size", v, 1)?;
-                if c > MAX_CHUNK_SIZE {
-                    return Err(cx.bad("layout.chunk_size", format!("an integer in [1, {MAX_CHUNK_SIZE}]"), c));
-                }
-                Some(c)
-            }
-            None => None,
-        };
-        let effective_chunk = chunk_size.unwrap_or(DEFAULT_MAX_CHUNK).min(longest_line);
-        let chunks_per_part = match raw.layout.chunks_per_part {
-            Some(v) => cx.count("layout.chunks_per_part", v, 1)?,
-            None => DEFAULT_POINTS_PER_PART.div_ceil(effective_chunk).max(1),
-        };
-        let part_points = (effective_chunk as u64).saturating_mul(chunks_per_part as u64);
-        if part_points > MAX_PART_POINTS {
-            return Err(cx.bad(
-                "layout",
-                format!("at most {MAX_PART_POINTS} points per part file (chunk_size x chunks_per_part)"),
-                part_points,
-            ));
-        }
-        let layout = Layout { chunk_size, chunks_per_part };
-        // Parts: a run lists its parts (a few bytes each), so their number
-        // is bounded too; the point count alone allows 2^40 points.
-        let mut parts = 0u64;
-        for &h in &hips {
-            let applying: Vec<&Axis> = axes.iter().filter(|a| a.applies(h)).collect();
-            let line = applying.last().map_or(1, |a| a.values.len() as u64);
-            let grid = applying.iter().fold(1u64, |acc, a| acc.saturating_mul(a.values.len() as u64));
-            let chunk = (chunk_size.unwrap_or(DEFAULT_MAX_CHUNK) as u64).clamp(1, line);
-            let chunks = (grid.saturating_mul(n_sample) / line).saturating_mul(line.div_ceil(chunk));
-            parts = parts.saturating_add(chunks.div_ceil(chunks_per_part as u64));
-        }
-        if parts > MAX_PARTS {
-            return Err(cx.bad(
-                "axis",
-                format!(
-                    "at most {MAX_PARTS} part files ({total} points in {parts} parts: fewer points, or a larger \
-                     [layout] chunks_per_part)"
-                ),
-                parts,
-            ));
-        }
-
+        let total = count_points(&cx, &hips, &axes, n_sample)?;
+        let layout = parse_layout(&cx, &raw.layout, &hips, &axes, n_sample, total)?;
         // Ranges: every corner of the box spanned by the swept parameters.
         validate_ranges(&cx, &base, base_speed, &axes, sample.as_ref())?;
-
-        // Options and analysis.
-        let o = &raw.options;
+        let sweep = Swept { base: &base, axes: &axes, sample: sample.as_ref() };
         let analysis = match raw.analysis.as_str() {
             kind @ ("fixed-points" | "fixed_points" | "basin") => {
-                let is_basin = kind == "basin";
-                let kind = if is_basin { "basin" } else { "fixed-points" };
-                if raw.survival.is_some() {
-                    return Err(cx.bad("survival", format!("no [survival] table with analysis = \"{kind}\""), "one"));
-                }
-                if !is_basin && raw.basin.is_some() {
-                    return Err(cx.bad("basin", "a [basin] table only with analysis = \"basin\"", "one"));
-                }
-                if is_basin {
-                    for (k, set) in [("branches", o.branches.is_some()), ("flood", o.flood.is_some())] {
-                        if set {
-                            return Err(cx.bad(
-                                format!("options.{k}"),
-                                "a key of analysis \"fixed-points\" only (a basin maps one gait per point)",
-                                "it with analysis = \"basin\"",
-                            ));
-                        }
-                    }
-                }
-                let mut options = FixedPointOptions { seed_steps: DEFAULT_SEED_STEPS, ..Default::default() };
-                apply_sim(&cx, o, &mut options.sim)?;
-                if let Some(v) = o.tol {
-                    options.tol = cx.positive("options.tol", v)?;
-                }
-                if let Some(v) = o.max_iter {
-                    options.max_iter = cx.count("options.max_iter", v, 1)?;
-                }
-                if let Some(v) = o.jacobian {
-                    options.jacobian = v;
-                }
-                if let Some(v) = o.fd_step {
-                    options.fd_step = cx.positive("options.fd_step", v)?;
-                }
-                if let Some(v) = o.mode {
-                    options.mode = v;
-                }
-                if let Some(v) = o.seed_steps {
-                    options.seed_steps = cx.count("options.seed_steps", v, 0)?;
-                }
-                if let Some(v) = o.stability_margin {
-                    let v = cx.finite("options.stability_margin", v)?;
-                    if !(0.0..1.0).contains(&v) {
-                        return Err(cx.bad("options.stability_margin", "a number in [0, 1)", v));
-                    }
-                    options.stability_margin = v;
-                }
-                check_sim(&cx, &options.sim, &base, &axes, sample.as_ref())?;
-                let mut search = SearchOptions::default();
-                if let Some(v) = o.grid_starts {
-                    search.grid_starts = cx.count("options.grid_starts", v, 0)?;
-                    if search.grid_starts > 10_000 {
-                        return Err(cx.bad("options.grid_starts", "an integer in [0, 10000]", v));
-                    }
-                }
-                // Every option against the solver's own ranges, before any
-                // work (a value out of range would otherwise turn every point
-                // into an `invalid_params` row).
-                let solver = |e: ParamError| cx.bad(format!("options.{}", e.field), e.expected, short(e.value));
-                options.validate(base.l0).map_err(solver)?;
-                SearchOptions { fixed_point: options, ..search }.validate(base.l0).map_err(solver)?;
-                let seed = raw.seed.as_ref().map(|r| section_state(&cx, r, "seed")).transpose()?;
-                let robustness = raw.robustness.as_ref().map(|r| parse_robustness(&cx, r)).transpose()?;
-                if is_basin {
-                    let Some(b) = &raw.basin else {
-                        return Err(cx.bad("basin", "a [basin] table for analysis = \"basin\"", "none"));
-                    };
-                    let basin = parse_basin(&cx, b, total)?;
-                    Analysis::Basin { options, search: Box::new(search), seed, basin, robustness }
-                } else {
-                    Analysis::FixedPoints {
-                        options,
-                        search: Box::new(search),
-                        seed,
-                        branches: o.branches.unwrap_or(DEFAULT_BRANCHES),
-                        flood: o.flood.unwrap_or(true),
-                        robustness,
-                    }
-                }
+                parse_fixed_points(&cx, &raw, kind == "basin", &sweep, total)?
             }
-            "survival" => {
-                let fp_only = [
-                    ("tol", o.tol.is_some()),
-                    ("max_iter", o.max_iter.is_some()),
-                    ("jacobian", o.jacobian.is_some()),
-                    ("fd_step", o.fd_step.is_some()),
-                    ("mode", o.mode.is_some()),
-                    ("seed_steps", o.seed_steps.is_some()),
-                    ("stability_margin", o.stability_margin.is_some()),
-                    ("branches", o.branches.is_some()),
-                    ("grid_starts", o.grid_starts.is_some()),
-                    ("flood", o.flood.is_some()),
-                    ("seed", raw.seed.is_some()),
-                    ("basin", raw.basin.is_some()),
-                    ("robustness", raw.robustness.is_some()),
-                ];
-                if let Some((k, _)) = fp_only.iter().find(|(_, set)| *set) {
-                    return Err(cx.bad(
-                        if ["seed", "basin", "robustness"].contains(k) {
-                            k.to_string()
-                        } else {
-                            format!("options.{k}")
-                        },
-                        "a key of analysis \"fixed-points\" only (survival takes the integrator and limit keys)",
-                        "it with analysis = \"survival\"",
-                    ));
-                }
-                let Some(s) = &raw.survival else {
-                    return Err(cx.bad(
-                        "survival",
-                        "a [survival] table with `steps` for analysis = \"survival\"",
-                        "none",
-                    ));
-                };
-                let steps = cx.count("survival.steps", s.steps, 1)?;
-                if steps > 10_000_000 {
-                    return Err(cx.bad("survival.steps", "at most 10000000", steps));
-                }
-                let initial = section_state(&cx, &s.initial, "survival.initial")?;
-                let mut sim = SimOptions::default();
-                apply_sim(&cx, o, &mut sim)?;
-                check_sim(&cx, &sim, &base, &axes, sample.as_ref())?;
-                Analysis::Survival { sim, steps, initial }
-            }
+            "survival" => parse_survival(&cx, &raw, &sweep)?,
             other => {
                 return Err(cx.bad("analysis", "\"fixed-points\", \"basin\" or \"survival\"", format!("{other:?}")));
             }
@@ -914,6 +566,386 @@ impl Spec {
     pub fn total_points(&self) -> u64 {
         self.hips.iter().map(|&h| self.points_of(h)).sum()
     }
+}
+
+/// The base parameters and the swept values, for the checks that must hold
+/// over the whole sweep.
+struct Swept<'a> {
+    base: &'a Params,
+    axes: &'a [Axis],
+    sample: Option<&'a Sample>,
+}
+
+/// Sets `slot` from an optional key, through `check` (which names the key
+/// and its range in its error); an absent key leaves the default.
+fn set<T, U>(slot: &mut T, given: Option<U>, check: impl FnOnce(U) -> Result<T, SpecError>) -> Result<(), SpecError> {
+    if let Some(v) = given {
+        *slot = check(v)?;
+    }
+    Ok(())
+}
+
+/// `name`: a plain folder name.
+fn check_name(cx: &Ctx<'_>, name: &str) -> Result<(), SpecError> {
+    let ok = !name.is_empty()
+        && name.len() <= 100
+        && !name.starts_with('.')
+        && name.chars().all(|c| c.is_ascii_alphanumeric() || "-_.".contains(c));
+    if ok {
+        Ok(())
+    } else {
+        Err(cx.bad(
+            "name",
+            "a folder name of 1 to 100 letters, digits, `-`, `_` or `.` (not starting with `.`)",
+            format!("{name:?}"),
+        ))
+    }
+}
+
+/// `hips`: a non-empty list of controllers, each once.
+fn parse_hips(cx: &Ctx<'_>, names: &[String]) -> Result<Vec<HipKind>, SpecError> {
+    if names.is_empty() {
+        return Err(cx.bad("hips", "a non-empty list of fmch, fmch_general, linear, vpp, none", "[]"));
+    }
+    let mut hips = Vec::new();
+    for (i, h) in names.iter().enumerate() {
+        let k = HipKind::parse(h).ok_or_else(|| {
+            cx.bad(format!("hips[{i}]"), "one of fmch, fmch_general, linear, vpp, none", format!("{h:?}"))
+        })?;
+        if hips.contains(&k) {
+            return Err(cx.bad(format!("hips[{i}]"), "each controller once", format!("{h:?} twice")));
+        }
+        hips.push(k);
+    }
+    Ok(hips)
+}
+
+/// `[params]`: finite values of parameters by name (ranges are checked
+/// over the whole sweep by [`validate_ranges`]), `speed` and `leg`; the
+/// base parameters and the base speed (m/s).
+fn parse_params(cx: &Ctx<'_>, table: &toml::Table) -> Result<(Params, f64), SpecError> {
+    let mut base = Params::default();
+    let mut base_speed = 1.0;
+    for (key, v) in table {
+        let k = format!("params.{key}");
+        if key == "leg" {
+            let s = v.as_str().ok_or_else(|| cx.bad(&k, "a string (vbla or fixed_angle)", toml_type(v)))?;
+            base.leg = LegKind::parse(s).ok_or_else(|| cx.bad(&k, "vbla or fixed_angle", format!("{s:?}")))?;
+            continue;
+        }
+        if key == "hip" {
+            return Err(cx.bad(&k, "no `hip` here: list the controllers in `hips`", "a `hip` key"));
+        }
+        let Some(name) = canonical_name(key) else {
+            return Err(cx.bad(&k, format!("a parameter name: {} or `leg`", expected_names()), "an unknown key"));
+        };
+        let x = match v {
+            toml::Value::Float(f) => *f,
+            toml::Value::Integer(i) => *i as f64,
+            other => return Err(cx.bad(&k, "a number", toml_type(other))),
+        };
+        let x = cx.finite(&k, x)?;
+        if name == SPEED {
+            base_speed = x;
+        } else {
+            base.set(name, x);
+        }
+    }
+    Ok((base, base_speed))
+}
+
+/// `[[axis]]`: each variable once, with `values` or a `linspace`, and
+/// optionally the controllers (of `hips`) it applies to.
+fn parse_axes(cx: &Ctx<'_>, raw: &[RawAxis], hip_names: &[String], hips: &[HipKind]) -> Result<Vec<Axis>, SpecError> {
+    let mut axes: Vec<Axis> = Vec::new();
+    for (i, a) in raw.iter().enumerate() {
+        let name = canonical_name(&a.name)
+            .ok_or_else(|| cx.bad(format!("axis[{i}].name"), expected_names(), format!("{:?}", a.name)))?;
+        let label = format!("axis[{name}]");
+        if axes.iter().any(|b| b.name == name) {
+            return Err(cx.bad(format!("{label}.name"), "each variable on one axis only", format!("{name:?} twice")));
+        }
+        let values = axis_values(cx, &label, a)?;
+        let hips = a.hips.as_ref().map(|list| axis_hips(cx, &label, list, hip_names, hips)).transpose()?;
+        axes.push(Axis { name, values, hips });
+    }
+    Ok(axes)
+}
+
+/// An axis's `values` (finite, non-empty) or `linspace` (finite ends, 1 to
+/// 1e8 values).
+fn axis_values(cx: &Ctx<'_>, label: &str, a: &RawAxis) -> Result<Vec<f64>, SpecError> {
+    match (&a.values, &a.linspace) {
+        (Some(v), None) => {
+            if v.is_empty() {
+                return Err(cx.bad(format!("{label}.values"), "a non-empty list of numbers", "[]"));
+            }
+            for (j, x) in v.iter().enumerate() {
+                cx.finite(&format!("{label}.values[{j}]"), *x)?;
+            }
+            Ok(v.clone())
+        }
+        (None, Some(l)) => {
+            let start = cx.finite(&format!("{label}.linspace.start"), l.start)?;
+            let stop = cx.finite(&format!("{label}.linspace.stop"), l.stop)?;
+            let num = cx.count(&format!("{label}.linspace.num"), l.num, 1)?;
+            if num > 100_000_000 {
+                return Err(cx.bad(format!("{label}.linspace.num"), "at most 100000000", num));
+            }
+            Ok(linspace(start, stop, num))
+        }
+        (Some(_), Some(_)) => Err(cx.bad(label, "exactly one of `values` or `linspace`", "both")),
+        (None, None) => Err(cx.bad(label, "exactly one of `values` or `linspace`", "neither")),
+    }
+}
+
+/// An axis's `hips`: a non-empty list of controllers of the spec's `hips`.
+fn axis_hips(
+    cx: &Ctx<'_>,
+    label: &str,
+    list: &[String],
+    hip_names: &[String],
+    hips: &[HipKind],
+) -> Result<Vec<HipKind>, SpecError> {
+    if list.is_empty() {
+        return Err(cx.bad(format!("{label}.hips"), "a non-empty list of controllers of `hips`", "[]"));
+    }
+    list.iter()
+        .enumerate()
+        .map(|(j, h)| {
+            HipKind::parse(h).filter(|k| hips.contains(k)).ok_or_else(|| {
+                cx.bad(
+                    format!("{label}.hips[{j}]"),
+                    format!("one of the controllers in `hips` ({})", hip_names.join(", ")),
+                    format!("{h:?}"),
+                )
+            })
+        })
+        .collect()
+}
+
+/// `[sample]`: the method, 1 to 1e8 points, a seed >= 0 and a box of
+/// variables that are not grid axes, each `[lo, hi]` with `lo <= hi`; the
+/// points are drawn here.
+fn parse_sample(cx: &Ctx<'_>, s: &RawSample, axes: &[Axis]) -> Result<Sample, SpecError> {
+    let method = match s.method.as_str() {
+        "lhs" | "latin_hypercube" | "latin-hypercube" => SampleMethod::LatinHypercube,
+        "halton" => SampleMethod::Halton,
+        other => return Err(cx.bad("sample.method", "\"lhs\" or \"halton\"", format!("{other:?}"))),
+    };
+    let n = cx.count("sample.n", s.n, 1)?;
+    if n > 100_000_000 {
+        return Err(cx.bad("sample.n", "at most 100000000", n));
+    }
+    let seed = u64::try_from(s.seed).map_err(|_| cx.bad("sample.seed", "an integer >= 0", s.seed))?;
+    if s.bounds.is_empty() {
+        return Err(cx.bad("sample.box", "at least one `name = [lo, hi]`", "an empty table"));
+    }
+    let mut dims = Vec::new();
+    for (key, b) in &s.bounds {
+        let k = format!("sample.box.{key}");
+        let name = canonical_name(key).ok_or_else(|| cx.bad(&k, expected_names(), "an unknown name"))?;
+        if axes.iter().any(|a| a.name == name) {
+            return Err(cx.bad(&k, "a variable that is not also a grid axis", format!("axis {name:?}")));
+        }
+        let [lo, hi] = b[..] else {
+            return Err(cx.bad(&k, "[lo, hi]", format!("an array of {} numbers", b.len())));
+        };
+        let lo = cx.finite(&format!("{k}[0]"), lo)?;
+        let hi = cx.finite(&format!("{k}[1]"), hi)?;
+        if lo > hi {
+            return Err(cx.bad(&k, "lo <= hi", format!("[{lo}, {hi}]")));
+        }
+        dims.push((name, lo, hi));
+    }
+    // Canonical order, whatever the order in the file.
+    dims.sort_by_key(|(name, _, _)| variable_names().position(|n| n == *name));
+    let unit = sample::unit_sample(method, n, dims.len(), seed);
+    let d = dims.len();
+    let points = unit
+        .iter()
+        .enumerate()
+        .map(|(i, u)| {
+            let (_, lo, hi) = dims[i % d];
+            lo + u * (hi - lo)
+        })
+        .collect();
+    Ok(Sample { method, n, seed, dims, points })
+}
+
+/// The number of points (per controller its grid times the sample), at most
+/// [`MAX_POINTS`].
+fn count_points(cx: &Ctx<'_>, hips: &[HipKind], axes: &[Axis], n_sample: u64) -> Result<u64, SpecError> {
+    let mut total = 0u64;
+    for &h in hips {
+        let grid = axes.iter().filter(|a| a.applies(h)).fold(1u64, |acc, a| acc.saturating_mul(a.values.len() as u64));
+        total = total.saturating_add(grid.saturating_mul(n_sample));
+    }
+    if total > MAX_POINTS {
+        return Err(cx.bad("axis", format!("at most {MAX_POINTS} points in all"), total));
+    }
+    Ok(total)
+}
+
+/// `[layout]`: `chunk_size` in [1, [`MAX_CHUNK_SIZE`]], `chunks_per_part` at
+/// least 1, at most [`MAX_PART_POINTS`] points per part and [`MAX_PARTS`]
+/// parts.
+fn parse_layout(
+    cx: &Ctx<'_>,
+    raw: &RawLayout,
+    hips: &[HipKind],
+    axes: &[Axis],
+    n_sample: u64,
+    total: u64,
+) -> Result<Layout, SpecError> {
+    let longest_line =
+        hips.iter().map(|&h| axes.iter().rev().find(|a| a.applies(h)).map_or(1, |a| a.values.len())).max().unwrap_or(1);
+    let chunk_size = match raw.chunk_size {
+        Some(v) => {
+            let c = cx.count("layout.chunk_size", v, 1)?;
+            if c > MAX_CHUNK_SIZE {
+                return Err(cx.bad("layout.chunk_size", format!("an integer in [1, {MAX_CHUNK_SIZE}]"), c));
+            }
+            Some(c)
+        }
+        None => None,
+    };
+    let effective_chunk = chunk_size.unwrap_or(DEFAULT_MAX_CHUNK).min(longest_line);
+    let chunks_per_part = match raw.chunks_per_part {
+        Some(v) => cx.count("layout.chunks_per_part", v, 1)?,
+        None => DEFAULT_POINTS_PER_PART.div_ceil(effective_chunk).max(1),
+    };
+    let part_points = (effective_chunk as u64).saturating_mul(chunks_per_part as u64);
+    if part_points > MAX_PART_POINTS {
+        return Err(cx.bad(
+            "layout",
+            format!("at most {MAX_PART_POINTS} points per part file (chunk_size x chunks_per_part)"),
+            part_points,
+        ));
+    }
+    // Parts: a run lists its parts (a few bytes each), so their number
+    // is bounded too; the point count alone allows 2^40 points.
+    let mut parts = 0u64;
+    for &h in hips {
+        let applying: Vec<&Axis> = axes.iter().filter(|a| a.applies(h)).collect();
+        let line = applying.last().map_or(1, |a| a.values.len() as u64);
+        let grid = applying.iter().fold(1u64, |acc, a| acc.saturating_mul(a.values.len() as u64));
+        let chunk = (chunk_size.unwrap_or(DEFAULT_MAX_CHUNK) as u64).clamp(1, line);
+        let chunks = (grid.saturating_mul(n_sample) / line).saturating_mul(line.div_ceil(chunk));
+        parts = parts.saturating_add(chunks.div_ceil(chunks_per_part as u64));
+    }
+    if parts > MAX_PARTS {
+        return Err(cx.bad(
+            "axis",
+            format!(
+                "at most {MAX_PARTS} part files ({total} points in {parts} parts: fewer points, or a larger \
+                 [layout] chunks_per_part)"
+            ),
+            parts,
+        ));
+    }
+    Ok(Layout { chunk_size, chunks_per_part })
+}
+
+/// `analysis = "fixed-points"` (or `"basin"` with `basin`): the solver and
+/// search options, the seed, `[robustness]` and, for a basin, `[basin]`.
+fn parse_fixed_points(
+    cx: &Ctx<'_>,
+    raw: &RawSpec,
+    is_basin: bool,
+    sweep: &Swept<'_>,
+    total: u64,
+) -> Result<Analysis, SpecError> {
+    let kind = if is_basin { "basin" } else { "fixed-points" };
+    let o = &raw.options;
+    if raw.survival.is_some() {
+        return Err(cx.bad("survival", format!("no [survival] table with analysis = \"{kind}\""), "one"));
+    }
+    if !is_basin && raw.basin.is_some() {
+        return Err(cx.bad("basin", "a [basin] table only with analysis = \"basin\"", "one"));
+    }
+    if is_basin {
+        for (k, given) in [("branches", o.branches.is_some()), ("flood", o.flood.is_some())] {
+            if given {
+                return Err(cx.bad(
+                    format!("options.{k}"),
+                    "a key of analysis \"fixed-points\" only (a basin maps one gait per point)",
+                    "it with analysis = \"basin\"",
+                ));
+            }
+        }
+    }
+    let mut options = FixedPointOptions { seed_steps: DEFAULT_SEED_STEPS, ..Default::default() };
+    options.sim = o.sim(cx, options.sim)?;
+    set(&mut options.tol, o.tol, |v| cx.positive("options.tol", v))?;
+    set(&mut options.max_iter, o.max_iter, |v| cx.count("options.max_iter", v, 1))?;
+    set(&mut options.jacobian, o.jacobian, Ok)?;
+    set(&mut options.fd_step, o.fd_step, |v| cx.positive("options.fd_step", v))?;
+    set(&mut options.mode, o.mode, Ok)?;
+    set(&mut options.seed_steps, o.seed_steps, |v| cx.count("options.seed_steps", v, 0))?;
+    set(&mut options.stability_margin, o.stability_margin, |v| {
+        let v = cx.finite("options.stability_margin", v)?;
+        if (0.0..1.0).contains(&v) { Ok(v) } else { Err(cx.bad("options.stability_margin", "a number in [0, 1)", v)) }
+    })?;
+    check_sim(cx, &options.sim, sweep)?;
+    let mut search = SearchOptions::default();
+    set(&mut search.grid_starts, o.grid_starts, |v| {
+        let n = cx.count("options.grid_starts", v, 0)?;
+        if n <= 10_000 { Ok(n) } else { Err(cx.bad("options.grid_starts", "an integer in [0, 10000]", v)) }
+    })?;
+    // Every option against the solver's own ranges, before any work (a value
+    // out of range would otherwise turn every point into an `invalid_params`
+    // row).
+    let solver = |e: ParamError| cx.bad(format!("options.{}", e.field), e.expected, short(e.value));
+    let l0 = sweep.base.l0;
+    options.validate(l0).map_err(solver)?;
+    SearchOptions { fixed_point: options, ..search }.validate(l0).map_err(solver)?;
+    let seed = raw.seed.as_ref().map(|r| section_state(cx, r, "seed")).transpose()?;
+    let robustness = raw.robustness.as_ref().map(|r| parse_robustness(cx, r)).transpose()?;
+    if is_basin {
+        let Some(b) = &raw.basin else {
+            return Err(cx.bad("basin", "a [basin] table for analysis = \"basin\"", "none"));
+        };
+        let basin = parse_basin(cx, b, total)?;
+        Ok(Analysis::Basin { options, search: Box::new(search), seed, basin, robustness })
+    } else {
+        Ok(Analysis::FixedPoints {
+            options,
+            search: Box::new(search),
+            seed,
+            branches: o.branches.unwrap_or(DEFAULT_BRANCHES),
+            flood: o.flood.unwrap_or(true),
+            robustness,
+        })
+    }
+}
+
+/// `analysis = "survival"`: `[survival]` (`steps` in [1, 1e7], the initial
+/// state) and the integrator and limit keys of `[options]`; the keys of the
+/// fixed-points analyses are refused.
+fn parse_survival(cx: &Ctx<'_>, raw: &RawSpec, sweep: &Swept<'_>) -> Result<Analysis, SpecError> {
+    let o = &raw.options;
+    let tables =
+        [("seed", raw.seed.is_some()), ("basin", raw.basin.is_some()), ("robustness", raw.robustness.is_some())];
+    let options = o.fixed_point_keys().into_iter().map(|(k, given)| (format!("options.{k}"), given));
+    if let Some((key, _)) = options.chain(tables.map(|(k, given)| (k.to_string(), given))).find(|(_, given)| *given) {
+        return Err(cx.bad(
+            key,
+            "a key of analysis \"fixed-points\" only (survival takes the integrator and limit keys)",
+            "it with analysis = \"survival\"",
+        ));
+    }
+    let Some(s) = &raw.survival else {
+        return Err(cx.bad("survival", "a [survival] table with `steps` for analysis = \"survival\"", "none"));
+    };
+    let steps = cx.count("survival.steps", s.steps, 1)?;
+    if steps > 10_000_000 {
+        return Err(cx.bad("survival.steps", "at most 10000000", steps));
+    }
+    let initial = section_state(cx, &s.initial, "survival.initial")?;
+    let sim = o.sim(cx, SimOptions::default())?;
+    check_sim(cx, &sim, sweep)?;
+    Ok(Analysis::Survival { sim, steps, initial })
 }
 
 /// A number for a message: `1e308`, not 309 digits.
@@ -1052,37 +1084,39 @@ fn section_state(cx: &Ctx<'_>, r: &RawInitial, table: &str) -> Result<SectionSta
     Ok(z)
 }
 
-fn apply_sim(cx: &Ctx<'_>, o: &RawOptions, sim: &mut SimOptions) -> Result<(), SpecError> {
-    let i = &mut sim.integrator;
-    if let Some(v) = o.rtol {
-        i.rtol = cx.positive("options.rtol", v)?;
+impl RawOptions {
+    /// The integrator and limit keys (both analyses) over `sim`.
+    fn sim(&self, cx: &Ctx<'_>, mut sim: SimOptions) -> Result<SimOptions, SpecError> {
+        let i = &mut sim.integrator;
+        set(&mut i.rtol, self.rtol, |v| cx.positive("options.rtol", v))?;
+        set(&mut i.atol, self.atol, |v| cx.positive("options.atol", v))?;
+        set(&mut i.h_max, self.h_max, |v| cx.positive("options.h_max", v))?;
+        set(&mut i.h_min, self.h_min, |v| cx.positive("options.h_min", v))?;
+        set(&mut i.max_steps, self.max_steps, |v| cx.count("options.max_steps", v, 1))?;
+        set(&mut i.event_tol, self.event_tol, |v| cx.positive("options.event_tol", v))?;
+        let l = &mut sim.limits;
+        set(&mut l.y_h_min, self.y_h_min, |v| cx.finite("options.y_h_min", v))?;
+        set(&mut l.trunk_max, self.trunk_max, |v| cx.finite("options.trunk_max", v))?;
+        set(&mut l.t_max, self.t_max, |v| cx.positive("options.t_max", v))?;
+        Ok(sim)
     }
-    if let Some(v) = o.atol {
-        i.atol = cx.positive("options.atol", v)?;
+
+    /// The keys that only the fixed-points analyses take, and whether each
+    /// is given.
+    fn fixed_point_keys(&self) -> [(&'static str, bool); 10] {
+        [
+            ("tol", self.tol.is_some()),
+            ("max_iter", self.max_iter.is_some()),
+            ("jacobian", self.jacobian.is_some()),
+            ("fd_step", self.fd_step.is_some()),
+            ("mode", self.mode.is_some()),
+            ("seed_steps", self.seed_steps.is_some()),
+            ("stability_margin", self.stability_margin.is_some()),
+            ("branches", self.branches.is_some()),
+            ("grid_starts", self.grid_starts.is_some()),
+            ("flood", self.flood.is_some()),
+        ]
     }
-    if let Some(v) = o.h_max {
-        i.h_max = cx.positive("options.h_max", v)?;
-    }
-    if let Some(v) = o.h_min {
-        i.h_min = cx.positive("options.h_min", v)?;
-    }
-    if let Some(v) = o.max_steps {
-        i.max_steps = cx.count("options.max_steps", v, 1)?;
-    }
-    if let Some(v) = o.event_tol {
-        i.event_tol = cx.positive("options.event_tol", v)?;
-    }
-    let l = &mut sim.limits;
-    if let Some(v) = o.y_h_min {
-        l.y_h_min = cx.finite("options.y_h_min", v)?;
-    }
-    if let Some(v) = o.trunk_max {
-        l.trunk_max = cx.finite("options.trunk_max", v)?;
-    }
-    if let Some(v) = o.t_max {
-        l.t_max = cx.positive("options.t_max", v)?;
-    }
-    Ok(())
 }
 
 /// The most cells of one map at its finest level (and the most samples):
@@ -1353,14 +1387,8 @@ fn parse_robustness(cx: &Ctx<'_>, r: &RawRobustness) -> Result<Robustness, SpecE
 }
 
 /// Checks the simulation options against the smallest `l0` of the sweep.
-fn check_sim(
-    cx: &Ctx<'_>,
-    sim: &SimOptions,
-    base: &Params,
-    axes: &[Axis],
-    sample: Option<&Sample>,
-) -> Result<(), SpecError> {
-    let l0_min = extremes(axes, sample).iter().find(|e| e.0 == "l0").map_or(base.l0, |e| e.1);
+fn check_sim(cx: &Ctx<'_>, sim: &SimOptions, sweep: &Swept<'_>) -> Result<(), SpecError> {
+    let l0_min = extremes(sweep.axes, sweep.sample).iter().find(|e| e.0 == "l0").map_or(sweep.base.l0, |e| e.1);
     sim.validate(l0_min).map_err(|e| {
         let key = e.field.rsplit('.').next().unwrap_or(&e.field).to_string();
         cx.bad(format!("options.{key}"), e.expected, e.value)
@@ -1404,6 +1432,23 @@ steps = 5
         assert_eq!(s.hash, s2.hash);
         let s3 = Spec::parse("x.toml", &OK.replace("k_n = 30", "k_n = 31")).unwrap();
         assert_ne!(s.hash, s3.hash);
+    }
+
+    /// Every shipped spec (sweeps/*.toml) parses; their Debug forms were
+    /// compared before and after `parse` was split into per-table functions.
+    #[test]
+    fn the_shipped_specs_parse() {
+        let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../sweeps");
+        let mut n = 0;
+        for entry in std::fs::read_dir(&dir).unwrap() {
+            let path = entry.unwrap().path();
+            if path.extension().is_some_and(|e| e == "toml") {
+                let s = Spec::from_file(&path).unwrap_or_else(|e| panic!("{e}"));
+                assert!(s.total_points() > 0, "{}", path.display());
+                n += 1;
+            }
+        }
+        assert!(n >= 5, "{n} specs in {}", dir.display());
     }
 
     #[test]
