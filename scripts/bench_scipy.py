@@ -48,7 +48,6 @@ TOLERANCES = [(1e-8, 1e-8), (1e-8, 1e-10)]
 # Their cases are named by rtol alone: the bench runs atol = rtol.
 GROUP_WARM = "poincare_step_table2"
 GROUP_COLD = "poincare_step_table2_cold"
-BENCH_RTOLS = [1e-6, 1e-8, 1e-10]
 REQUIRED_RATIO = 300.0
 NAMES = ["y_h", "vx", "vy", "phi", "dphi"]
 
@@ -255,9 +254,11 @@ def rust_step(exe, z, rtol, atol):
     return nxt, times, summary["stats"]["rhs_evals"]
 
 
-def criterion_median_ns(group, rtol):
-    # Rust's `{:e}` prints 1e-8 as "1e-8"; Python's prints "1.000000e-08".
-    f = TARGET / "criterion" / group / rust_exp(rtol) / "new" / "estimates.json"
+def criterion_median_ns(group, rtol, atol):
+    # The bench's case ids: Rust's `{:e}` of rtol ("1e-8"), with
+    # "_atol1e-10" when atol differs.
+    case = rust_exp(rtol) if atol == rtol else f"{rust_exp(rtol)}_atol{rust_exp(atol)}"
+    f = TARGET / "criterion" / group / case / "new" / "estimates.json"
     if not f.exists():
         return None, f
     return json.loads(f.read_text())["median"]["point_estimate"], f
@@ -366,30 +367,26 @@ def main():
     missing = []
     rows = []
     for rtol, atol in TOLERANCES:
-        # The bench has atol = rtol only. For atol < rtol the case with both
-        # at the smaller value is (at least) as much work: a bound.
-        bench_tol, exact = (rtol, True) if rtol == atol else (atol, False)
-        if not exact:
-            missing.append(f"rtol {rust_exp(rtol)} with atol {rust_exp(atol)} in {GROUP_WARM} and {GROUP_COLD}")
-        (warm, fw), (cold, fc) = criterion_median_ns(GROUP_WARM, bench_tol), criterion_median_ns(GROUP_COLD, bench_tol)
+        # The bench names its cases "1e-8" (atol = rtol) and "1e-8_atol1e-10".
+        (warm, fw), (cold, fc) = criterion_median_ns(GROUP_WARM, rtol, atol), criterion_median_ns(GROUP_COLD, rtol, atol)
         for v, f in ((warm, fw), (cold, fc)):
             if v is None:
                 print(f"missing criterion estimate {f}")
+                missing.append(f"rtol {rust_exp(rtol)} with atol {rust_exp(atol)} in {GROUP_WARM} and {GROUP_COLD}")
             elif started is not None and f.stat().st_mtime < started:
                 print(f"warning: {f} is older than this run")
-        rows.append((rtol, atol, exact, bench_tol, warm, cold))
+        rows.append((rtol, atol, warm, cold))
 
     print("\n" + machine())
     print(f"\n{'tolerance':<22} {'scipy [ms]':>10} {'Rust warm [us]':>15} {'Rust cold [us]':>15} {'ratio':>8}  >= {REQUIRED_RATIO:g}")
-    for rtol, atol, exact, bench_tol, warm, cold in rows:
+    for rtol, atol, warm, cold in rows:
         s = scipy_s[(rtol, atol)]
         rust = cold if cold is not None else warm
         fmt = lambda v: f"{v / 1e3:.2f}" if v is not None else "n/a"
         ratio = s * 1e9 / rust if rust else None
-        note = "" if exact else f"  (Rust: bench case rtol = atol = {bench_tol:g}, more work: ratio is a lower bound)"
         ratio_s = f"{ratio:.0f}" if ratio else "n/a"
         verdict = ("yes" if ratio >= REQUIRED_RATIO else "NO") if ratio else "n/a"
-        print(f"rtol {rtol:g} atol {atol:<8g} {s * 1e3:>10.2f} {fmt(warm):>15} {fmt(cold):>15} {ratio_s:>8}  {verdict}{note}")
+        print(f"rtol {rtol:g} atol {atol:<8g} {s * 1e3:>10.2f} {fmt(warm):>15} {fmt(cold):>15} {ratio_s:>8}  {verdict}")
     print("ratio = scipy / Rust cold (both choose the first step size from the field; warm starts from the "
           "previous step's size)")
     if missing:
