@@ -14,7 +14,7 @@
 
 use crate::error::user;
 use clap::{Arg, ArgMatches, Args, Command, FromArgMatches};
-use fmch_model::{HipKind, LegKind, N_PARAMS, PARAMS, ParamError, ParamInfo, Params, SectionState, SimOptions};
+use fmch_model::{HipKind, LegKind, Method, N_PARAMS, PARAMS, ParamError, ParamInfo, Params, SectionState, SimOptions};
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
 use std::sync::OnceLock;
@@ -193,6 +193,9 @@ pub struct ModelArgs {
     /// Largest integrator step, s, > 0 [default: 0.05]
     #[arg(long, value_name = "S", allow_hyphen_values = true, help_heading = "Integrator and limits")]
     pub h_max: Option<f64>,
+    /// Runge–Kutta pair: dop853 (Dormand–Prince 8(5,3)) or dopri5 (5(4)) [default: dop853]
+    #[arg(long, value_name = "METHOD", value_parser = parse_method, help_heading = "Integrator and limits")]
+    pub method: Option<Method>,
     /// Lowest hip height before the model counts as fallen, m, in [0, l0) [default: 0.5]
     #[arg(long, value_name = "M", allow_hyphen_values = true, help_heading = "Integrator and limits")]
     pub y_h_min: Option<f64>,
@@ -327,6 +330,14 @@ fn parse_hip(s: &str) -> Result<HipKind, String> {
     HipKind::parse(s).ok_or_else(|| "expected one of fmch, fmch-general, linear, vpp, none".to_string())
 }
 
+fn parse_method(s: &str) -> Result<Method, String> {
+    match s {
+        "dop853" => Ok(Method::Dop853),
+        "dopri5" => Ok(Method::Dopri5),
+        _ => Err("expected one of dop853, dopri5".to_string()),
+    }
+}
+
 fn parse_leg(s: &str) -> Result<LegKind, String> {
     LegKind::parse(s).ok_or_else(|| "expected one of vbla, fixed-angle".to_string())
 }
@@ -378,6 +389,9 @@ impl ModelArgs {
             if let Some(v) = value {
                 *slot = v;
             }
+        }
+        if let Some(m) = self.method {
+            opts.integrator.method = m;
         }
         params.validate().map_err(|e| {
             let source = format!("--{} or [params] {}", e.field.replace('_', "-"), e.field);

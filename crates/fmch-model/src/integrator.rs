@@ -142,7 +142,7 @@ pub struct IntegratorOptions {
     /// When set, take steps of exactly this size with no error control
     /// (used to measure the order of the method). Default `None`.
     pub fixed_step: Option<f64>,
-    /// The Runge–Kutta pair; default [`Method::Dopri5`].
+    /// The Runge–Kutta pair; default [`Method::Dop853`].
     pub method: Method,
 }
 
@@ -156,7 +156,7 @@ impl Default for IntegratorOptions {
             max_steps: 100_000,
             event_tol: 1e-13,
             fixed_step: None,
-            method: Method::Dopri5,
+            method: Method::Dop853,
         }
     }
 }
@@ -429,12 +429,12 @@ use dop853::Dop853;
 pub enum Method {
     /// Dormand & Prince 5(4), 7 stages with FSAL (6 new evaluations per
     /// step), PI step control and a free 4th-order continuous extension.
-    #[default]
     Dopri5,
     /// Dormand & Prince 8(5,3), 12 stages (12 evaluations per step with the
     /// one at the new point), and a 7th-order continuous extension that
     /// costs 3 more evaluations in the steps that need it (an event to
     /// locate, a dip to sample, an observer that wants every step).
+    #[default]
     Dop853,
 }
 

@@ -372,6 +372,7 @@ struct RawOptions {
     h_min: Option<f64>,
     max_steps: Option<i64>,
     event_tol: Option<f64>,
+    method: Option<fmch_model::Method>,
     y_h_min: Option<f64>,
     trunk_max: Option<f64>,
     t_max: Option<f64>,
@@ -1094,6 +1095,9 @@ impl RawOptions {
         set(&mut i.h_min, self.h_min, |v| cx.positive("options.h_min", v))?;
         set(&mut i.max_steps, self.max_steps, |v| cx.count("options.max_steps", v, 1))?;
         set(&mut i.event_tol, self.event_tol, |v| cx.positive("options.event_tol", v))?;
+        if let Some(m) = self.method {
+            i.method = m;
+        }
         let l = &mut sim.limits;
         set(&mut l.y_h_min, self.y_h_min, |v| cx.finite("options.y_h_min", v))?;
         set(&mut l.trunk_max, self.trunk_max, |v| cx.finite("options.trunk_max", v))?;
@@ -1432,6 +1436,22 @@ steps = 5
         assert_eq!(s.hash, s2.hash);
         let s3 = Spec::parse("x.toml", &OK.replace("k_n = 30", "k_n = 31")).unwrap();
         assert_ne!(s.hash, s3.hash);
+    }
+
+    #[test]
+    fn the_integration_method_is_an_option() {
+        let method = |text: &str| match Spec::parse("x.toml", text).map(|s| s.analysis) {
+            Ok(Analysis::Survival { sim, .. }) => Ok(sim.integrator.method),
+            Ok(_) => panic!("OK is a survival spec"),
+            Err(e) => Err(e.to_string()),
+        };
+        assert_eq!(method(OK), Ok(fmch_model::Method::Dop853));
+        let with = |m: &str| format!("{OK}\n[options]\nmethod = \"{m}\"\n");
+        assert_eq!(method(&with("dopri5")), Ok(fmch_model::Method::Dopri5));
+        let e = method(&with("rk4")).unwrap_err();
+        assert!(e.contains("method") && e.contains("dopri5") && e.contains("dop853"), "{e}");
+        // A different method is a different sweep: it cannot resume another's folder.
+        assert_ne!(Spec::parse("x.toml", OK).unwrap().hash, Spec::parse("x.toml", &with("dopri5")).unwrap().hash);
     }
 
     /// Every shipped spec (sweeps/*.toml) parses; their Debug forms were
