@@ -232,16 +232,15 @@ pub fn sin_cos_near_upright(phi: f64) -> (f64, f64) {
     if u.abs() >= 0.125 {
         return phi.sin_cos();
     }
+    // Estrin's scheme in u^2 (see `atan2_near_vertical`: latency matters).
     let u2 = u * u;
+    let u4 = u2 * u2;
+    let u8 = u4 * u4;
     let sin_u = u
-        * (1.0
-            + u2 * (-1.0 / 6.0
-                + u2 * (1.0 / 120.0 + u2 * (-1.0 / 5040.0 + u2 * (1.0 / 362_880.0 + u2 * (-1.0 / 39_916_800.0))))));
-    let cos_u = 1.0
-        + u2 * (-0.5
-            + u2 * (1.0 / 24.0
-                + u2 * (-1.0 / 720.0
-                    + u2 * (1.0 / 40_320.0 + u2 * (-1.0 / 3_628_800.0 + u2 * (1.0 / 479_001_600.0))))));
+        * ((1.0 + u2 * (-1.0 / 6.0))
+            + u4 * ((1.0 / 120.0 + u2 * (-1.0 / 5040.0)) + u4 * (1.0 / 362_880.0 + u2 * (-1.0 / 39_916_800.0))));
+    let cos_u = ((1.0 + u2 * -0.5) + u4 * (1.0 / 24.0 + u2 * (-1.0 / 720.0)))
+        + u8 * ((1.0 / 40_320.0 + u2 * (-1.0 / 3_628_800.0)) + u4 * (1.0 / 479_001_600.0));
     // sin(pi/2 + u) = cos u, cos(pi/2 + u) = -sin u.
     (cos_u, -sin_u)
 }
@@ -282,13 +281,17 @@ pub fn atan2_near_vertical(y: f64, x: f64) -> f64 {
     }
     let t = x / y;
     let u = t * t;
+    // Estrin's scheme: four dependent multiply-adds instead of Horner's
+    // eleven. The vector field's evaluations depend on each other through
+    // the Runge–Kutta stages, so its latency, not its throughput, is what a
+    // step waits for.
     let g = ATAN_G;
-    let p = g[0]
-        + u * (g[1]
-            + u * (g[2]
-                + u * (g[3]
-                    + u * (g[4]
-                        + u * (g[5] + u * (g[6] + u * (g[7] + u * (g[8] + u * (g[9] + u * (g[10] + u * g[11]))))))))));
+    let (u2, u4) = (u * u, (u * u) * (u * u));
+    let pair = |k: usize| g[k] + u * g[k + 1];
+    let q0 = pair(0) + u2 * pair(2);
+    let q1 = pair(4) + u2 * pair(6);
+    let q2 = pair(8) + u2 * pair(10);
+    let p = q0 + u4 * (q1 + u4 * q2);
     std::f64::consts::FRAC_PI_2 - (t + t * (u * p))
 }
 
