@@ -460,8 +460,13 @@ trait Pair<const N: usize> {
     const EVALS: u64;
     /// Largest step-size factor.
     const FAC_MAX: f64;
+    /// Stage storage to reuse across the trial steps of one integration
+    /// (large for the variational state: filled in place, not returned).
+    fn stages() -> Self::Stages;
     /// The new state of a trial step of size `h` (the last stage is taken at
-    /// `t_new`, exactly `t_end` for the last step) and its stages.
+    /// `t_new`, exactly `t_end` for the last step), its stages written to
+    /// `k`.
+    #[allow(clippy::too_many_arguments)]
     fn trial<const M: usize, P: Problem<N, M>>(
         p: &P,
         t: f64,
@@ -469,7 +474,8 @@ trait Pair<const N: usize> {
         k1: &[f64; N],
         h: f64,
         t_new: f64,
-    ) -> ([f64; N], Self::Stages);
+        k: &mut Self::Stages,
+    ) -> [f64; N];
     /// The scaled error norm of a trial step over its first `nd` components
     /// (accepted when <= 1).
     #[allow(clippy::too_many_arguments)]
@@ -512,6 +518,9 @@ impl<const N: usize> Pair<N> for Dopri5 {
     const FAC_MIN: f64 = 0.2; // a step may shrink by at most 5x
     const FAC_MAX: f64 = 10.0; // and grow by at most 10x
     const EVALS: u64 = 6;
+    fn stages() -> [[f64; N]; 5] {
+        [[0.0; N]; 5]
+    }
     #[inline]
     fn trial<const M: usize, P: Problem<N, M>>(
         p: &P,
@@ -520,7 +529,8 @@ impl<const N: usize> Pair<N> for Dopri5 {
         k1: &[f64; N],
         h: f64,
         t_new: f64,
-    ) -> ([f64; N], [[f64; N]; 5]) {
+        k: &mut [[f64; N]; 5],
+    ) -> [f64; N] {
         let mut yt = [0.0; N];
         for i in 0..N {
             yt[i] = y[i] + h * A21 * k1[i];
@@ -546,7 +556,8 @@ impl<const N: usize> Pair<N> for Dopri5 {
         for i in 0..N {
             y_new[i] = y[i] + h * (A71 * k1[i] + A73 * k3[i] + A74 * k4[i] + A75 * k5[i] + A76 * k6[i]);
         }
-        (y_new, [k2, k3, k4, k5, k6])
+        *k = [k2, k3, k4, k5, k6];
+        y_new
     }
     #[inline]
     fn error(
@@ -693,6 +704,7 @@ where
     let dirs = p.directions();
     let nd = p.error_dims().clamp(1, N);
     let wants_segments = observe.wants_segments();
+    let mut stages = A::stages();
     let mut t = t0;
     let mut y = y0;
     let mut k1 = p.rhs(t, &y);
@@ -737,7 +749,7 @@ where
         }
         steps += 1;
         let t_new = if last { t_end } else { t + h };
-        let (y_new, stages) = A::trial(p, t, &y, &k1, h, t_new);
+        let y_new = A::trial(p, t, &y, &k1, h, t_new, &mut stages);
         let (k_new, g_new) = p.rhs_and_events(t_new, &y_new);
         stats.rhs_evals += A::EVALS;
 

@@ -516,7 +516,7 @@ pub enum HipController {
 impl HipController {
     /// The torque for leg force `f` (N, compression positive), leg length
     /// `l` (m) and hip angle `psi` (rad).
-    #[inline]
+    #[inline(always)]
     pub fn torque<S: crate::Scalar>(&self, f: S, l: S, psi: S) -> S {
         match *self {
             HipController::Fmch { c, psi0 } => (f * (psi - S::cst(psi0))).scale(c),

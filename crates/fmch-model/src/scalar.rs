@@ -200,10 +200,10 @@ impl<const D: usize> Scalar for Dual<D> {
     #[inline]
     fn atan2(self, x: Self) -> Self {
         // d atan2(y, x) = (x dy - y dx) / (x^2 + y^2)
-        let r2 = x.v * x.v + self.v * self.v;
+        let inv_r2 = 1.0 / (x.v * x.v + self.v * self.v);
         let mut d = [0.0; D];
         for k in 0..D {
-            d[k] = (x.v * self.d[k] - self.v * x.d[k]) / r2;
+            d[k] = (x.v * self.d[k] - self.v * x.d[k]) * inv_r2;
         }
         Self { v: atan2_near_vertical(self.v, x.v), d }
     }

@@ -62,8 +62,12 @@ struct VarProblem<'a> {
 
 #[inline]
 fn phi_row(y: &[f64; NA], i: usize) -> [f64; NZ] {
+    // Element by element: a fixed-size copy the compiler keeps in
+    // registers (a slice copy is a call to memcpy, twelve per evaluation).
     let mut r = [0.0; NZ];
-    r.copy_from_slice(&y[NQ + NZ * i..NQ + NZ * (i + 1)]);
+    for (j, rj) in r.iter_mut().enumerate() {
+        *rj = y[NQ + NZ * i + j];
+    }
     r
 }
 
@@ -78,7 +82,9 @@ impl Problem<NA, 5> for VarProblem<'_> {
         let mut dy = [0.0; NA];
         for i in 0..6 {
             dy[i] = f[i].v;
-            dy[NQ + NZ * i..NQ + NZ * (i + 1)].copy_from_slice(&f[i].d);
+            for j in 0..NZ {
+                dy[NQ + NZ * i + j] = f[i].d[j];
+            }
         }
         dy
     }

@@ -396,6 +396,9 @@ impl<const N: usize> Pair<N> for Dop853 {
     const FAC_MIN: f64 = 1.0 / 3.0;
     const FAC_MAX: f64 = 6.0;
     const EVALS: u64 = 12;
+    fn stages() -> [[f64; N]; 11] {
+        [[0.0; N]; 11]
+    }
     #[inline]
     fn trial<const M: usize, P: Problem<N, M>>(
         p: &P,
@@ -404,8 +407,8 @@ impl<const N: usize> Pair<N> for Dop853 {
         k1: &[f64; N],
         h: f64,
         t_new: f64,
-    ) -> ([f64; N], [[f64; N]; 11]) {
-        let mut k = [[0.0; N]; 11];
+        k: &mut [[f64; N]; 11],
+    ) -> [f64; N] {
         let mut yt = [0.0; N];
         for i in 0..N {
             yt[i] = y[i] + h * (A[1][0] * k1[i]);
@@ -494,7 +497,7 @@ impl<const N: usize> Pair<N> for Dop853 {
                     + B[10] * k[9][i]
                     + B[11] * k[10][i]);
         }
-        (y_new, k)
+        y_new
     }
     #[inline]
     fn error(
