@@ -222,9 +222,30 @@ impl Model {
     pub fn hip_power(&self, q: &[f64; 6], leg: &Leg<f64>, foot: f64) -> f64 {
         let (xh, yh) = self.hip(q);
         let (vxh, vyh) = self.hip_velocity(q);
-        let dx = xh - foot;
+        Self::power_at(q, leg, xh - foot, yh, vxh, vyh)
+    }
+
+    /// `tau (phi' - theta')` with `theta' = (dx y_h' - y_h x_h') / l^2`.
+    #[inline]
+    fn power_at(q: &[f64; 6], leg: &Leg<f64>, dx: f64, yh: f64, vxh: f64, vyh: f64) -> f64 {
         let dtheta = (dx * vyh - yh * vxh) / (leg.l * leg.l);
         leg.tau * (q[idx::DPHI] - dtheta)
+    }
+
+    /// Each leg with its foot in `feet` and its hip power ([`Model::leg`]
+    /// and [`Model::hip_power`] with the trunk's sine and cosine computed
+    /// once), handed to `each(k, leg, power)`.
+    #[inline]
+    pub fn legs_with_power(&self, q: &[f64; 6], feet: &[f64], mut each: impl FnMut(usize, &Leg<f64>, f64)) {
+        let phi = q[idx::PHI];
+        let (s, c) = crate::scalar::sin_cos_near_upright(phi);
+        let (xh, yh) = (q[idx::X] - c * self.r_h, q[idx::Y] - s * self.r_h);
+        let w = q[idx::DPHI];
+        let (vxh, vyh) = (q[idx::VX] + s * w * self.r_h, q[idx::VY] - c * w * self.r_h);
+        for (k, &foot) in feet.iter().enumerate() {
+            let leg = self.leg_at(xh, yh, phi, foot);
+            each(k, &leg, Self::power_at(q, &leg, xh - foot, yh, vxh, vyh));
+        }
     }
 }
 

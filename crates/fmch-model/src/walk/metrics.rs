@@ -85,25 +85,31 @@ impl MetricsObserver {
         m.phi_min = m.phi_min.min(q[idx::PHI]);
         m.phi_max = m.phi_max.max(q[idx::PHI]);
         let (mut gy, mut tau, mut power) = (0.0, 0.0, 0.0);
-        for (i, foot) in feet.iter().enumerate() {
-            if let Some(x) = *foot {
-                let leg = self.model.leg(q, x);
-                gy += leg.grf_y;
-                tau += leg.tau;
-                power += self.model.hip_power(q, &leg, x);
-                let (pf, pt) = if i == 0 {
-                    (&mut m.peak_force_a, &mut m.peak_torque_a)
-                } else {
-                    (&mut m.peak_force_b, &mut m.peak_torque_b)
-                };
-                *pf = pf.max(leg.f);
-                *pt = pt.max(leg.tau.abs());
-            }
-        }
+        // The legs in contact, remembering which is A (index 0) and B.
+        let (contact, which): ([f64; 2], [usize; 2]) = match feet {
+            [Some(a), Some(b)] => ([a, b], [0, 1]),
+            [Some(a), None] => ([a, 0.0], [0, 0]),
+            [None, Some(b)] => ([b, 0.0], [1, 1]),
+            [None, None] => ([0.0; 2], [0, 0]),
+        };
+        let n = feet.iter().flatten().count();
+        self.model.legs_with_power(q, &contact[..n], |k, leg, p| {
+            gy += leg.grf_y;
+            tau += leg.tau;
+            power += p;
+            let (pf, pt) = if which[k] == 0 {
+                (&mut m.peak_force_a, &mut m.peak_torque_a)
+            } else {
+                (&mut m.peak_force_b, &mut m.peak_torque_b)
+            };
+            *pf = pf.max(leg.f);
+            *pt = pt.max(leg.tau.abs());
+        });
         m.peak_grf_y = m.peak_grf_y.max(gy);
         m.peak_torque_total = m.peak_torque_total.max(tau.abs());
         power
     }
+
     /// The metrics of a completed step.
     pub fn finish(mut self, step: &Step) -> StepMetrics {
         let e = &step.events;
