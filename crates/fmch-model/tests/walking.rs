@@ -340,3 +340,42 @@ mod properties {
         }
     }
 }
+
+/// The hip works and peaks of a step do not depend on the integrator's step
+/// sizes: DOP853 at rtol 1e-8 (few long steps) against DOPRI5 at 1e-11 (about
+/// ten times as many short ones), an independent integration of the same
+/// step. The positive work integrates `|p|`, whose kinks at the sign changes
+/// of the hip power must not fall inside a quadrature rule (c = 0.5, mu =
+/// 0.35: the power changes sign several times per step).
+#[test]
+fn step_metrics_do_not_depend_on_the_integrator_steps() {
+    let params = Params { c: 0.5, mu: 0.35, ..Params::default() };
+    let metrics = |method, tol| {
+        let mut opts = SimOptions::with_rtol(tol);
+        opts.integrator.method = method;
+        let w = walk(&params, &opts, &SectionState::default(), 2, &mut NoObserver).unwrap();
+        assert!(w.failure.is_none());
+        w.steps[1].metrics
+    };
+    let (a, b) = (metrics(Method::Dop853, 1e-8), metrics(Method::Dopri5, 1e-11));
+    let close = |x: f64, y: f64, rel: f64| (x - y).abs() <= rel * y.abs().max(1e-3);
+    assert!(
+        close(a.hip_work_positive, b.hip_work_positive, 1e-6),
+        "{} vs {}",
+        a.hip_work_positive,
+        b.hip_work_positive
+    );
+    assert!(
+        close(a.hip_work_negative, b.hip_work_negative, 1e-6),
+        "{} vs {}",
+        a.hip_work_negative,
+        b.hip_work_negative
+    );
+    assert!((a.hip_work - b.hip_work).abs() < 1e-7, "{} vs {}", a.hip_work, b.hip_work);
+    // Peaks are maxima over the samples (pieces of at most METRICS_PIECE).
+    for (x, y) in
+        [(a.peak_force_a, b.peak_force_a), (a.peak_grf_y, b.peak_grf_y), (a.peak_torque_total, b.peak_torque_total)]
+    {
+        assert!(close(x, y, 2e-4), "peak {x} vs {y}");
+    }
+}

@@ -73,12 +73,24 @@ const GL3: [(f64, f64); 3] =
 pub struct MetricsObserver {
     model: Model,
     m: StepMetrics,
+    /// Hip power at the end of the last piece (or the phase start), W.
+    last_power: Option<f64>,
 }
+
+/// Longest stretch, s, one 3-point Gauss–Legendre rule of the works (and
+/// the peak sampling) covers: a longer integration step is cut into equal
+/// pieces. The quadrature's accuracy then does not depend on the
+/// integrator's step size (DOP853's steps are about four times DOPRI5's).
+pub const METRICS_PIECE: f64 = 0.005;
 
 impl MetricsObserver {
     /// A fresh accumulator.
     pub fn new(model: Model) -> Self {
-        Self { model, m: StepMetrics { phi_min: f64::INFINITY, phi_max: f64::NEG_INFINITY, ..Default::default() } }
+        Self {
+            model,
+            m: StepMetrics { phi_min: f64::INFINITY, phi_max: f64::NEG_INFINITY, ..Default::default() },
+            last_power: None,
+        }
     }
     fn sample(&mut self, feet: [Option<f64>; 2], q: &[f64; 6]) -> f64 {
         let m = &mut self.m;
@@ -110,6 +122,73 @@ impl MetricsObserver {
         power
     }
 
+    /// The total hip power at `q`, W (no peaks recorded).
+    fn power(&self, feet: [Option<f64>; 2], q: &[f64; 6]) -> f64 {
+        let (contact, n) = match feet {
+            [Some(a), Some(b)] => ([a, b], 2),
+            [Some(x), None] | [None, Some(x)] => ([x, 0.0], 1),
+            [None, None] => ([0.0; 2], 0),
+        };
+        let mut total = 0.0;
+        self.model.legs_with_power(q, &contact[..n], |_, _, p| total += p);
+        total
+    }
+
+    /// `int |p| dt` over `ts[0] .. ts[4]` where the power `p` (sampled at
+    /// `ts`) changes sign: the piece is cut at each sign change between
+    /// consecutive samples (the root located on the dense output by the
+    /// Illinois method) and each one-signed part gets its own 3-point
+    /// Gauss–Legendre rule, so the kink of `|p|` never sits inside a rule.
+    fn abs_work(&self, feet: [Option<f64>; 2], seg: &Segment<6>, ts: &[f64; 5], ps: &[f64; 5]) -> f64 {
+        let p_at = |t: f64| self.power(feet, &seg.eval(t));
+        let mut cuts = [0.0; 6];
+        let mut n = 0;
+        cuts[n] = ts[0];
+        n += 1;
+        for k in 0..4 {
+            let (mut a, mut fa, mut b, mut fb) = (ts[k], ps[k], ts[k + 1], ps[k + 1]);
+            if !(fa * fb < 0.0) {
+                continue;
+            }
+            let mut side = 0;
+            for _ in 0..60 {
+                if b - a <= 1e-12 * (ts[4] - ts[0]) {
+                    break;
+                }
+                let c = (a * fb - b * fa) / (fb - fa);
+                let fc = p_at(c);
+                if fc == 0.0 {
+                    (a, b) = (c, c);
+                    break;
+                }
+                if (fc < 0.0) == (fa < 0.0) {
+                    (a, fa) = (c, fc);
+                    if side == -1 {
+                        fb *= 0.5;
+                    }
+                    side = -1;
+                } else {
+                    (b, fb) = (c, fc);
+                    if side == 1 {
+                        fa *= 0.5;
+                    }
+                    side = 1;
+                }
+            }
+            cuts[n] = 0.5 * (a + b);
+            n += 1;
+        }
+        cuts[n] = ts[4];
+        n += 1;
+        cuts[..n]
+            .windows(2)
+            .map(|w| {
+                let h = w[1] - w[0];
+                GL3.iter().map(|(node, weight)| weight * p_at(w[0] + node * h)).sum::<f64>().abs() * h
+            })
+            .sum()
+    }
+
     /// The metrics of a completed step.
     pub fn finish(mut self, step: &Step) -> StepMetrics {
         let e = &step.events;
@@ -132,21 +211,41 @@ impl MetricsObserver {
 
 impl StepObserver for MetricsObserver {
     fn phase_start(&mut self, _phase: Phase, feet: [Option<f64>; 2], _t: f64, q: &[f64; 6]) {
-        self.sample(feet, q);
+        self.last_power = Some(self.sample(feet, q));
     }
     fn segment(&mut self, _phase: Phase, feet: [Option<f64>; 2], seg: &Segment<6>) {
         let dt = seg.t_end - seg.t0;
-        let mut w = 0.0;
-        let mut w_abs = 0.0;
-        for (node, weight) in GL3 {
-            let p = self.sample(feet, &seg.eval(seg.t0 + node * dt));
-            w += weight * p;
-            w_abs += weight * p.abs();
+        if !(dt > 0.0) {
+            return;
         }
-        self.sample(feet, &seg.eval(seg.t_end));
-        self.m.hip_work += w * dt;
-        self.m.hip_work_positive += 0.5 * (w_abs + w) * dt;
-        self.m.hip_work_negative += 0.5 * (w - w_abs) * dt;
+        let pieces = (dt / METRICS_PIECE).ceil().max(1.0);
+        let n = pieces as usize;
+        let mut pa = match self.last_power {
+            Some(p) => p,
+            None => self.power(feet, &seg.eval(seg.t0)),
+        };
+        for j in 0..n {
+            let a = seg.t0 + dt * (j as f64 / pieces);
+            let b = if j + 1 == n { seg.t_end } else { seg.t0 + dt * ((j + 1) as f64 / pieces) };
+            let h = b - a;
+            let (mut ts, mut ps) = ([a, 0.0, 0.0, 0.0, b], [pa, 0.0, 0.0, 0.0, 0.0]);
+            let mut w = 0.0;
+            for (k, (node, weight)) in GL3.iter().enumerate() {
+                let t = a + node * h;
+                let p = self.sample(feet, &seg.eval(t));
+                (ts[k + 1], ps[k + 1]) = (t, p);
+                w += weight * p;
+            }
+            let pb = self.sample(feet, &seg.eval(b));
+            ps[4] = pb;
+            let one_signed = ps.iter().all(|&p| p >= 0.0) || ps.iter().all(|&p| p <= 0.0);
+            let w_abs = if one_signed { w.abs() * h } else { self.abs_work(feet, seg, &ts, &ps) };
+            self.m.hip_work += w * h;
+            self.m.hip_work_positive += 0.5 * (w_abs + w * h);
+            self.m.hip_work_negative += 0.5 * (w * h - w_abs);
+            pa = pb;
+        }
+        self.last_power = Some(pa);
     }
 }
 
