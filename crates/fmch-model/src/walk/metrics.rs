@@ -147,7 +147,8 @@ impl MetricsObserver {
         n += 1;
         for k in 0..4 {
             let (mut a, mut fa, mut b, mut fb) = (ts[k], ps[k], ts[k + 1], ps[k + 1]);
-            if !(fa * fb < 0.0) {
+            // A sign change (NaN and zero ends are not brackets).
+            if fa * fb >= 0.0 || (fa * fb).is_nan() {
                 continue;
             }
             let mut side = 0;
@@ -215,7 +216,7 @@ impl StepObserver for MetricsObserver {
     }
     fn segment(&mut self, _phase: Phase, feet: [Option<f64>; 2], seg: &Segment<6>) {
         let dt = seg.t_end - seg.t0;
-        if !(dt > 0.0) {
+        if dt.is_nan() || dt <= 0.0 {
             return;
         }
         let pieces = (dt / METRICS_PIECE).ceil().max(1.0);
