@@ -194,13 +194,13 @@ fn summary(c: &Continuation, parameter: Parameter, params: &fmch_model::Params, 
         let fp = &p.fixed_point;
         let _ = writeln!(
             s,
-            "{:>8.4} {:>6} {:>10.6} {:>10.5} {:>9.5} {:>8.5} {:>6}",
+            "{:>8.4} {:>6} {:>10.6} {:>10.5} {:>9.5} {:>8} {:>6}",
             p.value,
             p.branch,
             fp.z.y_h,
             fp.z.dphi,
             fp.max_nontrivial,
-            fp.trivial_multiplier.map(|m| m.re).unwrap_or(f64::NAN),
+            fp.trivial_multiplier.map_or_else(|| "-".to_string(), |m| format!("{:.5}", m.re)),
             if fp.stable { "yes" } else { "no" }
         );
     }
@@ -314,24 +314,26 @@ row_struct! {
         pub mult5_im: f64,
         /// Multiplier 5, modulus.
         pub mult5_abs: f64,
-        /// The multiplier along the family, real part (0 when none).
-        pub trivial_re: f64,
-        /// The multiplier along the family, imaginary part.
-        pub trivial_im: f64,
+        /// The multiplier along the family, real part (null when none was
+        /// identified).
+        pub trivial_re: Option<f64>,
+        /// The multiplier along the family, imaginary part (null when none).
+        pub trivial_im: Option<f64>,
         /// Largest modulus of the other multipliers.
         pub max_nontrivial: f64,
-        /// Foot-to-foot distance, m (0 without metrics).
-        pub step_length: f64,
+        /// Foot-to-foot distance, m (this and the next five are null when
+        /// the gait's descriptor step failed).
+        pub step_length: Option<f64>,
         /// Mid-stance to mid-stance time, s.
-        pub step_time: f64,
+        pub step_time: Option<f64>,
         /// Double-support share of the step time.
-        pub ds_fraction: f64,
+        pub ds_fraction: Option<f64>,
         /// CoM displacement over the step time, m/s.
-        pub mean_speed: f64,
+        pub mean_speed: Option<f64>,
         /// Positive work of both hips over a step, J.
-        pub hip_work_positive: f64,
+        pub hip_work_positive: Option<f64>,
         /// Peak |total hip torque| on the trunk, N m.
-        pub peak_torque_total: f64,
+        pub peak_torque_total: Option<f64>,
         /// The gait is stable.
         pub stable: bool,
         /// Newton status of the point's solve.
@@ -350,8 +352,8 @@ impl ContinueRow {
     pub fn new(p: &ContinuationPoint, parameter: Parameter) -> Self {
         let fp = &p.fixed_point;
         let [m1, m2, m3, m4, m5] = fp.multipliers;
-        let triv = fp.trivial_multiplier.unwrap_or_default();
-        let m = fp.metrics.unwrap_or_default();
+        let triv = fp.trivial_multiplier;
+        let m = fp.metrics;
         Self {
             parameter: parameter.name(),
             value: p.value,
@@ -380,15 +382,15 @@ impl ContinueRow {
             mult5_re: m5.re,
             mult5_im: m5.im,
             mult5_abs: m5.abs(),
-            trivial_re: triv.re,
-            trivial_im: triv.im,
+            trivial_re: triv.map(|t| t.re),
+            trivial_im: triv.map(|t| t.im),
             max_nontrivial: fp.max_nontrivial,
-            step_length: m.step_length,
-            step_time: m.step_time,
-            ds_fraction: m.ds_fraction,
-            mean_speed: m.mean_speed,
-            hip_work_positive: m.hip_work_positive,
-            peak_torque_total: m.peak_torque_total,
+            step_length: m.map(|m| m.step_length),
+            step_time: m.map(|m| m.step_time),
+            ds_fraction: m.map(|m| m.ds_fraction),
+            mean_speed: m.map(|m| m.mean_speed),
+            hip_work_positive: m.map(|m| m.hip_work_positive),
+            peak_torque_total: m.map(|m| m.peak_torque_total),
             stable: fp.stable,
             status: fp.status.name(),
             branch: p.branch,
@@ -526,13 +528,16 @@ mod tests {
         let mut want = cols("parameter", Utf8, false);
         let mults: String = (1..=5).map(|k| format!("mult{k}_re mult{k}_im mult{k}_abs ")).collect();
         want.extend(cols(
-            &format!(
-                "value speed y_h vx vy phi dphi residual arclength tangent_speed tangent_value {mults} trivial_re \
-                 trivial_im max_nontrivial step_length step_time ds_fraction mean_speed hip_work_positive \
-                 peak_torque_total"
-            ),
+            &format!("value speed y_h vx vy phi dphi residual arclength tangent_speed tangent_value {mults}"),
             Float64,
             false,
+        ));
+        want.extend(cols("trivial_re trivial_im", Float64, true));
+        want.extend(cols("max_nontrivial", Float64, false));
+        want.extend(cols(
+            "step_length step_time ds_fraction mean_speed hip_work_positive peak_torque_total",
+            Float64,
+            true,
         ));
         want.extend(cols("stable", Boolean, false));
         want.extend(cols("status", Utf8, false));
