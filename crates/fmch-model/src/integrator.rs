@@ -675,13 +675,6 @@ where
     }
 }
 
-/// The continuous extension of the accepted step in `slot`, built on first
-/// use.
-#[inline]
-fn segment_in<const N: usize>(slot: &mut Option<Segment<N>>, make: impl FnOnce() -> Segment<N>) -> &Segment<N> {
-    slot.get_or_insert_with(make)
-}
-
 #[allow(clippy::too_many_arguments)]
 fn run<A: Pair<N>, const N: usize, const M: usize, P, O>(
     p: &P,
@@ -784,14 +777,14 @@ where
             let mut g_mid: Option<[f64; M]> = None;
             for k in 0..M {
                 let tk = if dirs[k].crossed(g_prev[k], g_new[k]) {
-                    let sg = segment_in(&mut seg, || make(stats));
+                    let sg = seg.get_or_insert_with(|| make(stats));
                     Some(locate(p, sg, k, (t, g_prev[k]), (t_new, g_new[k]), g_prev[k], opts.event_tol, stats))
                 } else {
                     let s = dirs[k].orientation(g_prev[k]);
                     if s != 0.0
                         && may_dip(s, hist.as_ref().map(|(ta, ga)| (*ta, ga[k])), (t, g_prev[k]), (t_new, g_new[k]))
                     {
-                        let sg = segment_in(&mut seg, || make(stats));
+                        let sg = seg.get_or_insert_with(|| make(stats));
                         let gm = *g_mid.get_or_insert_with(|| {
                             let tm = 0.5 * (t + t_new);
                             stats.event_evals += 1;
@@ -825,7 +818,7 @@ where
             };
             reject = false;
             if let Some((k, tk)) = first {
-                let sg = segment_in(&mut seg, || make(stats));
+                let sg = seg.get_or_insert_with(|| make(stats));
                 let yk = if tk >= t_new { y_new } else { sg.eval(tk) };
                 if wants_segments {
                     let mut cut = *sg;
@@ -835,7 +828,7 @@ where
                 return Ok(Stop { t: tk, y: yk, event: Some(k), h_next: h_next.max(opts.h_min * 10.0) });
             }
             if wants_segments {
-                observe.segment(segment_in(&mut seg, || make(stats)));
+                observe.segment(seg.get_or_insert_with(|| make(stats)));
             }
             hist = Some((t, g_prev));
             t = t_new;
@@ -875,14 +868,31 @@ fn locate<const N: usize, const M: usize, P: Problem<N, M>>(
     p: &P,
     seg: &Segment<N>,
     k: usize,
-    (a0, g_a): (f64, f64),
-    (b0, g_b): (f64, f64),
+    a: (f64, f64),
+    b: (f64, f64),
     before: f64,
     tol: f64,
     stats: &mut Stats,
 ) -> f64 {
-    let (mut a, mut fa) = (a0, g_a);
-    let (mut b, mut fb) = (b0, g_b);
+    let g = |c: f64| {
+        stats.event_evals += 1;
+        p.event(k, c, &seg.eval(c))
+    };
+    illinois(g, a, b, before, tol).1
+}
+
+/// The Illinois variant of regula falsi on `f` in the bracket `[a, b]`
+/// (values `f(a)` on the near side of a sign change that starts from
+/// `before`, `f(b)` past it), to a bracket width of `tol`: returns the final
+/// bracket, whose right end is on the far side of (or at) the root.
+/// Iterates that leave the bracket are replaced by its midpoint.
+pub fn illinois(
+    mut f: impl FnMut(f64) -> f64,
+    (mut a, mut fa): (f64, f64),
+    (mut b, mut fb): (f64, f64),
+    before: f64,
+    tol: f64,
+) -> (f64, f64) {
     let mut side = 0i8;
     for _ in 0..200 {
         if (b - a).abs() <= tol {
@@ -892,8 +902,7 @@ fn locate<const N: usize, const M: usize, P: Problem<N, M>>(
         if !(c > a && c < b) {
             c = 0.5 * (a + b);
         }
-        let fc = p.event(k, c, &seg.eval(c));
-        stats.event_evals += 1;
+        let fc = f(c);
         if Direction::is_past(before, fc) {
             b = c;
             fb = fc;
@@ -913,7 +922,7 @@ fn locate<const N: usize, const M: usize, P: Problem<N, M>>(
             side = -1;
         }
     }
-    b
+    (a, b)
 }
 
 /// The cheap screen of the in-step dip test: may the oriented guard

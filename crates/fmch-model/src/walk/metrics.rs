@@ -68,6 +68,17 @@ pub struct StepMetrics {
 const GL3: [(f64, f64); 3] =
     [(0.112_701_665_379_258_31, 5.0 / 18.0), (0.5, 8.0 / 18.0), (0.887_298_334_620_741_7, 5.0 / 18.0)];
 
+/// The feet in contact as a list (the first `n` entries) and which leg,
+/// A (0) or B (1), each entry is.
+fn contact(feet: [Option<f64>; 2]) -> ([f64; 2], usize, [usize; 2]) {
+    match feet {
+        [Some(a), Some(b)] => ([a, b], 2, [0, 1]),
+        [Some(a), None] => ([a, 0.0], 1, [0, 0]),
+        [None, Some(b)] => ([b, 0.0], 1, [1, 1]),
+        [None, None] => ([0.0; 2], 0, [0, 0]),
+    }
+}
+
 /// Accumulates [`StepMetrics`] from the integration segments.
 #[derive(Debug, Clone)]
 pub struct MetricsObserver {
@@ -97,14 +108,7 @@ impl MetricsObserver {
         m.phi_min = m.phi_min.min(q[idx::PHI]);
         m.phi_max = m.phi_max.max(q[idx::PHI]);
         let (mut gy, mut tau, mut power) = (0.0, 0.0, 0.0);
-        // The legs in contact, remembering which is A (index 0) and B.
-        let (contact, which): ([f64; 2], [usize; 2]) = match feet {
-            [Some(a), Some(b)] => ([a, b], [0, 1]),
-            [Some(a), None] => ([a, 0.0], [0, 0]),
-            [None, Some(b)] => ([b, 0.0], [1, 1]),
-            [None, None] => ([0.0; 2], [0, 0]),
-        };
-        let n = feet.iter().flatten().count();
+        let (contact, n, which) = contact(feet);
         self.model.legs_with_power(q, &contact[..n], |k, leg, p| {
             gy += leg.grf_y;
             tau += leg.tau;
@@ -124,11 +128,7 @@ impl MetricsObserver {
 
     /// The total hip power at `q`, W (no peaks recorded).
     fn power(&self, feet: [Option<f64>; 2], q: &[f64; 6]) -> f64 {
-        let (contact, n) = match feet {
-            [Some(a), Some(b)] => ([a, b], 2),
-            [Some(x), None] | [None, Some(x)] => ([x, 0.0], 1),
-            [None, None] => ([0.0; 2], 0),
-        };
+        let (contact, n, _) = contact(feet);
         let mut total = 0.0;
         self.model.legs_with_power(q, &contact[..n], |_, _, p| total += p);
         total
@@ -146,37 +146,14 @@ impl MetricsObserver {
         cuts[n] = ts[0];
         n += 1;
         for k in 0..4 {
-            let (mut a, mut fa, mut b, mut fb) = (ts[k], ps[k], ts[k + 1], ps[k + 1]);
+            let (fa, fb) = (ps[k], ps[k + 1]);
             // A sign change (NaN and zero ends are not brackets).
             if fa * fb >= 0.0 || (fa * fb).is_nan() {
                 continue;
             }
-            let mut side = 0;
-            for _ in 0..60 {
-                if b - a <= 1e-12 * (ts[4] - ts[0]) {
-                    break;
-                }
-                let c = (a * fb - b * fa) / (fb - fa);
-                let fc = p_at(c);
-                if fc == 0.0 {
-                    (a, b) = (c, c);
-                    break;
-                }
-                if (fc < 0.0) == (fa < 0.0) {
-                    (a, fa) = (c, fc);
-                    if side == -1 {
-                        fb *= 0.5;
-                    }
-                    side = -1;
-                } else {
-                    (b, fb) = (c, fc);
-                    if side == 1 {
-                        fa *= 0.5;
-                    }
-                    side = 1;
-                }
-            }
-            cuts[n] = 0.5 * (a + b);
+            let (_, root) =
+                crate::integrator::illinois(p_at, (ts[k], fa), (ts[k + 1], fb), fa, 1e-12 * (ts[4] - ts[0]));
+            cuts[n] = root;
             n += 1;
         }
         cuts[n] = ts[4];
