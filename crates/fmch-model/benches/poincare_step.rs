@@ -13,19 +13,13 @@ use std::hint::black_box;
 const CASES: [(f64, f64, &str); 4] =
     [(1e-6, 1e-6, "1e-6"), (1e-8, 1e-8, "1e-8"), (1e-8, 1e-10, "1e-8_atol1e-10"), (1e-10, 1e-10, "1e-10")];
 
-fn options(rtol: f64, atol: f64) -> SimOptions {
-    let mut o = SimOptions::with_rtol(rtol);
-    o.integrator.atol = atol;
-    o
-}
-
 fn bench(c: &mut Criterion) {
     let params = Params::default();
     let model = Model::new(&params);
     let z = SectionState::default();
     let mut group = c.benchmark_group("poincare_step_table2");
     for (rtol, atol, id) in CASES {
-        let opts = options(rtol, atol);
+        let opts = SimOptions::with_tolerances(rtol, atol);
         // As in a walk or a Newton iteration, the first trial step size is
         // the one the previous step ended with.
         let mut warm = Stats::default();
@@ -50,7 +44,7 @@ fn bench(c: &mut Criterion) {
     // pure function of z, no history).
     let mut cold = c.benchmark_group("poincare_step_table2_cold");
     for (rtol, atol, id) in CASES {
-        let opts = options(rtol, atol);
+        let opts = SimOptions::with_tolerances(rtol, atol);
         let mut stats = Stats::default();
         step(&model, &opts, &z, None, &mut stats, &mut NoObserver).expect("Table II step");
         eprintln!(

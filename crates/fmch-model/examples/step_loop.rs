@@ -17,8 +17,8 @@ fn main() {
     let args: Vec<String> = std::env::args().skip(1).collect();
     let arg = |k: usize, default: f64| args.get(k).and_then(|a| a.parse::<f64>().ok()).unwrap_or(default);
     let n = arg(0, 2000.0) as usize;
-    let mut opts = SimOptions::with_rtol(arg(1, 1e-8));
-    opts.integrator.atol = arg(2, opts.integrator.rtol);
+    let rtol = arg(1, 1e-8);
+    let mut opts = SimOptions::with_tolerances(rtol, arg(2, rtol));
     if args.get(3).is_some_and(|m| m == "dop853") {
         opts.integrator.method = Method::Dop853;
     }

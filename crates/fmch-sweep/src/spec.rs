@@ -1095,9 +1095,7 @@ impl RawOptions {
         set(&mut i.h_min, self.h_min, |v| cx.positive("options.h_min", v))?;
         set(&mut i.max_steps, self.max_steps, |v| cx.count("options.max_steps", v, 1))?;
         set(&mut i.event_tol, self.event_tol, |v| cx.positive("options.event_tol", v))?;
-        if let Some(m) = self.method {
-            i.method = m;
-        }
+        set(&mut i.method, self.method, Ok)?;
         let l = &mut sim.limits;
         set(&mut l.y_h_min, self.y_h_min, |v| cx.finite("options.y_h_min", v))?;
         set(&mut l.trunk_max, self.trunk_max, |v| cx.finite("options.trunk_max", v))?;

@@ -44,6 +44,12 @@ impl SimOptions {
         o.integrator.atol = rtol;
         o
     }
+    /// Options with the given relative and absolute tolerances.
+    pub fn with_tolerances(rtol: f64, atol: f64) -> Self {
+        let mut o = Self::with_rtol(rtol);
+        o.integrator.atol = atol;
+        o
+    }
     /// Checks the limits and the integrator options.
     pub fn validate(&self, l0: f64) -> Result<(), ParamError> {
         let lim = &self.limits;
