@@ -231,6 +231,10 @@ pub struct Stop<const N: usize> {
     pub event: Option<usize>,
     /// A step size to start the next phase with.
     pub h_next: f64,
+    /// The controller's proposal after the first accepted step of this
+    /// call: an estimate of a good first step from the same start (`h_next`
+    /// when no step was taken).
+    pub h_first: f64,
 }
 
 /// One accepted step with its continuous extension, handed to observers.
@@ -721,8 +725,9 @@ where
     // (for the curvature estimate of the in-step dip test).
     let mut hist: Option<(f64, [f64; M])> = None;
     let mut steps = 0usize;
+    let mut h_first: Option<f64> = None;
     if t_end <= t {
-        return Ok(Stop { t, y, event: None, h_next: h });
+        return Ok(Stop { t, y, event: None, h_next: h, h_first: h });
     }
     loop {
         if steps >= opts.max_steps {
@@ -816,6 +821,7 @@ where
                 }
                 hn.min(opts.h_max)
             };
+            h_first.get_or_insert(h_next);
             reject = false;
             if let Some((k, tk)) = first {
                 let sg = seg.get_or_insert_with(|| make(stats));
@@ -825,7 +831,8 @@ where
                     cut.t_end = tk;
                     observe.segment(&cut);
                 }
-                return Ok(Stop { t: tk, y: yk, event: Some(k), h_next: h_next.max(opts.h_min * 10.0) });
+                let h_next = h_next.max(opts.h_min * 10.0);
+                return Ok(Stop { t: tk, y: yk, event: Some(k), h_next, h_first: h_first.unwrap_or(h_next) });
             }
             if wants_segments {
                 observe.segment(seg.get_or_insert_with(|| make(stats)));
@@ -836,7 +843,7 @@ where
             k1 = k_new;
             g_prev = g_new;
             if last {
-                return Ok(Stop { t, y, event: None, h_next });
+                return Ok(Stop { t, y, event: None, h_next, h_first: h_first.unwrap_or(h_next) });
             }
             h = h_next;
         } else {

@@ -63,6 +63,6 @@ pub use scalar::{Dual, Scalar};
 pub use trajectory::{LegSample, TrajectoryPoint, TrajectoryRecorder};
 pub use walk::{
     FailureReason, Limits, MetricsObserver, NoObserver, Phase, PhaseProblem, SectionState, SimOptions, Step,
-    StepContext, StepEvents, StepFailure, StepMetrics, StepObserver, StepOutcome, StepRecord, Walk, WalkObserver, step,
-    walk,
+    StepContext, StepEvents, StepFailure, StepMetrics, StepObserver, StepOutcome, StepRecord, StepSizes, Walk,
+    WalkObserver, step, walk,
 };

@@ -32,8 +32,26 @@ pub struct StepEvents {
     pub t_end: f64,
     /// State at the next mid-stance.
     pub q_end: [f64; 6],
-    /// Step size to start the next step with, s.
-    pub h_next: f64,
+    /// Step sizes to start the next step's phases with.
+    pub h_next: StepSizes,
+}
+
+/// First trial step sizes for the phases of a step, s: what a step hands to
+/// the next one of the same walk (or a neighbouring start), so that neither
+/// phase begins with a step the controller is about to reject.
+///
+/// Double support needs much shorter steps than the single support before
+/// it (at Table II, 0.026 s against 0.042 s at rtol = atol = 1e-8): started
+/// with the step size carried over from single support, its first trial
+/// step is rejected. `double` is what the previous step's double support
+/// learnt instead (the controller's proposal after its first accepted
+/// step).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct StepSizes {
+    /// First step of single support (from the section), s.
+    pub single: f64,
+    /// First step of double support (from touchdown), s.
+    pub double: f64,
 }
 
 /// A completed step.
@@ -154,14 +172,15 @@ pub struct DrivenStep<const N: usize> {
 /// primary guard ends it; any other names a [`FailureReason`]; none before
 /// `t_max` is [`FailureReason::NoMidStance`]). At touchdown leg B's foot is
 /// placed by [`Model::touchdown_foot`]. The step size carries over from
-/// phase to phase; `h0` is the first trial step (`None`: from the field).
+/// phase to phase; `h0` gives the first trial steps of single and double
+/// support (`None`: from the field, and carried over from single support).
 pub fn drive<const N: usize, F: HybridFlow<N>>(
     flow: &mut F,
     model: &Model,
     opts: &SimOptions,
     q0: &[f64; 6],
     foot_a: f64,
-    h0: Option<f64>,
+    h0: Option<StepSizes>,
     stats: &mut Stats,
 ) -> Result<DrivenStep<N>, StepFailure> {
     if !q0.iter().all(|v| v.is_finite()) {
@@ -169,12 +188,13 @@ pub fn drive<const N: usize, F: HybridFlow<N>>(
     }
     let mut p = PhaseProblem { model, limits: &opts.limits, phase: Phase::SingleSupportA, foot_a, foot_b: f64::NAN };
     let y0 = flow.initial(q0);
-    let mut td = run_phase(flow, &p, 0.0, y0, h0, opts, stats)?;
+    let mut td = run_phase(flow, &p, 0.0, y0, h0.map(|h| h.single), opts, stats)?;
     let before = p;
     p.foot_b = model.touchdown_foot(&body(&td.y));
     p.phase = Phase::DoubleSupport;
     reset(flow, &before, Some(&p), &mut td)?;
-    let mut to = run_phase(flow, &p, td.t, td.y, Some(td.h_next), opts, stats)?;
+    let h_ds = h0.map_or(td.h_next, |h| h.double);
+    let mut to = run_phase(flow, &p, td.t, td.y, Some(h_ds), opts, stats)?;
     let before = p;
     p.phase = Phase::SingleSupportB;
     reset(flow, &before, Some(&p), &mut to)?;
@@ -271,13 +291,13 @@ impl<O: StepObserver> HybridFlow<6> for Plain<'_, O> {
 }
 
 /// One step of the walking map from the section state `z` (stance foot A at
-/// `x = 0`, `t = 0`). `h0` is a first trial step size (e.g. the
+/// `x = 0`, `t = 0`). `h0` holds first trial step sizes (e.g. the
 /// `h_next` of the previous step). Work is added to `stats`.
 pub fn step<O: StepObserver>(
     model: &Model,
     opts: &SimOptions,
     z: &SectionState,
-    h0: Option<f64>,
+    h0: Option<StepSizes>,
     stats: &mut Stats,
     obs: &mut O,
 ) -> StepOutcome {
@@ -292,7 +312,7 @@ pub fn step_at<O: StepObserver>(
     opts: &SimOptions,
     z: &SectionState,
     foot_a: f64,
-    h0: Option<f64>,
+    h0: Option<StepSizes>,
     stats: &mut Stats,
     obs: &mut O,
 ) -> StepOutcome {
@@ -314,7 +334,7 @@ pub fn step_at<O: StepObserver>(
             q_to: d.to.y,
             t_end: d.ms.t,
             q_end: d.ms.y,
-            h_next: d.ms.h_next,
+            h_next: StepSizes { single: d.ms.h_next, double: d.to.h_first },
         },
     })
 }
