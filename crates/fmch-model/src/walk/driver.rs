@@ -171,9 +171,10 @@ pub struct DrivenStep<const N: usize> {
 /// integration to the first event, and the event's meaning (the phase's
 /// primary guard ends it; any other names a [`FailureReason`]; none before
 /// `t_max` is [`FailureReason::NoMidStance`]). At touchdown leg B's foot is
-/// placed by [`Model::touchdown_foot`]. The step size carries over from
-/// phase to phase; `h0` gives the first trial steps of single and double
-/// support (`None`: from the field, and carried over from single support).
+/// placed by [`Model::touchdown_foot`]. The step size carries over
+/// from double to single support; `h0` gives the first trial steps of
+/// single and double support (`None`: both from the field, by
+/// [`crate::integrator::initial_step`]).
 pub fn drive<const N: usize, F: HybridFlow<N>>(
     flow: &mut F,
     model: &Model,
@@ -193,8 +194,11 @@ pub fn drive<const N: usize, F: HybridFlow<N>>(
     p.foot_b = model.touchdown_foot(&body(&td.y));
     p.phase = Phase::DoubleSupport;
     reset(flow, &before, Some(&p), &mut td)?;
-    let h_ds = h0.map_or(td.h_next, |h| h.double);
-    let mut to = run_phase(flow, &p, td.t, td.y, Some(h_ds), opts, stats)?;
+    // Double support needs shorter steps than the single support before it:
+    // without a hint its first step comes from the field (`initial_step`),
+    // not from single support's step size, which it would mostly reject.
+    let h_ds = h0.map(|h| h.double);
+    let mut to = run_phase(flow, &p, td.t, td.y, h_ds, opts, stats)?;
     let before = p;
     p.phase = Phase::SingleSupportB;
     reset(flow, &before, Some(&p), &mut to)?;
