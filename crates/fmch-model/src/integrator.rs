@@ -348,8 +348,7 @@ const D5: f64 = 701980252875.0 / 199316789632.0;
 const D6: f64 = -1453857185.0 / 822651844.0;
 const D7: f64 = 69997945.0 / 29380423.0;
 
-// Step-size control (Hairer's DOPRI5 and DOP853).
-const SAFE: f64 = 0.9;
+// Step-size control (Hairer's DOPRI5).
 const DP5_BETA: f64 = 0.04;
 
 #[inline]
@@ -456,6 +455,9 @@ trait Pair<const N: usize> {
     /// Step-size controller: `h_new = h / fac`, `fac = err^EXPO1 /
     /// err_old^BETA / SAFE` clamped to `[1 / FAC_MAX, 1 / FAC_MIN]`.
     const EXPO1: f64;
+    /// Safety factor of the controller: the step aims at an error estimate
+    /// of about `SAFE^(1 / EXPO1)`.
+    const SAFE: f64;
     /// Weight of the previous accepted error (PI control; 0 for plain I).
     const BETA: f64;
     /// Smallest step-size factor.
@@ -519,6 +521,7 @@ impl<const N: usize> Pair<N> for Dopri5 {
     const HIGH: bool = false;
     const EXPO1: f64 = 0.2 - DP5_BETA * 0.75;
     const BETA: f64 = DP5_BETA;
+    const SAFE: f64 = 0.9;
     const FAC_MIN: f64 = 0.2; // a step may shrink by at most 5x
     const FAC_MAX: f64 = 10.0; // and grow by at most 10x
     const EVALS: u64 = 6;
@@ -812,7 +815,7 @@ where
             } else {
                 // err^EXPO1 / facold^BETA / SAFE (Hairer's DOPRI5 and DOP853).
                 let log_err = fast_log2(err.max(1e-300));
-                let fac = (fast_exp2(A::EXPO1 * log_err - A::BETA * log_facold) / SAFE)
+                let fac = (fast_exp2(A::EXPO1 * log_err - A::BETA * log_facold) / A::SAFE)
                     .clamp(1.0 / A::FAC_MAX, 1.0 / A::FAC_MIN);
                 log_facold = log_err.max(fast_log2(1e-4));
                 let mut hn = h / fac;
@@ -852,7 +855,7 @@ where
             reject = true;
             nonfinite_reject = !finite;
             let shrink =
-                if err.is_finite() { (err.powf(A::EXPO1) / SAFE).min(1.0 / A::FAC_MIN) } else { 1.0 / A::FAC_MIN };
+                if err.is_finite() { (err.powf(A::EXPO1) / A::SAFE).min(1.0 / A::FAC_MIN) } else { 1.0 / A::FAC_MIN };
             h /= shrink;
             if h < opts.h_min {
                 return Err(if nonfinite_reject {

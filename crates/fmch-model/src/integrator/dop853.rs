@@ -393,6 +393,12 @@ impl<const N: usize> Pair<N> for Dop853 {
     const HIGH: bool = true;
     const EXPO1: f64 = 1.0 / 8.0;
     const BETA: f64 = 0.0;
+    // Hairer's DOP853 uses 0.9. With the eighth-order error estimate that
+    // aims at err = 0.43 and rejects the step after every growth where the
+    // error constant rises (three of twelve trial steps of a Table II
+    // step); 0.8 aims at 0.17. Measured over paper-table2's sweep: 297.5M
+    // -> 292.5M field evaluations, no gait lost, no verdict changed.
+    const SAFE: f64 = 0.8;
     const FAC_MIN: f64 = 1.0 / 3.0;
     const FAC_MAX: f64 = 6.0;
     const EVALS: u64 = 12;
