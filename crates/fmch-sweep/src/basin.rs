@@ -47,6 +47,7 @@ use crate::analysis::write_prefix;
 use crate::error::SweepError;
 use crate::output::{self, Manifest, column};
 use crate::plan::Plan;
+use crate::rows::Row as _;
 use crate::sample::SplitMix64;
 use crate::table::{self, TableBuilder};
 use arrow_array::{Array, Float64Array, Int64Array, RecordBatch, StringArray};
@@ -552,17 +553,81 @@ struct Acc {
     cells: Vec<(u32, u64, u64)>,
 }
 
+crate::row_struct! {
+    /// The columns of `_basins.parquet` after the point's identity,
+    /// parameters and grid indices (the prefix of every table): one row per
+    /// label of the point's map, or one row with the point's status and
+    /// nulls when it has no map.
+    #[derive(Debug, Clone, PartialEq)]
+    pub struct BasinSummaryRow {
+        /// the point's status in the part files (ok: a map)
+        pub status: String [unit "-"],
+        /// converged, walking or a FailureReason name
+        pub label: Option<String> [unit "-"],
+        /// cells (leaves of the refinement) or samples with the label
+        pub cells: Option<u64> [unit "-"],
+        /// share S of the map with the label (area-weighted); sums to 1 per point
+        pub fraction: Option<f64> [unit "-"],
+        /// standard error sqrt(S (1 - S) / n_eff)
+        pub se: Option<f64> [unit "-"],
+        /// Wilson score 95% interval, lower end
+        pub ci95_lo: Option<f64> [unit "-"],
+        /// Wilson score 95% interval, upper end
+        pub ci95_hi: Option<f64> [unit "-"],
+        /// mean `steps` of the label's cells
+        pub mean_steps: Option<f64> [unit "-"],
+        /// share that did not fail (converged + walking), per point
+        pub survived_fraction: Option<f64> [unit "-"],
+        /// its standard error
+        pub survived_se: Option<f64> [unit "-"],
+        /// grid: basin entropy S_b (Daza et al. 2016) over boxes of entropy_box x entropy_box base cells; null for
+        /// samples
+        pub basin_entropy: Option<f64> [unit "nat"],
+        /// grid: boundary basin entropy S_bb (mean over boxes with more than one label); null when none or samples
+        pub boundary_basin_entropy: Option<f64> [unit "nat"],
+        /// n of the standard errors: base grid cells, or samples
+        pub n_eff: Option<u64> [unit "-"],
+        /// trajectories computed for the map (refined cells and their parents)
+        pub cells_evaluated: Option<u64> [unit "-"],
+        /// cells of a uniform grid at the finest resolution (num_x 2^refine x num_y 2^refine), or samples: the cost
+        /// refinement is compared with
+        pub uniform_cells: u64 [unit "-"],
+    }
+}
+
+impl BasinSummaryRow {
+    /// The row of a point without a map: its status, nulls, and the cost
+    /// of a uniform map.
+    fn without_map(status: String, uniform_cells: u64) -> Self {
+        Self {
+            status,
+            label: None,
+            cells: None,
+            fraction: None,
+            se: None,
+            ci95_lo: None,
+            ci95_hi: None,
+            mean_steps: None,
+            survived_fraction: None,
+            survived_se: None,
+            basin_entropy: None,
+            boundary_basin_entropy: None,
+            n_eff: None,
+            cells_evaluated: None,
+            uniform_cells,
+        }
+    }
+}
+
 fn summary_rows(plan: &Plan<'_>, spec: &BasinSpec, acc: &mut Acc, t: &mut TableBuilder) {
     let Some(id) = acc.id.take() else { return };
+    let acc = std::mem::take(acc);
     let pt = plan.point(id);
     let map = &spec.map;
     if acc.status != "ok" {
         write_prefix(t, &pt);
-        t.str("status", Some(&acc.status));
-        t.nulls_until("uniform_cells");
-        t.count("uniform_cells", Some(map.uniform_cells()));
+        BasinSummaryRow::without_map(acc.status, map.uniform_cells()).put(t);
         t.end_row();
-        *acc = Acc::default();
         return;
     }
     let n = map.n_eff();
@@ -584,26 +649,28 @@ fn summary_rows(plan: &Plan<'_>, spec: &BasinSpec, acc: &mut Acc, t: &mut TableB
         BasinMap::Grid { .. } => leaves + leaves.saturating_sub(n) / 3,
         BasinMap::Sample(_) => leaves,
     };
-    for f in &fr {
+    for f in fr {
         write_prefix(t, &pt);
-        t.str("status", Some("ok"));
-        t.str("label", Some(&f.label));
-        t.count("cells", Some(f.cells));
-        t.f64("fraction", f.fraction);
-        t.f64("se", f.se);
-        t.f64("ci95_lo", f.ci95.0);
-        t.f64("ci95_hi", f.ci95.1);
-        t.f64("mean_steps", f.mean_steps);
-        t.f64("survived_fraction", survived);
-        t.f64("survived_se", standard_error(survived, n as f64));
-        t.f64("basin_entropy", entropy.map(|e| e.0));
-        t.f64("boundary_basin_entropy", entropy.and_then(|e| e.1));
-        t.count("n_eff", Some(n));
-        t.count("cells_evaluated", Some(evaluated));
-        t.count("uniform_cells", Some(map.uniform_cells()));
+        BasinSummaryRow {
+            status: "ok".to_string(),
+            label: Some(f.label),
+            cells: Some(f.cells),
+            fraction: Some(f.fraction),
+            se: Some(f.se),
+            ci95_lo: Some(f.ci95.0),
+            ci95_hi: Some(f.ci95.1),
+            mean_steps: Some(f.mean_steps),
+            survived_fraction: Some(survived),
+            survived_se: Some(standard_error(survived, n as f64)),
+            basin_entropy: entropy.map(|e| e.0),
+            boundary_basin_entropy: entropy.and_then(|e| e.1),
+            n_eff: Some(n),
+            cells_evaluated: Some(evaluated),
+            uniform_cells: map.uniform_cells(),
+        }
+        .put(t);
         t.end_row();
     }
-    *acc = Acc::default();
 }
 
 /// The summary rows of one part file.

@@ -433,52 +433,7 @@ pub fn basin_columns() -> Vec<Column> {
 /// per label of its map (a point without a map: one row with its status).
 pub fn basin_summary_columns() -> Vec<Column> {
     let mut c = prefix();
-    c.push(col("status", Kind::Str, false, "-", "the point's status in the part files (ok: a map)"));
-    c.push(col("label", Kind::Str, true, "-", "converged, walking or a FailureReason name"));
-    c.push(col("cells", Kind::I64, true, "-", "cells (leaves of the refinement) or samples with the label"));
-    c.push(col(
-        "fraction",
-        Kind::F64,
-        true,
-        "-",
-        "share S of the map with the label (area-weighted); sums to 1 per point",
-    ));
-    c.push(col("se", Kind::F64, true, "-", "standard error sqrt(S (1 - S) / n_eff)"));
-    c.push(col("ci95_lo", Kind::F64, true, "-", "Wilson score 95% interval, lower end"));
-    c.push(col("ci95_hi", Kind::F64, true, "-", "Wilson score 95% interval, upper end"));
-    c.push(col("mean_steps", Kind::F64, true, "-", "mean `steps` of the label's cells"));
-    c.push(col("survived_fraction", Kind::F64, true, "-", "share that did not fail (converged + walking), per point"));
-    c.push(col("survived_se", Kind::F64, true, "-", "its standard error"));
-    c.push(col(
-        "basin_entropy",
-        Kind::F64,
-        true,
-        "nat",
-        "grid: basin entropy S_b (Daza et al. 2016) over boxes of entropy_box x entropy_box base cells; null for samples",
-    ));
-    c.push(col(
-        "boundary_basin_entropy",
-        Kind::F64,
-        true,
-        "nat",
-        "grid: boundary basin entropy S_bb (mean over boxes with more than one label); null when none or samples",
-    ));
-    c.push(col("n_eff", Kind::I64, true, "-", "n of the standard errors: base grid cells, or samples"));
-    c.push(col(
-        "cells_evaluated",
-        Kind::I64,
-        true,
-        "-",
-        "trajectories computed for the map (refined cells and their parents)",
-    ));
-    c.push(col(
-        "uniform_cells",
-        Kind::I64,
-        false,
-        "-",
-        "cells of a uniform grid at the finest resolution (num_x 2^refine x num_y 2^refine), or samples: the cost \
-         refinement is compared with",
-    ));
+    c.extend(<crate::basin::BasinSummaryRow as crate::rows::Row>::columns());
     c
 }
 
@@ -750,6 +705,20 @@ mod tests {
         assert_eq!(&all.fields()[n..], &row.fields()[..]);
         assert_eq!(all.field(n).name(), "status");
         assert_eq!(all.field(n).metadata()["unit"], "-");
+    }
+
+    /// `_basins.parquet` is the prefix and then exactly the columns of
+    /// [`crate::basin::BasinSummaryRow`], with units in the field metadata.
+    #[test]
+    fn the_basins_table_is_the_prefix_and_the_basin_summary_row() {
+        use crate::rows::Row;
+        let all = schema(&basin_summary_columns());
+        let row = crate::basin::BasinSummaryRow::schema();
+        let n = prefix().len();
+        assert_eq!(all.fields().len(), n + row.fields().len());
+        assert_eq!(&all.fields()[n..], &row.fields()[..]);
+        assert_eq!(all.field(n).name(), "status");
+        assert_eq!(all.field_with_name("basin_entropy").unwrap().metadata()["unit"], "nat");
     }
 
     /// The README's column tables are generated from the schemas (print

@@ -121,6 +121,37 @@ fn basin_files_do_not_depend_on_threads_shards_or_resume() {
     assert_eq!(files(&dir), reference, "resumed");
 }
 
+/// `_basins.parquet` read back with parquet's Arrow reader: the columns
+/// after the prefix are [`BasinSummaryRow`]'s (names, types, nullability,
+/// units), the whole schema is the documented one, and a point's rows carry
+/// the values the row struct was given (not shifted by a column).
+#[test]
+fn the_basins_file_is_the_prefix_and_the_row_struct() {
+    use fmch_sweep::basin::BasinSummaryRow;
+    use fmch_sweep::rows::Row as _;
+    let spec = Spec::parse("small.toml", SMALL).unwrap();
+    let out = scratch("schema");
+    run(&spec, &opts(&out, 2), &NoProgress).unwrap();
+    let path = out.join("small-basin/_basins.parquet");
+    let b = ParquetRecordBatchReaderBuilder::try_new(File::open(&path).unwrap()).unwrap();
+    let file = b.schema().clone();
+    let batches: Vec<RecordBatch> = b.build().unwrap().map(|b| b.unwrap()).collect();
+    let want = fmch_sweep::table::schema(&fmch_sweep::table::basin_summary_columns());
+    assert_eq!(file.fields(), want.fields());
+    let row = BasinSummaryRow::schema();
+    let n = file.index_of("status").unwrap();
+    assert_eq!(&file.fields()[n..], &row.fields()[..], "the columns after the prefix are the row struct's");
+    assert_eq!(file.field(n - 1).name(), "i_sample");
+    assert_eq!(file.field_with_name("boundary_basin_entropy").unwrap().metadata()["unit"], "nat");
+    // Two mapped points, each with n_eff = 81 base cells and 18 x 18
+    // uniform cells; the rows of a point share its survived fraction.
+    let (st, n_eff, uni) = (strs(&batches, "status"), i64s(&batches, "n_eff"), i64s(&batches, "uniform_cells"));
+    assert!(st.iter().all(|s| s.as_deref() == Some("ok")));
+    assert!(n_eff.iter().all(|&x| x == Some(81)) && uni.iter().all(|&x| x == Some(18 * 18)));
+    let (cells, frac) = (i64s(&batches, "cells"), f64s(&batches, "fraction"));
+    assert!(cells.iter().all(|c| c.is_some_and(|c| c >= 1)) && frac.iter().all(|f| f.is_some_and(|f| f > 0.0)));
+}
+
 #[test]
 fn weights_and_fractions_add_up_and_agree_with_the_cells() {
     let spec = Spec::parse("small.toml", SMALL).unwrap();
