@@ -257,93 +257,96 @@ fn summary(c: &Continuation, parameter: Parameter, params: &fmch_model::Params, 
 
 row_struct! {
     /// One row of the `fmch continue` table: a point of the branch (columns
-    /// documented in the README; units in the docs, not in the file).
+    /// documented in the README; each unit in the Arrow field metadata
+    /// `unit`).
     #[derive(Debug, Clone, PartialEq)]
     pub struct ContinueRow {
         /// The continuation parameter: `speed` or a model parameter's name.
-        pub parameter: &'static str,
-        /// The parameter's value (its unit; equal to `speed` for `speed`).
-        pub value: f64,
-        /// Section speed x' at mid-stance, m/s (prescribed).
-        pub speed: f64,
-        /// Fixed point: hip height y_h, m.
-        pub y_h: f64,
-        /// Fixed point: CoM horizontal velocity x', m/s.
-        pub vx: f64,
-        /// Fixed point: CoM vertical velocity y', m/s.
-        pub vy: f64,
-        /// Fixed point: trunk angle phi, rad.
-        pub phi: f64,
-        /// Fixed point: trunk angular velocity phi', rad/s.
-        pub dphi: f64,
-        /// max |P(z*) - z*| over the five components (units of z).
-        pub residual: f64,
-        /// Arclength along the branch.
-        pub arclength: f64,
+        pub parameter: &'static str [unit "-"],
+        /// The parameter's value (equal to `speed` for `speed`), in its unit:
+        /// the file's field metadata gives the parameter's
+        /// ([`Parameter::unit`]; `param` here stands for it).
+        pub value: f64 [unit "param"],
+        /// Section speed x' at mid-stance (prescribed).
+        pub speed: f64 [unit "m/s"],
+        /// Fixed point: hip height y_h.
+        pub y_h: f64 [unit "m"],
+        /// Fixed point: CoM horizontal velocity x'.
+        pub vx: f64 [unit "m/s"],
+        /// Fixed point: CoM vertical velocity y'.
+        pub vy: f64 [unit "m/s"],
+        /// Fixed point: trunk angle phi.
+        pub phi: f64 [unit "rad"],
+        /// Fixed point: trunk angular velocity phi'.
+        pub dphi: f64 [unit "rad/s"],
+        /// max |P(z*) - z*| over the five components (mixed units of z).
+        pub residual: f64 [unit "-"],
+        /// Arclength along the branch (scaled unknowns).
+        pub arclength: f64 [unit "-"],
         /// Speed component of the unit tangent (0 for a model parameter).
-        pub tangent_speed: f64,
+        pub tangent_speed: f64 [unit "-"],
         /// The parameter's component of the unit tangent.
-        pub tangent_value: f64,
+        pub tangent_value: f64 [unit "-"],
         /// Multiplier 1 (by decreasing modulus), real part.
-        pub mult1_re: f64,
+        pub mult1_re: f64 [unit "-"],
         /// Multiplier 1, imaginary part.
-        pub mult1_im: f64,
+        pub mult1_im: f64 [unit "-"],
         /// Multiplier 1, modulus.
-        pub mult1_abs: f64,
+        pub mult1_abs: f64 [unit "-"],
         /// Multiplier 2, real part.
-        pub mult2_re: f64,
+        pub mult2_re: f64 [unit "-"],
         /// Multiplier 2, imaginary part.
-        pub mult2_im: f64,
+        pub mult2_im: f64 [unit "-"],
         /// Multiplier 2, modulus.
-        pub mult2_abs: f64,
+        pub mult2_abs: f64 [unit "-"],
         /// Multiplier 3, real part.
-        pub mult3_re: f64,
+        pub mult3_re: f64 [unit "-"],
         /// Multiplier 3, imaginary part.
-        pub mult3_im: f64,
+        pub mult3_im: f64 [unit "-"],
         /// Multiplier 3, modulus.
-        pub mult3_abs: f64,
+        pub mult3_abs: f64 [unit "-"],
         /// Multiplier 4, real part.
-        pub mult4_re: f64,
+        pub mult4_re: f64 [unit "-"],
         /// Multiplier 4, imaginary part.
-        pub mult4_im: f64,
+        pub mult4_im: f64 [unit "-"],
         /// Multiplier 4, modulus.
-        pub mult4_abs: f64,
+        pub mult4_abs: f64 [unit "-"],
         /// Multiplier 5, real part.
-        pub mult5_re: f64,
+        pub mult5_re: f64 [unit "-"],
         /// Multiplier 5, imaginary part.
-        pub mult5_im: f64,
+        pub mult5_im: f64 [unit "-"],
         /// Multiplier 5, modulus.
-        pub mult5_abs: f64,
+        pub mult5_abs: f64 [unit "-"],
         /// The multiplier along the family, real part (null when none was
         /// identified).
-        pub trivial_re: Option<f64>,
+        pub trivial_re: Option<f64> [unit "-"],
         /// The multiplier along the family, imaginary part (null when none).
-        pub trivial_im: Option<f64>,
+        pub trivial_im: Option<f64> [unit "-"],
         /// Largest modulus of the other multipliers.
-        pub max_nontrivial: f64,
-        /// Foot-to-foot distance, m (this and the next five are null when
-        /// the gait's descriptor step failed).
-        pub step_length: Option<f64>,
-        /// Mid-stance to mid-stance time, s.
-        pub step_time: Option<f64>,
+        pub max_nontrivial: f64 [unit "-"],
+        /// Foot-to-foot distance (this and the next five are null when the
+        /// gait's descriptor step failed).
+        pub step_length: Option<f64> [unit "m"],
+        /// Mid-stance to mid-stance time.
+        pub step_time: Option<f64> [unit "s"],
         /// Double-support share of the step time.
-        pub ds_fraction: Option<f64>,
-        /// CoM displacement over the step time, m/s.
-        pub mean_speed: Option<f64>,
-        /// Positive work of both hips over a step, J.
-        pub hip_work_positive: Option<f64>,
-        /// Peak |total hip torque| on the trunk, N m.
-        pub peak_torque_total: Option<f64>,
+        pub ds_fraction: Option<f64> [unit "-"],
+        /// CoM displacement over the step time.
+        pub mean_speed: Option<f64> [unit "m/s"],
+        /// Positive work of both hips over a step.
+        pub hip_work_positive: Option<f64> [unit "J"],
+        /// Peak |total hip torque| on the trunk.
+        pub peak_torque_total: Option<f64> [unit "N m"],
         /// The gait is stable.
-        pub stable: bool,
+        pub stable: bool [unit "-"],
         /// Newton status of the point's solve.
-        pub status: &'static str,
+        pub status: &'static str [unit "-"],
         /// Branch: 0, then +1 at each fold.
-        pub branch: usize,
+        pub branch: usize [unit "-"],
         /// Newton iterations.
-        pub iterations: usize,
+        pub iterations: usize [unit "-"],
         /// Step-map evaluations of the point's solve.
-        pub map_evaluations: usize,
+        pub map_evaluations: usize [unit "-"],
     }
 }
 
@@ -400,10 +403,30 @@ impl ContinueRow {
     }
 }
 
-/// One row per point; columns documented in the README.
+/// One row per point; columns documented in the README. The schema is
+/// [`ContinueRow`]'s with the unit of `value` set to the parameter's.
 fn table(points: &[ContinuationPoint], parameter: Parameter) -> anyhow::Result<RecordBatch> {
     let rows: Vec<ContinueRow> = points.iter().map(|p| ContinueRow::new(p, parameter)).collect();
-    Ok(ContinueRow::to_record_batch(&rows)?)
+    let batch = ContinueRow::to_record_batch(&rows)?;
+    Ok(with_value_unit(&batch, parameter.unit())?)
+}
+
+/// `batch` with the field metadata `unit` of column `value` set to `unit`.
+fn with_value_unit(batch: &RecordBatch, unit: &str) -> Result<RecordBatch, arrow_schema::ArrowError> {
+    let schema = batch.schema();
+    let fields: Vec<arrow_schema::Field> = schema
+        .fields()
+        .iter()
+        .map(|f| {
+            let f = f.as_ref().clone();
+            if f.name() == "value" {
+                f.with_metadata(std::collections::HashMap::from([("unit".to_string(), unit.to_string())]))
+            } else {
+                f
+            }
+        })
+        .collect();
+    RecordBatch::try_new(std::sync::Arc::new(arrow_schema::Schema::new(fields)), batch.columns().to_vec())
 }
 
 fn draw(
@@ -510,7 +533,9 @@ fn draw(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::output::test_support::{Scratch, assert_schema, cols, numbers, read_back, strings};
+    use crate::output::test_support::{
+        Scratch, assert_columns, assert_readme_table, cols, numbers, read_back, strings,
+    };
     use arrow_schema::DataType::{Boolean, Float64, Int64, Utf8};
 
     /// The table as `fmch continue` writes it has the declared columns,
@@ -542,7 +567,22 @@ mod tests {
         want.extend(cols("stable", Boolean, false));
         want.extend(cols("status", Utf8, false));
         want.extend(cols("branch iterations map_evaluations", Int64, false));
-        assert_schema::<ContinueRow>(&schema, &want);
+        assert_columns(&schema, &want);
+        // The row struct's schema, but `value` in the parameter's unit.
+        let declared = ContinueRow::schema();
+        for (f, d) in schema.fields().iter().zip(declared.fields()) {
+            if f.name() == "value" {
+                assert_eq!((d.metadata()["unit"].as_str(), f.metadata()["unit"].as_str()), ("param", "m/s"));
+                assert_eq!(f.as_ref().clone().with_metadata(d.metadata().clone()), *d.as_ref());
+            } else {
+                assert_eq!(f, d);
+            }
+        }
+        let unit = |n: &str| schema.field_with_name(n).unwrap().metadata()["unit"].clone();
+        assert_eq!(
+            [unit("speed"), unit("dphi"), unit("hip_work_positive"), unit("mult1_abs")],
+            ["m/s", "rad/s", "J", "-"]
+        );
 
         assert_eq!(strings(&batches, "parameter"), vec!["speed"; points.len()]);
         let status: Vec<&str> = points.iter().map(|p| p.fixed_point.status.name()).collect();
@@ -583,9 +623,20 @@ mod tests {
         check("iterations", &|p| fp(p).iterations as f64);
         check("map_evaluations", &|p| fp(p).map_evaluations as f64);
 
-        // A model parameter: its name in every row, no speed tangent.
+        // A model parameter: its name in every row, no speed tangent, and
+        // its unit on `value`.
         let t = table(&points[..1], Parameter::parse("mu").unwrap()).unwrap();
         assert_eq!(strings(std::slice::from_ref(&t), "parameter"), ["mu"]);
         assert_eq!(numbers(std::slice::from_ref(&t), "tangent_speed"), [Some(0.0)]);
+        assert_eq!(t.schema().field_with_name("value").unwrap().metadata()["unit"], "-");
+        let t = table(&points[..1], Parameter::parse("c").unwrap()).unwrap();
+        assert_eq!(t.schema().field_with_name("value").unwrap().metadata()["unit"], "m");
+    }
+
+    /// The README's continuation column table lists every column with the
+    /// file's type, nullability and unit (`value`'s is the parameter's).
+    #[test]
+    fn the_readme_continuation_table_is_the_row_struct() {
+        assert_readme_table::<ContinueRow>("### Continuation (`fmch continue`)", &[("the parameter's", "param")]);
     }
 }

@@ -101,69 +101,70 @@ pub fn write_atomically(path: &Path, write: impl FnOnce(&Path) -> anyhow::Result
 
 row_struct! {
     /// One sample of the `fmch simulate --out` trajectory table (columns
-    /// documented in the README; units in the docs, not in the file).
+    /// documented in the README; each unit in the Arrow field metadata
+    /// `unit`).
     #[derive(Debug, Clone, PartialEq)]
     pub struct TrajectoryRow {
-        /// Time since the initial mid-stance, s.
-        pub t: f64,
+        /// Time since the initial mid-stance.
+        pub t: f64 [unit "s"],
         /// Step number, from 0.
-        pub step: usize,
+        pub step: usize [unit "-"],
         /// Phase: single_support_a, double_support or single_support_b.
-        pub phase: &'static str,
-        /// CoM horizontal position, m.
-        pub x: f64,
-        /// CoM height, m.
-        pub y: f64,
-        /// Trunk angle from the horizontal, rad.
-        pub phi: f64,
-        /// CoM horizontal velocity, m/s.
-        pub vx: f64,
-        /// CoM vertical velocity, m/s.
-        pub vy: f64,
-        /// Trunk angular velocity, rad/s.
-        pub dphi: f64,
-        /// Hip horizontal position, m.
-        pub x_h: f64,
-        /// Hip height, m.
-        pub y_h: f64,
+        pub phase: &'static str [unit "-"],
+        /// CoM horizontal position.
+        pub x: f64 [unit "m"],
+        /// CoM height.
+        pub y: f64 [unit "m"],
+        /// Trunk angle from the horizontal.
+        pub phi: f64 [unit "rad"],
+        /// CoM horizontal velocity.
+        pub vx: f64 [unit "m/s"],
+        /// CoM vertical velocity.
+        pub vy: f64 [unit "m/s"],
+        /// Trunk angular velocity.
+        pub dphi: f64 [unit "rad/s"],
+        /// Hip horizontal position.
+        pub x_h: f64 [unit "m"],
+        /// Hip height.
+        pub y_h: f64 [unit "m"],
         /// Leg 1 (the stance leg at the initial mid-stance) is on the ground.
-        pub leg1_contact: bool,
-        /// Leg 1: foot position, m; null in the air.
-        pub leg1_foot_x: Option<f64>,
-        /// Leg 1: length, foot to hip, m; null in the air.
-        pub leg1_length: Option<f64>,
-        /// Leg 1: spring force, N, compression positive; 0 in the air.
-        pub leg1_force: f64,
-        /// Leg 1: hip angle theta - phi, rad; null in the air.
-        pub leg1_psi: Option<f64>,
-        /// Leg 1: hip torque on the trunk, N m; 0 in the air.
-        pub leg1_torque: f64,
-        /// Leg 1: horizontal ground reaction force, N; 0 in the air.
-        pub leg1_grf_x: f64,
-        /// Leg 1: vertical ground reaction force, N; 0 in the air.
-        pub leg1_grf_y: f64,
-        /// Leg 1: power of the hip actuator, W; 0 in the air.
-        pub leg1_hip_power: f64,
+        pub leg1_contact: bool [unit "-"],
+        /// Leg 1: foot position; null in the air.
+        pub leg1_foot_x: Option<f64> [unit "m"],
+        /// Leg 1: length, foot to hip; null in the air.
+        pub leg1_length: Option<f64> [unit "m"],
+        /// Leg 1: spring force, compression positive; 0 in the air.
+        pub leg1_force: f64 [unit "N"],
+        /// Leg 1: hip angle theta - phi; null in the air.
+        pub leg1_psi: Option<f64> [unit "rad"],
+        /// Leg 1: hip torque on the trunk; 0 in the air.
+        pub leg1_torque: f64 [unit "N m"],
+        /// Leg 1: horizontal ground reaction force; 0 in the air.
+        pub leg1_grf_x: f64 [unit "N"],
+        /// Leg 1: vertical ground reaction force; 0 in the air.
+        pub leg1_grf_y: f64 [unit "N"],
+        /// Leg 1: power of the hip actuator; 0 in the air.
+        pub leg1_hip_power: f64 [unit "W"],
         /// Leg 2 (the other leg) is on the ground.
-        pub leg2_contact: bool,
-        /// Leg 2: foot position, m; null in the air.
-        pub leg2_foot_x: Option<f64>,
-        /// Leg 2: length, foot to hip, m; null in the air.
-        pub leg2_length: Option<f64>,
-        /// Leg 2: spring force, N, compression positive; 0 in the air.
-        pub leg2_force: f64,
-        /// Leg 2: hip angle theta - phi, rad; null in the air.
-        pub leg2_psi: Option<f64>,
-        /// Leg 2: hip torque on the trunk, N m; 0 in the air.
-        pub leg2_torque: f64,
-        /// Leg 2: horizontal ground reaction force, N; 0 in the air.
-        pub leg2_grf_x: f64,
-        /// Leg 2: vertical ground reaction force, N; 0 in the air.
-        pub leg2_grf_y: f64,
-        /// Leg 2: power of the hip actuator, W; 0 in the air.
-        pub leg2_hip_power: f64,
-        /// leg1_torque + leg2_torque, N m.
-        pub torque_total: f64,
+        pub leg2_contact: bool [unit "-"],
+        /// Leg 2: foot position; null in the air.
+        pub leg2_foot_x: Option<f64> [unit "m"],
+        /// Leg 2: length, foot to hip; null in the air.
+        pub leg2_length: Option<f64> [unit "m"],
+        /// Leg 2: spring force, compression positive; 0 in the air.
+        pub leg2_force: f64 [unit "N"],
+        /// Leg 2: hip angle theta - phi; null in the air.
+        pub leg2_psi: Option<f64> [unit "rad"],
+        /// Leg 2: hip torque on the trunk; 0 in the air.
+        pub leg2_torque: f64 [unit "N m"],
+        /// Leg 2: horizontal ground reaction force; 0 in the air.
+        pub leg2_grf_x: f64 [unit "N"],
+        /// Leg 2: vertical ground reaction force; 0 in the air.
+        pub leg2_grf_y: f64 [unit "N"],
+        /// Leg 2: power of the hip actuator; 0 in the air.
+        pub leg2_hip_power: f64 [unit "W"],
+        /// leg1_torque + leg2_torque.
+        pub torque_total: f64 [unit "N m"],
     }
 }
 
@@ -285,10 +286,20 @@ pub(crate) mod test_support {
     /// the struct.
     pub fn assert_schema<R: Row>(file: &SchemaRef, want: &[(String, DataType, bool)]) {
         assert_eq!(file.fields(), R::schema().fields(), "the file's columns are not the row struct's");
+        assert_columns(file, want);
+    }
+
+    /// Checks that the file's columns are `want` (name, type, nullable) and
+    /// that each carries its unit in the field metadata `unit`.
+    pub fn assert_columns(file: &SchemaRef, want: &[(String, DataType, bool)]) {
         let got: Vec<(String, DataType, bool)> =
             file.fields().iter().map(|f| (f.name().clone(), f.data_type().clone(), f.is_nullable())).collect();
         assert_eq!(got, want);
+        for f in file.fields() {
+            assert!(f.metadata().get("unit").is_some_and(|u| !u.is_empty()), "column {} has no unit", f.name());
+        }
     }
+
 
     /// Column `name` of the batches as optional floats (booleans as 0/1,
     /// integers converted): one comparable form for every column but
@@ -330,6 +341,50 @@ pub(crate) mod test_support {
             .collect()
     }
 
+    /// Checks the README's column table of the section `heading` against
+    /// row struct `R`: the table's names (`leg{1,2}_psi` and `mult{1..5}_re`
+    /// expanded) are exactly `R`'s columns, and each has `R`'s type, its
+    /// nullability (the type cell says `null`) and its unit (one unit for
+    /// every name of a row, or one per name; `–` is `-`; `unit_words` maps
+    /// a word unit of the README to the declared one).
+    pub fn assert_readme_table<R: Row>(heading: &str, unit_words: &[(&str, &str)]) {
+        let readme = include_str!("../../../README.md");
+        let start = readme.find(heading).unwrap_or_else(|| panic!("README section {heading}"));
+        let section = &readme[start + heading.len()..];
+        let header = "| column | type | unit | meaning |";
+        let table = &section[section.find(header).unwrap_or_else(|| panic!("a column table after {heading}"))..];
+        let mut got = std::collections::BTreeMap::new();
+        for line in table.lines().take_while(|l| l.starts_with('|')).filter(|l| l.starts_with("| `")) {
+            let cells: Vec<&str> = line.split('|').map(str::trim).collect();
+            let names: Vec<String> = cells[1].split(", ").flat_map(|n| expand(n.trim_matches('`'))).collect();
+            let units: Vec<&str> = cells[3].split(", ").collect();
+            for (k, name) in names.iter().enumerate() {
+                let unit = if units.len() == names.len() { units[k] } else { cells[3] };
+                let unit = unit_words.iter().find(|w| w.0 == unit).map_or(unit, |w| w.1);
+                let unit = if unit == "–" { "-" } else { unit };
+                let kind = cells[2].split(',').next().unwrap_or_default().to_string();
+                let prev = got.insert(name.clone(), (kind, cells[2].contains("null"), unit.to_string()));
+                assert!(prev.is_none(), "{name} listed twice");
+            }
+        }
+        let want: std::collections::BTreeMap<String, (String, bool, String)> = R::FIELDS
+            .iter()
+            .map(|f| (f.name.to_string(), (f.kind.name().to_string(), f.nullable, f.unit.to_string())))
+            .collect();
+        assert_eq!(got, want, "README {heading}: (type, nullable, unit) per column");
+    }
+
+    /// `leg{1,2}_x` -> `leg1_x`, `leg2_x`; `mult{1..5}_re` -> `mult1_re` ...
+    fn expand(name: &str) -> Vec<String> {
+        let (Some(a), Some(b)) = (name.find('{'), name.find('}')) else { return vec![name.to_string()] };
+        let (head, inner, tail) = (&name[..a], &name[a + 1..b], &name[b + 1..]);
+        let items: Vec<String> = match inner.split_once("..") {
+            Some((lo, hi)) => (lo.parse::<u32>().unwrap()..=hi.parse().unwrap()).map(|k| k.to_string()).collect(),
+            None => inner.split(',').map(str::to_string).collect(),
+        };
+        items.iter().map(|i| format!("{head}{i}{tail}")).collect()
+    }
+
     /// `(name, type, nullable)` for each of the space-separated `names`.
     pub fn cols(names: &str, t: DataType, nullable: bool) -> Vec<(String, DataType, bool)> {
         names.split_whitespace().map(|n| (n.to_string(), t.clone(), nullable)).collect()
@@ -338,7 +393,9 @@ pub(crate) mod test_support {
 
 #[cfg(test)]
 mod tests {
-    use super::test_support::{Scratch, assert_schema, cols, numbers, read_back, strings};
+    use super::test_support::{
+        Scratch, assert_readme_table, assert_schema, cols, numbers, read_back, strings,
+    };
     use super::*;
     use arrow_schema::DataType::{Boolean, Float64, Int64, Utf8};
     use fmch_model::{Model, Params, SectionState, SimOptions, TrajectoryRecorder, walk};
@@ -386,6 +443,9 @@ mod tests {
         }
         want.extend(cols("torque_total", Float64, false));
         assert_schema::<TrajectoryRow>(&schema, &want);
+        let unit = |n: &str| schema.field_with_name(n).unwrap().metadata()["unit"].clone();
+        assert_eq!([unit("t"), unit("step"), unit("dphi"), unit("leg2_torque")], ["s", "-", "rad/s", "N m"]);
+        assert_eq!([unit("leg1_hip_power"), unit("leg1_grf_y"), unit("leg2_psi")], ["W", "N", "rad"]);
 
         assert_eq!(batches.iter().map(RecordBatch::num_rows).sum::<usize>(), points.len());
         let phases: Vec<String> = points.iter().map(|q| phase_name(q.phase).to_string()).collect();
@@ -417,5 +477,12 @@ mod tests {
             check(&c("hip_power"), &|q| Some(q.legs[k].hip_power));
         }
         check("torque_total", &|q| Some(q.legs[0].torque + q.legs[1].torque));
+    }
+
+    /// The README's trajectory column table lists every column with the
+    /// file's type, nullability and unit.
+    #[test]
+    fn the_readme_trajectory_table_is_the_row_struct() {
+        assert_readme_table::<TrajectoryRow>("### Trajectories (`fmch simulate --out`)", &[]);
     }
 }

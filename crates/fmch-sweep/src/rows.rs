@@ -13,9 +13,9 @@
 //!         /// Time since the start.
 //!         pub t: f64 [unit "s"],
 //!         /// Step number, from 0 (stored as i64).
-//!         pub step: u64,
+//!         pub step: u64 [unit "-"],
 //!         /// Failure reason, null when none.
-//!         pub failure: Option<String>,
+//!         pub failure: Option<String> [unit "-"],
 //!     }
 //! }
 //!
@@ -65,8 +65,8 @@ pub struct RowField {
     pub kind: Kind,
     /// Whether it may be null (an `Option` field).
     pub nullable: bool,
-    /// Unit, when declared.
-    pub unit: Option<&'static str>,
+    /// Unit (`-` when it has none).
+    pub unit: &'static str,
     /// Meaning: the field's doc comment.
     pub doc: &'static str,
 }
@@ -89,8 +89,8 @@ pub trait Row: Sized {
     /// columns must continue with [`Row::columns`]).
     fn put(&self, t: &mut TableBuilder);
 
-    /// The columns with unit (`-` when none is declared) and meaning, for
-    /// the README tables and `_schema.json`.
+    /// The columns with unit and meaning, for the README tables and
+    /// `_schema.json`.
     fn columns() -> Vec<Column> {
         Self::FIELDS
             .iter()
@@ -98,23 +98,20 @@ pub trait Row: Sized {
                 name: f.name.to_string(),
                 kind: f.kind,
                 nullable: f.nullable,
-                unit: f.unit.unwrap_or("-"),
+                unit: f.unit,
                 doc: f.doc.trim(),
             })
             .collect()
     }
 
     /// The Arrow schema: per field its name, type and nullability, and the
-    /// metadata `unit` when a unit is declared.
+    /// metadata `unit`.
     fn schema() -> SchemaRef {
         let fields: Vec<Field> = Self::FIELDS
             .iter()
             .map(|f| {
-                let field = Field::new(f.name, f.kind.data_type(), f.nullable);
-                match f.unit {
-                    Some(u) => field.with_metadata(HashMap::from([("unit".to_string(), u.to_string())])),
-                    None => field,
-                }
+                Field::new(f.name, f.kind.data_type(), f.nullable)
+                    .with_metadata(HashMap::from([("unit".to_string(), f.unit.to_string())]))
             })
             .collect();
         Arc::new(Schema::new(fields))
@@ -347,8 +344,8 @@ impl<T: Scalar> Cell for Option<T> {
 /// order, and its [`Row`] implementation (Arrow schema, column builders,
 /// [`TableBuilder`] cells). See the [module docs](crate::rows).
 ///
-/// Field syntax: `/// meaning` doc comments, then `[pub] name: Type`,
-/// optionally followed by `[unit "m/s"]`. Types: [`Cell`]s, i.e. the
+/// Field syntax: `/// meaning` doc comments, then `[pub] name: Type`
+/// followed by its unit, `[unit "m/s"]` (`[unit "-"]` for none). Types: [`Cell`]s, i.e. the
 /// [`Scalar`]s `f64`, `i64`, `u64`, `usize`, `u32`, `bool`, `String`,
 /// `&'static str` and their `Option`s.
 #[macro_export]
@@ -358,7 +355,7 @@ macro_rules! row_struct {
         $vis:vis struct $name:ident {
             $(
                 $(#[doc = $doc:literal])*
-                $fvis:vis $field:ident : $ty:ty $([unit $unit:literal])?
+                $fvis:vis $field:ident : $ty:ty [unit $unit:literal]
             ),+ $(,)?
         }
     ) => {
@@ -377,7 +374,7 @@ macro_rules! row_struct {
                     name: ::core::stringify!($field),
                     kind: <$ty as $crate::rows::Cell>::KIND,
                     nullable: <$ty as $crate::rows::Cell>::NULLABLE,
-                    unit: $crate::__row_unit!($($unit)?),
+                    unit: $unit,
                     doc: ::core::concat!($($doc),*),
                 },
             )+];
@@ -400,18 +397,6 @@ macro_rules! row_struct {
     };
 }
 
-/// `Some(unit)` or `None` (used by [`row_struct!`](crate::row_struct)).
-#[doc(hidden)]
-#[macro_export]
-macro_rules! __row_unit {
-    () => {
-        ::core::option::Option::None
-    };
-    ($unit:literal) => {
-        ::core::option::Option::Some($unit)
-    };
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -426,21 +411,21 @@ mod tests {
             /// over two lines.
             a: f64 [unit "m/s"],
             b: Option<f64> [unit "rad"],
-            c: i64,
-            d: Option<i64>,
-            e: u64,
-            f: Option<u64>,
-            g: usize,
-            h: Option<usize>,
-            i: u32,
-            j: Option<u32>,
-            k: bool,
-            l: Option<bool>,
+            c: i64 [unit "-"],
+            d: Option<i64> [unit "-"],
+            e: u64 [unit "-"],
+            f: Option<u64> [unit "-"],
+            g: usize [unit "-"],
+            h: Option<usize> [unit "-"],
+            i: u32 [unit "-"],
+            j: Option<u32> [unit "-"],
+            k: bool [unit "-"],
+            l: Option<bool> [unit "-"],
             /// A name.
-            m: String,
-            n: Option<String>,
-            o: &'static str,
-            p: Option<&'static str>,
+            m: String [unit "-"],
+            n: Option<String> [unit "-"],
+            o: &'static str [unit "-"],
+            p: Option<&'static str> [unit "-"],
         }
     }
 
@@ -479,7 +464,7 @@ mod tests {
         }
         assert_eq!(s.field(0).metadata()["unit"], "m/s");
         assert_eq!(s.field(1).metadata()["unit"], "rad");
-        assert!(s.field(2).metadata().is_empty());
+        assert_eq!(s.field(2).metadata()["unit"], "-");
         let c = All::columns();
         assert_eq!((c[0].unit, c[0].doc, c[2].unit, c[2].doc), ("m/s", "A float over two lines.", "-", ""));
         assert_eq!(c[12].doc, "A name.");
