@@ -325,7 +325,7 @@ row_struct! {
         /// Largest modulus of the other multipliers.
         pub max_nontrivial: f64 [unit "-"],
         /// Foot-to-foot distance (this and the next five are null when the
-        /// gait's descriptor step failed).
+        /// gait's descriptor step failed, and each is null when not finite).
         pub step_length: Option<f64> [unit "m"],
         /// Mid-stance to mid-stance time.
         pub step_time: Option<f64> [unit "s"],
@@ -534,7 +534,7 @@ fn draw(
 mod tests {
     use super::*;
     use crate::output::test_support::{
-        Scratch, assert_columns, assert_readme_table, cols, numbers, read_back, strings,
+        Scratch, assert_columns, assert_readme_table, cols, non_finite, numbers, read_back, strings,
     };
     use arrow_schema::DataType::{Boolean, Float64, Int64, Utf8};
 
@@ -638,5 +638,46 @@ mod tests {
     #[test]
     fn the_readme_continuation_table_is_the_row_struct() {
         assert_readme_table::<ContinueRow>("### Continuation (`fmch continue`)", &[("the parameter's", "param")]);
+    }
+
+    /// A point without a trivial multiplier, one whose descriptor step
+    /// failed and one whose descriptors are not finite (a step of zero
+    /// time makes `ds_fraction` and `mean_speed` 0/0 = NaN): the file reads
+    /// back with nulls there and no NaN or infinity in any float column.
+    /// The points are real ones with those fields changed: a converged
+    /// continuation point gives none of these (its step map ran).
+    #[test]
+    fn missing_values_of_the_continuation_file_are_null() {
+        let params = fmch_model::Params::default();
+        let c = continue_along(&params, Parameter::Speed, 1.1, None, &[1.15], &ContinuationOptions::default()).unwrap();
+        let real = c.points[0];
+        assert!(real.fixed_point.trivial_multiplier.is_some() && real.fixed_point.metrics.is_some());
+        let mut no_trivial = real;
+        no_trivial.fixed_point.trivial_multiplier = None;
+        let mut no_metrics = real;
+        no_metrics.fixed_point.metrics = None;
+        let mut undefined = real;
+        if let Some(m) = undefined.fixed_point.metrics.as_mut() {
+            m.step_time = 0.0;
+            m.ds_fraction = m.ds_time / m.step_time;
+            m.mean_speed = 0.0 / m.step_time;
+            m.peak_torque_total = f64::INFINITY;
+        }
+        let points = [real, no_trivial, no_metrics, undefined];
+        let file = Scratch::new("continue-nulls");
+        write_batch_parquet(&file.0, &table(&points, Parameter::Speed).unwrap(), vec![]).unwrap();
+        let (_, batches) = read_back(&file.0);
+        assert_eq!(non_finite(&batches), vec![]);
+        let col = |name: &str| numbers(&batches, name).iter().map(Option::is_some).collect::<Vec<bool>>();
+        for name in ["trivial_re", "trivial_im"] {
+            assert_eq!(col(name), [true, false, true, true], "{name}");
+        }
+        for name in ["step_length", "hip_work_positive"] {
+            assert_eq!(col(name), [true, true, false, true], "{name}");
+        }
+        for name in ["ds_fraction", "mean_speed", "peak_torque_total"] {
+            assert_eq!(col(name), [true, true, false, false], "{name}");
+        }
+        assert_eq!(numbers(&batches, "step_time")[3], Some(0.0));
     }
 }

@@ -300,6 +300,22 @@ pub(crate) mod test_support {
         }
     }
 
+    /// The float values of every Float64 column that are NaN or infinite
+    /// (none in a table: a missing value is null), as `(column, row)`.
+    pub fn non_finite(batches: &[RecordBatch]) -> Vec<(String, usize)> {
+        let mut bad = Vec::new();
+        let mut offset = 0;
+        for b in batches {
+            for (field, col) in b.schema().fields().iter().zip(b.columns()) {
+                if let Some(x) = col.as_any().downcast_ref::<Float64Array>() {
+                    let rows = (0..x.len()).filter(|&i| x.is_valid(i) && !x.value(i).is_finite());
+                    bad.extend(rows.map(|i| (field.name().clone(), offset + i)));
+                }
+            }
+            offset += b.num_rows();
+        }
+        bad
+    }
 
     /// Column `name` of the batches as optional floats (booleans as 0/1,
     /// integers converted): one comparable form for every column but
@@ -394,7 +410,7 @@ pub(crate) mod test_support {
 #[cfg(test)]
 mod tests {
     use super::test_support::{
-        Scratch, assert_readme_table, assert_schema, cols, numbers, read_back, strings,
+        Scratch, assert_readme_table, assert_schema, cols, non_finite, numbers, read_back, strings,
     };
     use super::*;
     use arrow_schema::DataType::{Boolean, Float64, Int64, Utf8};
@@ -484,5 +500,39 @@ mod tests {
     #[test]
     fn the_readme_trajectory_table_is_the_row_struct() {
         assert_readme_table::<TrajectoryRow>("### Trajectories (`fmch simulate --out`)", &[]);
+    }
+
+    /// A walk that fails: its samples up to the failure are in the file and
+    /// no float column holds NaN or an infinity; the geometry of a leg in
+    /// the air (NaN in [`fmch_model::LegSample`]) is null, exactly where the
+    /// leg is not in contact.
+    #[test]
+    fn a_failed_walk_has_nulls_and_no_nan() {
+        let p = Params::default();
+        // Starting far above the Table II speed: the stance leg unloads in
+        // the second step (flight), in the middle of a phase.
+        let z0 = SectionState { vx: 1.8, ..SectionState::default() };
+        let mut rec = TrajectoryRecorder::new(Model::new(&p), 0.005);
+        let w = walk(&p, &SimOptions::default(), &z0, 10, &mut rec).unwrap();
+        let (failed_step, f) = w.failure.expect("the fast walk fails");
+        assert_eq!((failed_step, f.reason), (1, fmch_model::FailureReason::Flight));
+        let points = rec.points;
+        assert!(points.iter().any(|q| q.step == failed_step), "samples of the failed step");
+        // The recorder's air values are NaN, which the file must not hold.
+        assert!(points.iter().any(|q| !q.legs[1].contact && q.legs[1].psi.is_nan()));
+        let file = Scratch::new("failed-walk");
+        write_batch_parquet(&file.0, &trajectory_batch(&points).unwrap(), vec![]).unwrap();
+        let (_, batches) = read_back(&file.0);
+        assert_eq!(non_finite(&batches), vec![]);
+        for leg in 0..2 {
+            let contact: Vec<bool> = points.iter().map(|q| q.legs[leg].contact).collect();
+            assert!(contact.iter().any(|c| !c), "leg {} is in the air at some sample", leg + 1);
+            for col in ["foot_x", "length", "psi"] {
+                let name = format!("leg{}_{col}", leg + 1);
+                let null: Vec<bool> = numbers(&batches, &name).iter().map(Option::is_none).collect();
+                let air: Vec<bool> = contact.iter().map(|c| !c).collect();
+                assert_eq!(null, air, "{name} is null exactly in the air");
+            }
+        }
     }
 }

@@ -37,15 +37,18 @@
 //!
 //! A field's doc comment is the column's meaning ([`Row::columns`], the
 //! form of the README tables and `_schema.json`); `[unit "..."]` after its
-//! type is its unit, written to the Arrow field metadata `unit` as in the
-//! sweep tables. Fields without a unit get no field metadata (and `-` in
-//! [`Row::columns`]).
+//! type is its unit (`"-"` when it has none), written to the Arrow field
+//! metadata `unit` as in the sweep tables. The unit is required: every
+//! column of every table the tool writes says its unit the same way.
 //!
-//! Rows go to Arrow through a [`RowBuilder`] (values as they are, NaN
-//! included), or cell by cell into a [`TableBuilder`] after columns the
-//! struct does not hold ([`Row::put`]; non-finite floats become null there,
-//! as in every sweep table, so a float that may not be finite must be an
-//! `Option<f64>` field).
+//! Rows go to Arrow through a [`RowBuilder`], or cell by cell into a
+//! [`TableBuilder`] after columns the struct does not hold ([`Row::put`]).
+//! Both write a float that is not finite (NaN, an infinity) as null, as
+//! every sweep table does: a table holds no NaN, so SQL aggregates skip a
+//! missing value instead of returning NaN. A float that may not be finite
+//! must therefore be an `Option<f64>` field; in a plain `f64` field (a
+//! non-nullable column) such a value makes the batch an error that names
+//! the column ([`RowBuilder::finish`]), never a NaN in the file.
 
 use crate::table::{Column, Kind, TableBuilder};
 #[doc(no_inline)]
@@ -153,7 +156,8 @@ impl<R: Row> RowBuilder<R> {
         self.rows == 0
     }
     /// The rows so far as a record batch with [`Row::schema`]; the builder
-    /// starts again empty.
+    /// starts again empty. A float that is not finite is null (module docs):
+    /// in a non-nullable column that is an error naming the column.
     pub fn finish(&mut self) -> Result<RecordBatch, ArrowError> {
         self.rows = 0;
         RecordBatch::try_new(self.schema.clone(), R::finish(&mut self.builders))
@@ -205,12 +209,12 @@ fn saturating_i64(x: u64) -> i64 {
     i64::try_from(x).unwrap_or(i64::MAX)
 }
 
-/// A float.
+/// A float; one that is not finite is written as null (module docs).
 impl Scalar for f64 {
     const KIND: Kind = Kind::F64;
     type Builder = Float64Builder;
     fn append_to(v: Option<&Self>, b: &mut Float64Builder) {
-        b.append_option(v.copied());
+        b.append_option(v.copied().filter(|x| x.is_finite()));
     }
     fn put_to(v: Option<&Self>, t: &mut TableBuilder, name: &str) {
         t.f64(name, v.copied());
@@ -473,8 +477,8 @@ mod tests {
     #[test]
     fn batches_hold_every_field_in_its_column() {
         let mut b = RowBuilder::<All>::with_capacity(1);
-        b.push(&row(f64::NAN));
-        b.push(&row(2.5));
+        b.push(&All { b: Some(f64::NAN), ..row(-1.0) });
+        b.push(&All { b: Some(f64::NEG_INFINITY), ..row(2.5) });
         assert_eq!(b.len(), 2);
         let batch = b.finish().unwrap();
         assert!(b.is_empty());
@@ -482,8 +486,8 @@ mod tests {
         assert_eq!(batch.num_rows(), 2);
         let f = |k: usize| batch.column(k).as_any().downcast_ref::<Float64Array>().unwrap().clone();
         let i = |k: usize| batch.column(k).as_any().downcast_ref::<Int64Array>().unwrap().clone();
-        // NaN is kept (RowBuilder writes values as they are).
-        assert!(f(0).value(0).is_nan() && f(0).is_valid(0) && f(0).value(1) == 2.5);
+        assert_eq!((f(0).value(0), f(0).value(1), f(0).null_count()), (-1.0, 2.5, 0));
+        // NaN and infinities are null in a nullable column.
         assert_eq!(f(1).null_count(), 2);
         assert_eq!((i(2).value(1), i(3).value(1), i(4).value(1)), (-3, 4, i64::MAX));
         assert_eq!((i(5).null_count(), i(6).value(0), i(7).value(0), i(8).value(0)), (2, 7, 8, 9));
@@ -495,7 +499,13 @@ mod tests {
         // The builder starts again after finish.
         b.push(&row(1.0));
         assert_eq!(b.finish().unwrap().num_rows(), 1);
-        assert_eq!(All::to_record_batch(&[row(2.5)]).unwrap(), batch.slice(1, 1));
+        assert_eq!(All::to_record_batch(&[All { b: None, ..row(2.5) }]).unwrap(), batch.slice(1, 1));
+        // ... and an error naming the column in a non-nullable one.
+        b.push(&row(f64::NAN));
+        let e = b.finish().unwrap_err().to_string();
+        assert!(e.contains("'a'") && e.contains("non-nullable"), "{e}");
+        b.push(&row(f64::INFINITY));
+        assert!(b.finish().is_err());
     }
 
     #[test]
