@@ -57,7 +57,7 @@ pub use integrator::{
 };
 pub use params::{
     HipController, HipKind, LegKind, LegPlacement, Limit, N_PARAMS, PARAM_NAMES, PARAMS, ParamError, ParamInfo, Params,
-    Range, param_info,
+    Range, Role, Size, UsedBy, param_info,
 };
 pub use scalar::{Dual, Scalar};
 pub use trajectory::{LegSample, TrajectoryPoint, TrajectoryRecorder};

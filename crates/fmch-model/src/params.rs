@@ -43,6 +43,15 @@ impl HipKind {
         let s = s.replace('-', "_").to_ascii_lowercase();
         HipKind::ALL.into_iter().find(|k| k.name() == s)
     }
+    /// The parameter that sets the controller's gain ([`Role::Gain`]): `c`
+    /// (FMCH, eq. 12), `k0` (general FMCH, eq. 8), `k_hip` (linear spring),
+    /// `r_vpp` (VPP, eq. 10); `None` for no hip torque.
+    pub fn gain_parameter(self) -> Option<&'static str> {
+        PARAMS
+            .iter()
+            .find(|p| p.role == Role::Gain && matches!(p.used_by, UsedBy::Hip(kinds) if kinds.contains(&self)))
+            .map(|p| p.name)
+    }
 }
 
 /// How the swing leg is placed for touchdown.
@@ -206,6 +215,72 @@ impl Range {
     }
 }
 
+/// Which models a parameter enters: the body and leg spring of every
+/// model, or only some hip controllers or one leg placement rule
+/// ([`Params::hip_controller`], [`Params::leg_placement`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum UsedBy {
+    /// Every model (the body, the leg spring, gravity).
+    All,
+    /// The hip controllers listed.
+    Hip(&'static [HipKind]),
+    /// One leg placement rule.
+    Leg(LegKind),
+}
+
+impl UsedBy {
+    /// Whether the model of `p` (its `hip` and `leg`) uses the parameter.
+    pub fn uses(self, p: &Params) -> bool {
+        match self {
+            UsedBy::All => true,
+            UsedBy::Hip(kinds) => kinds.contains(&p.hip),
+            UsedBy::Leg(kind) => p.leg == kind,
+        }
+    }
+}
+
+/// A parameter's characteristic size: what a change of it is measured
+/// against (the scale of a continuation in it, `fmch_poincare`'s
+/// `Parameter::scale`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Size {
+    /// Its own magnitude (parameters that are > 0).
+    Own,
+    /// The leg rest length `l0`, m (lengths that may be 0).
+    LegLength,
+    /// `m g l0`, N m (hip stiffnesses per rad).
+    HipStiffness,
+    /// 1 (angles in rad, weights).
+    One,
+}
+
+impl Size {
+    /// The size at `p` of a parameter whose value there is `value`.
+    pub fn at(self, value: f64, p: &Params) -> f64 {
+        match self {
+            Size::Own => value.abs(),
+            Size::LegLength => p.l0,
+            Size::HipStiffness => p.m * p.g * p.l0,
+            Size::One => 1.0,
+        }
+    }
+}
+
+/// What a parameter does beyond entering the equations.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Role {
+    /// Nothing more.
+    Plain,
+    /// The gain of the hip controller that uses it (`c`, `k0`, `k_hip`,
+    /// `r_vpp`: one per controller with a torque): what sets its strength,
+    /// the parameter a comparison of controllers reports.
+    Gain,
+    /// Zero in the symmetric model: any other value breaks the fore-aft
+    /// symmetry of the controllers that use it (`psi0`, `gamma`), so the
+    /// gaits form a family in speed only at 0.
+    Asymmetry,
+}
+
 /// One numeric model parameter, declared once in [`PARAMS`]: everything
 /// that addresses parameters by name (get/set, validation, the sweep
 /// tables and specs, the command-line flags) is derived from it.
@@ -222,6 +297,12 @@ pub struct ParamInfo {
     pub range: Range,
     /// The default value (the paper's Tables I and II where they give one).
     pub default: f64,
+    /// The models that use it.
+    pub used_by: UsedBy,
+    /// Its characteristic size.
+    pub size: Size,
+    /// Its role.
+    pub role: Role,
     get: fn(&Params) -> f64,
     set: fn(&mut Params, f64),
 }
@@ -245,14 +326,18 @@ impl ParamInfo {
 }
 
 /// The declaration of [`Params`]: every field once, in order. A numeric
-/// parameter also gives `{ unit, range, doc }`; it becomes an entry of
+/// parameter also gives `{ unit, range, doc, used_by, size, role }`; it
+/// becomes an entry of
 /// [`PARAMS`] (and so of [`PARAM_NAMES`], [`Params::get`], [`Params::set`],
 /// [`Params::range_of`] and [`Params::validate`]).
 macro_rules! declare_params {
     ($(
         $(#[$attr:meta])*
         $name:ident : $ty:ty = $default:expr
-            $(=> { unit: $unit:literal, range: $range:expr, doc: $doc:literal $(,)? })? ;
+            $(=> {
+                unit: $unit:literal, range: $range:expr, doc: $doc:literal,
+                used_by: $used:expr, size: $size:expr, role: $role:expr $(,)?
+            })? ;
     )*) => {
         /// Every physical and control parameter of the model.
         ///
@@ -296,6 +381,9 @@ macro_rules! declare_params {
                     doc: $doc,
                     range: $range,
                     default: $default,
+                    used_by: $used,
+                    size: $size,
+                    role: $role,
                     get: |p: &Params| p.$name,
                     set: |p: &mut Params, v: f64| p.$name = v,
                 },
@@ -306,56 +394,87 @@ macro_rules! declare_params {
 
 declare_params! {
     /// Trunk (whole-body) mass `m`; Table I.
-    m: f64 = 80.0 => { unit: "kg", range: Range::Positive, doc: "trunk mass m" };
+    m: f64 = 80.0 => {
+        unit: "kg", range: Range::Positive, doc: "trunk mass m",
+        used_by: UsedBy::All, size: Size::Own, role: Role::Plain,
+    };
     /// Trunk pitch inertia about the CoM `J`; Table I.
-    j: f64 = 4.6 => { unit: "kg m^2", range: Range::Positive, doc: "trunk pitch inertia J about the CoM" };
+    j: f64 = 4.6 => {
+        unit: "kg m^2", range: Range::Positive, doc: "trunk pitch inertia J about the CoM",
+        used_by: UsedBy::All, size: Size::Own, role: Role::Plain,
+    };
     /// Hip distance below the CoM on the trunk axis `r_h`; Table I.
     r_h: f64 = 0.1 => {
         unit: "m",
         range: Range::closed_open(Limit::Value(0.0, "0"), Limit::Param("l0")),
         doc: "hip distance below the CoM r_h",
+        used_by: UsedBy::All, size: Size::LegLength, role: Role::Plain,
     };
     /// Leg rest length `l0`; Table I.
-    l0: f64 = 1.0 => { unit: "m", range: Range::Positive, doc: "leg rest length l0" };
+    l0: f64 = 1.0 => {
+        unit: "m", range: Range::Positive, doc: "leg rest length l0",
+        used_by: UsedBy::All, size: Size::Own, role: Role::Plain,
+    };
     /// Gravitational acceleration `g`; Table I.
-    g: f64 = 9.81 => { unit: "m/s^2", range: Range::Positive, doc: "gravitational acceleration g" };
+    g: f64 = 9.81 => {
+        unit: "m/s^2", range: Range::Positive, doc: "gravitational acceleration g",
+        used_by: UsedBy::All, size: Size::Own, role: Role::Plain,
+    };
     /// Normalised leg stiffness `k_N = K l0 / (m g)`, typically [10, 40];
     /// Table II.
-    k_n: f64 = 40.0 => { unit: "-", range: Range::Positive, doc: "normalised leg stiffness k_N = K l0 / (m g)" };
+    k_n: f64 = 40.0 => {
+        unit: "-", range: Range::Positive, doc: "normalised leg stiffness k_N = K l0 / (m g)",
+        used_by: UsedBy::All, size: Size::Own, role: Role::Plain,
+    };
     /// The hip controller; default FMCH.
     hip: HipKind = HipKind::Fmch;
     /// FMCH gain `c` (eq. 12), typically [0.1, 0.5] m; Table II.
-    c: f64 = 0.26 => { unit: "m", range: Range::AbsBelow(Limit::Param("l0")), doc: "FMCH gain c (eq. 12)" };
+    c: f64 = 0.26 => {
+        unit: "m", range: Range::AbsBelow(Limit::Param("l0")), doc: "FMCH gain c (eq. 12)",
+        used_by: UsedBy::Hip(&[HipKind::Fmch]), size: Size::LegLength, role: Role::Gain,
+    };
     /// Hip rest angle `psi0` (eq. 7, 12, linear spring), typically [0, 0.1]
     /// rad; Table II.
     psi0: f64 = 0.0 => {
         unit: "rad",
         range: Range::closed(Limit::Value(-FRAC_PI_2, "-pi/2"), Limit::Value(FRAC_PI_2, "pi/2")),
         doc: "hip rest angle psi0",
+        used_by: UsedBy::Hip(&[HipKind::Fmch, HipKind::FmchGeneral, HipKind::Linear]),
+        size: Size::One,
+        role: Role::Asymmetry,
     };
     /// General FMCH stiffness `k0` (eq. 8); the default `0.26 * 80 * 9.81`
     /// equals the default FMCH at `F = F_n`.
-    k0: f64 = 0.26 * 80.0 * 9.81 => { unit: "N m/rad", range: Range::Finite, doc: "general FMCH stiffness k0 (eq. 8)" };
+    k0: f64 = 0.26 * 80.0 * 9.81 => {
+        unit: "N m/rad", range: Range::Finite, doc: "general FMCH stiffness k0 (eq. 8)",
+        used_by: UsedBy::Hip(&[HipKind::FmchGeneral]), size: Size::HipStiffness, role: Role::Gain,
+    };
     /// General FMCH force normalisation `F_n` (eq. 8); default `m g`.
     f_n: f64 = 80.0 * 9.81 => {
         unit: "N",
         range: Range::Positive,
         doc: "general FMCH force normalisation F_n (eq. 8)",
+        used_by: UsedBy::Hip(&[HipKind::FmchGeneral]), size: Size::Own, role: Role::Plain,
     };
     /// Linear hip spring stiffness `k_hip`, typically [50, 500] N m/rad;
     /// the default is about `c m g` at the default `c`.
-    k_hip: f64 = 200.0 => { unit: "N m/rad", range: Range::Finite, doc: "linear hip spring stiffness k_hip" };
+    k_hip: f64 = 200.0 => {
+        unit: "N m/rad", range: Range::Finite, doc: "linear hip spring stiffness k_hip",
+        used_by: UsedBy::Hip(&[HipKind::Linear]), size: Size::HipStiffness, role: Role::Gain,
+    };
     /// VPP distance above the CoM `r_vpp` (eq. 10).
     r_vpp: f64 = 0.25 => {
         unit: "m",
         range: Range::AbsBelow(Limit::Value(10.0, "10")),
         doc: "VPP distance above the CoM r_vpp (eq. 10)",
+        used_by: UsedBy::Hip(&[HipKind::Vpp]), size: Size::LegLength, role: Role::Gain,
     };
     /// VPP deviation from the trunk axis `gamma` (eq. 10).
     gamma: f64 = 0.0 => {
         unit: "rad",
         range: Range::closed(Limit::Value(-FRAC_PI_2, "-pi/2"), Limit::Value(FRAC_PI_2, "pi/2")),
         doc: "VPP angle from the trunk axis gamma (eq. 10)",
+        used_by: UsedBy::Hip(&[HipKind::Vpp]), size: Size::One, role: Role::Asymmetry,
     };
     /// Leg placement rule; default VBLA.
     leg: LegKind = LegKind::Vbla;
@@ -364,6 +483,7 @@ declare_params! {
         unit: "-",
         range: Range::closed(Limit::Value(0.0, "0"), Limit::Value(1.0, "1")),
         doc: "VBLA weight mu (eq. 6)",
+        used_by: UsedBy::Leg(LegKind::Vbla), size: Size::One, role: Role::Plain,
     };
     /// Fixed angle of attack `alpha0` to the ground (about 69 degrees by
     /// default).
@@ -371,6 +491,7 @@ declare_params! {
         unit: "rad",
         range: Range::open(Limit::Value(0.0, "0"), Limit::Value(PI, "pi")),
         doc: "fixed angle of attack alpha0",
+        used_by: UsedBy::Leg(LegKind::FixedAngle), size: Size::One, role: Role::Plain,
     };
 }
 
@@ -717,6 +838,46 @@ mod tests {
         for p in PARAMS {
             assert_eq!(Params::default().get(p.name), Some(p.default), "{}", p.name);
             assert!(!p.unit.is_empty() && !p.doc.is_empty(), "{}", p.name);
+        }
+    }
+
+    /// `used_by` against the equations: changing a parameter changes
+    /// [`Params::hip_controller`] exactly for the controllers it declares
+    /// (and [`Params::leg_placement`] exactly for its leg rule); a
+    /// parameter of every model may enter either (`r_h` the VPP, `g` the
+    /// VBLA) or only the body.
+    #[test]
+    fn used_by_is_where_the_parameter_enters_the_equations() {
+        for info in PARAMS {
+            for hip in HipKind::ALL {
+                for leg in [LegKind::Vbla, LegKind::FixedAngle] {
+                    let base = Params { hip, leg, ..Default::default() };
+                    let mut moved = base;
+                    info.set_value(&mut moved, info.value(&base) * 1.1 + 0.01);
+                    let hip_moved = moved.hip_controller() != base.hip_controller();
+                    let leg_moved = moved.leg_placement() != base.leg_placement();
+                    let at = format!("{} with {} / {}", info.name, hip.name(), leg.name());
+                    match info.used_by {
+                        UsedBy::All => {}
+                        UsedBy::Hip(kinds) => assert_eq!((hip_moved, leg_moved), (kinds.contains(&hip), false), "{at}"),
+                        UsedBy::Leg(kind) => assert_eq!((hip_moved, leg_moved), (false, kind == leg), "{at}"),
+                    }
+                }
+            }
+        }
+    }
+
+    /// Every controller with a torque has exactly one gain parameter, which
+    /// it uses; the gains are those of eq. 8, 10 and 12 and the linear
+    /// spring.
+    #[test]
+    fn each_controller_has_one_gain() {
+        let gains: Vec<Option<&str>> = HipKind::ALL.iter().map(|h| h.gain_parameter()).collect();
+        assert_eq!(gains, [Some("c"), Some("k0"), Some("k_hip"), Some("r_vpp"), None]);
+        for hip in HipKind::ALL {
+            let n =
+                PARAMS.iter().filter(|p| p.role == Role::Gain && p.used_by.uses(&Params { hip, ..Default::default() }));
+            assert_eq!(n.count(), usize::from(hip != HipKind::None), "{}", hip.name());
         }
     }
 

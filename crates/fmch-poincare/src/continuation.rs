@@ -101,7 +101,7 @@ use crate::linalg::{Mat5, solve_least_squares};
 use crate::map::StepMap;
 use crate::search::{SearchOptions, SeedSource, search_gaits};
 use crate::types::*;
-use fmch_model::{HipKind, LegKind, PARAM_NAMES, ParamError, Params, SectionState, StepFailure};
+use fmch_model::{PARAM_NAMES, ParamError, Params, Role, SectionState, StepFailure, UsedBy};
 use nalgebra::{SMatrix, SVector};
 use serde::{Deserialize, Serialize};
 
@@ -181,53 +181,37 @@ impl Parameter {
     /// is `lambda / sigma`, so arclength steps are steps in
     /// `lambda / sigma`): 1 for the speed (m/s), else the power of two
     /// nearest (in ratio) to the parameter's characteristic size at
-    /// `params`: its own value for the positive ones (`m`, `j`, `l0`, `g`,
-    /// `k_n`, `f_n`), `l0` for the lengths that may be 0 (`r_h`, `c`,
-    /// `r_vpp`), `m g l0` for the hip stiffnesses (`k0`, `k_hip`), 1 for the
-    /// angles and `mu`. A power of two makes `lambda / sigma` and back
-    /// exact, so a branch ends exactly on a target value. E.g. 1 m for `c`,
-    /// 1024 N m/rad for `k_hip`, 32 for `k_n = 40`.
+    /// `params` (its declared [`fmch_model::Size`]): its own value for the
+    /// positive ones (`m`, `j`, `l0`, `g`, `k_n`, `f_n`), `l0` for the
+    /// lengths that may be 0 (`r_h`, `c`, `r_vpp`), `m g l0` for the hip
+    /// stiffnesses (`k0`, `k_hip`), 1 for the angles and `mu`. A power of
+    /// two makes `lambda / sigma` and back exact, so a branch ends exactly
+    /// on a target value. E.g. 1 m for `c`, 1024 N m/rad for `k_hip`, 32
+    /// for `k_n = 40`.
     pub fn scale(self, params: &Params) -> f64 {
-        let size = match self.name() {
-            "speed" => return 1.0,
-            "m" | "j" | "l0" | "g" | "k_n" | "f_n" => self.value(params, 0.0).abs(),
-            "r_h" | "c" | "r_vpp" => params.l0,
-            "k0" | "k_hip" => params.m * params.g * params.l0,
-            _ => 1.0,
-        };
+        let Parameter::Model(name) = self else { return 1.0 };
+        let size = fmch_model::param_info(name).map_or(1.0, |p| p.size.at(p.value(params), params));
         if size.is_finite() && size > 0.0 { 2f64.powi(size.log2().round() as i32) } else { 1.0 }
     }
 
     /// Whether a continuation in this parameter can start at `params`: the
-    /// name is known, the hip controller and leg rule use it, and it is not
-    /// `psi0` or `gamma` (which break the gait family when they leave 0).
-    /// The errors name the field and say why.
+    /// name is known, the hip controller and leg rule use it (its declared
+    /// [`fmch_model::UsedBy`]), and it is not `psi0` or `gamma` (declared
+    /// [`fmch_model::Role::Asymmetry`]: they break the gait family when
+    /// they leave 0). The errors name the field and say why.
     pub fn check(self, params: &Params) -> Result<(), ParamError> {
         let Parameter::Model(name) = self else { return Ok(()) };
-        if !PARAM_NAMES.contains(&name) {
-            return Err(unknown_parameter(name));
-        }
-        let value = params.get(name).unwrap_or(f64::NAN);
-        let used = match name {
-            "c" => params.hip == HipKind::Fmch,
-            "k0" | "f_n" => params.hip == HipKind::FmchGeneral,
-            "k_hip" => params.hip == HipKind::Linear,
-            "r_vpp" | "gamma" => params.hip == HipKind::Vpp,
-            "psi0" => matches!(params.hip, HipKind::Fmch | HipKind::FmchGeneral | HipKind::Linear),
-            "mu" => params.leg == LegKind::Vbla,
-            "alpha0" => params.leg == LegKind::FixedAngle,
-            _ => true,
-        };
+        let Some(info) = fmch_model::param_info(name) else { return Err(unknown_parameter(name)) };
+        let value = info.value(params);
         let refuse = |expected: String| Err(ParamError { field: name.into(), value, expected });
-        if !used {
-            let user = if matches!(name, "mu" | "alpha0") {
-                format!("the {} leg placement", params.leg.name())
-            } else {
-                format!("the {} hip controller", params.hip.name())
+        if !info.used_by.uses(params) {
+            let user = match info.used_by {
+                UsedBy::Leg(_) => format!("the {} leg placement", params.leg.name()),
+                _ => format!("the {} hip controller", params.hip.name()),
             };
             return refuse(format!("not a continuation parameter here: {user} does not use it"));
         }
-        if matches!(name, "psi0" | "gamma") {
+        if info.role == Role::Asymmetry {
             return refuse(format!(
                 "not a continuation parameter: the gaits form a family only at {name} = 0; any other value \
                  breaks the symmetry (the speed drifts every step and no fixed point need exist), so there is \
@@ -1042,8 +1026,12 @@ pub fn continue_along(
     params.validate()?;
     parameter.check(params)?;
     if !has_gait_family(params) {
-        let (field, value) =
-            if params.hip == fmch_model::HipKind::Vpp { ("gamma", params.gamma) } else { ("psi0", params.psi0) };
+        // The asymmetry parameter of the controller that is not 0 (psi0, or
+        // gamma for the VPP).
+        let culprit = fmch_model::PARAMS
+            .iter()
+            .find(|p| p.role == Role::Asymmetry && p.used_by.uses(params) && p.value(params) != 0.0);
+        let (field, value) = culprit.map_or(("psi0", params.psi0), |p| (p.name, p.value(params)));
         let expected = match parameter {
             Parameter::Speed => "0 (continuation in speed follows the symmetric gait family)".to_string(),
             Parameter::Model(n) => format!("0 (continuation in {n} follows the symmetric gait family)"),

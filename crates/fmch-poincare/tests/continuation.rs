@@ -391,3 +391,63 @@ fn the_stability_boundary_is_bisected_independently_of_the_step_size() {
     };
     assert!(stable_at(a.value - 1e-5) && !stable_at(a.value + 1e-5), "boundary at {}", a.value);
 }
+
+/// `Parameter::scale` and `Parameter::check` come from the parameters'
+/// declaration (`Size`, `UsedBy`, `Role`): they must give what the
+/// hand-written lists did before it (copied here), for every parameter,
+/// hip controller and leg rule, and the declared asymmetry parameters must
+/// be the ones `has_gait_family` tests.
+#[test]
+fn scale_and_check_from_the_declaration_match_the_hand_written_lists() {
+    use fmch_model::{LegKind, PARAM_NAMES, Role};
+    let old_scale = |name: &str, p: &Params| {
+        let size = match name {
+            "m" | "j" | "l0" | "g" | "k_n" | "f_n" => p.get(name).unwrap().abs(),
+            "r_h" | "c" | "r_vpp" => p.l0,
+            "k0" | "k_hip" => p.m * p.g * p.l0,
+            _ => 1.0,
+        };
+        if size.is_finite() && size > 0.0 { 2f64.powi(size.log2().round() as i32) } else { 1.0 }
+    };
+    let old_used = |name: &str, p: &Params| match name {
+        "c" => p.hip == HipKind::Fmch,
+        "k0" | "f_n" => p.hip == HipKind::FmchGeneral,
+        "k_hip" => p.hip == HipKind::Linear,
+        "r_vpp" | "gamma" => p.hip == HipKind::Vpp,
+        "psi0" => matches!(p.hip, HipKind::Fmch | HipKind::FmchGeneral | HipKind::Linear),
+        "mu" => p.leg == LegKind::Vbla,
+        "alpha0" => p.leg == LegKind::FixedAngle,
+        _ => true,
+    };
+    for hip in HipKind::ALL {
+        for leg in [LegKind::Vbla, LegKind::FixedAngle] {
+            for p in
+                [Params { hip, leg, ..Params::default() }, Params { hip, leg, m: 60.0, l0: 0.9, ..Params::default() }]
+            {
+                for name in PARAM_NAMES {
+                    let par = Parameter::parse(name).unwrap();
+                    assert_eq!(par.scale(&p), old_scale(name, &p), "scale of {name}");
+                    let ok = old_used(name, &p) && !matches!(name, "psi0" | "gamma");
+                    let got = par.check(&p);
+                    assert_eq!(got.is_ok(), ok, "{name} with {} / {}: {got:?}", hip.name(), leg.name());
+                    if let Err(e) = got {
+                        assert_eq!(e.field, name);
+                        let why = if old_used(name, &p) { "family" } else { "does not use it" };
+                        assert!(e.expected.contains(why), "{e}");
+                    }
+                }
+                // has_gait_family: every asymmetry parameter the controller
+                // uses is 0.
+                for v in [0.0, 0.02] {
+                    let q = Params { psi0: v, gamma: v, ..p };
+                    let symmetric = fmch_model::PARAMS
+                        .iter()
+                        .filter(|i| i.role == Role::Asymmetry && i.used_by.uses(&q))
+                        .all(|i| i.value(&q) == 0.0);
+                    assert_eq!(fmch_poincare::fixed_point::has_gait_family(&q), symmetric, "{} at {v}", hip.name());
+                }
+            }
+        }
+    }
+    assert_eq!(Parameter::Speed.scale(&Params::default()), 1.0);
+}

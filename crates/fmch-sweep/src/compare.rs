@@ -234,17 +234,13 @@ pub struct Comparison {
     pub with_basin: bool,
 }
 
-/// The parameter that sets a controller's hip gain: `c` (FMCH, eq. 12),
-/// `k0` (general FMCH, eq. 8), `k_hip` (linear spring), `r_vpp` (VPP,
-/// eq. 10); `None` for no hip torque.
+/// The parameter that sets the hip gain of the controller named `hip` (as
+/// in the tables' `hip` column), from the parameters' declaration
+/// ([`fmch_model::HipKind::gain_parameter`]): `c` (FMCH, eq. 12), `k0`
+/// (general FMCH, eq. 8), `k_hip` (linear spring), `r_vpp` (VPP, eq. 10);
+/// `None` for no hip torque or an unknown name.
 pub fn gain_parameter(hip: &str) -> Option<&'static str> {
-    match hip {
-        "fmch" => Some("c"),
-        "fmch_general" => Some("k0"),
-        "linear" => Some("k_hip"),
-        "vpp" => Some("r_vpp"),
-        _ => None,
-    }
+    fmch_model::HipKind::parse(hip).and_then(fmch_model::HipKind::gain_parameter)
 }
 
 /// The columns of the part table a comparison needs, robustness included.
@@ -424,7 +420,7 @@ pub fn compare(
 fn best_of(gaits: &Frame, i: usize, hip: &str, table: &str) -> Result<Best, CompareError> {
     let num = |name: &str| -> Result<Option<f64>, CompareError> { Ok(col(gaits, name, table)?.num(i)) };
     let mut params = Vec::new();
-    for idx in table::AXIS_INDEX_NAMES {
+    for idx in *table::AXIS_INDEX_NAMES {
         let name = &idx[2..];
         if name == "speed" || col(gaits, idx, table)?.num(i).is_none() {
             continue;
@@ -909,7 +905,7 @@ mod tests {
                 .collect();
             f.push(name, fcol(v)).unwrap();
         }
-        for idx in table::AXIS_INDEX_NAMES {
+        for idx in *table::AXIS_INDEX_NAMES {
             let v = rows
                 .iter()
                 .map(|r| match (idx, r.hip) {

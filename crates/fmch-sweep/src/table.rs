@@ -96,11 +96,18 @@ pub const METRICS: [(&str, &str, &str); 20] = [
 ];
 
 /// The grid index columns `i_<variable>`, in the order of
-/// [`crate::spec::variable_names`].
-pub const AXIS_INDEX_NAMES: [&str; crate::plan::N_VARIABLES] = [
-    "i_m", "i_j", "i_r_h", "i_l0", "i_g", "i_k_n", "i_c", "i_psi0", "i_k0", "i_f_n", "i_k_hip", "i_r_vpp", "i_gamma",
-    "i_mu", "i_alpha0", "i_speed",
-];
+/// [`crate::spec::variable_names`] (the parameters' declaration, then
+/// `speed`). Built once, on first use: Rust cannot join the declared names
+/// with `i_` at compile time, and the table builder's cells want
+/// `&'static str` names, so each name is allocated once and kept (16 small
+/// strings for the life of the process).
+pub static AXIS_INDEX_NAMES: std::sync::LazyLock<[&str; crate::plan::N_VARIABLES]> = std::sync::LazyLock::new(|| {
+    let mut names = crate::spec::variable_names();
+    std::array::from_fn(|_| {
+        let v = names.next().unwrap_or_default();
+        &*Box::leak(format!("i_{v}").into_boxed_str())
+    })
+});
 
 fn prefix() -> Vec<Column> {
     let mut c = vec![
@@ -114,7 +121,7 @@ fn prefix() -> Vec<Column> {
         c.push(col(p, Kind::F64, false, unit, doc));
     }
     c.push(col("speed", Kind::F64, false, "m/s", "section speed x' asked for (the seed's vx)"));
-    for name in AXIS_INDEX_NAMES {
+    for name in *AXIS_INDEX_NAMES {
         c.push(col(
             name,
             Kind::I64,
@@ -674,10 +681,16 @@ impl TableBuilder {
 mod tests {
     use super::*;
 
+    /// The index columns, spelled out (the README and the tables' readers
+    /// name them): one per variable, in order, speed last.
     #[test]
     fn axis_index_names_follow_the_variables() {
-        let want: Vec<String> = crate::spec::variable_names().map(|v| format!("i_{v}")).collect();
-        assert_eq!(AXIS_INDEX_NAMES.to_vec(), want);
+        let want = [
+            "i_m", "i_j", "i_r_h", "i_l0", "i_g", "i_k_n", "i_c", "i_psi0", "i_k0", "i_f_n", "i_k_hip", "i_r_vpp",
+            "i_gamma", "i_mu", "i_alpha0", "i_speed",
+        ];
+        assert_eq!(*AXIS_INDEX_NAMES, want);
+        assert_eq!(crate::spec::variable_names().count(), crate::plan::N_VARIABLES);
     }
 
     #[test]
