@@ -172,6 +172,10 @@ impl FromArgMatches for ParamArgs {
 /// Model parameters, integrator options, failure limits and the config
 /// file.
 #[derive(Debug, Clone, Default, Args)]
+// The field docs are the `--help` text, whose brackets (`[default: ...]`,
+// `[params]`, units `[s]`) and placeholders (`<RESULTS_DIR>`) are literal
+// there, not links or HTML.
+#[allow(rustdoc::broken_intra_doc_links, rustdoc::invalid_html_tags)]
 pub struct ModelArgs {
     /// TOML file with tables [params] (model parameters), [initial] (y_h,
     /// vx, vy, phi, dphi), [options.integrator] and [options.limits];

@@ -26,6 +26,10 @@ Examples:
   fmch sweep sweeps/fmch-vs-linear.toml && fmch sweep sweeps/fmch-vs-linear-basin.toml
   fmch compare results/fmch-vs-linear --basin results/fmch-vs-linear-basin
   fmch compare results/fmch-vs-linear --out figs")]
+// The field docs are the `--help` text, whose brackets (`[default: ...]`,
+// `[params]`, units `[s]`) and placeholders (`<RESULTS_DIR>`) are literal
+// there, not links or HTML.
+#[allow(rustdoc::broken_intra_doc_links, rustdoc::invalid_html_tags)]
 pub struct CompareArgs {
     /// Results folder of a `fixed-points` sweep with a [robustness] table
     /// and both controllers (e.g. results/fmch-vs-linear)

@@ -23,6 +23,10 @@ use std::path::{Path, PathBuf};
 
 /// Arguments of `fmch continue`.
 #[derive(Debug, Clone, Args)]
+// The field docs are the `--help` text, whose brackets (`[default: ...]`,
+// `[params]`, units `[s]`) and placeholders (`<RESULTS_DIR>`) are literal
+// there, not links or HTML.
+#[allow(rustdoc::broken_intra_doc_links, rustdoc::invalid_html_tags)]
 pub struct ContinueArgs {
     /// Model parameters, options and the config file.
     #[command(flatten)]

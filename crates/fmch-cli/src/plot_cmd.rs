@@ -37,6 +37,10 @@ Examples:
   fmch plot results/paper-table2 --x c --y k_n --color outcome --where 'psi0 = 0'
   fmch plot results/my-basin --where 'point_id = 3' --color settled_speed
   fmch plot results/continuation.parquet")]
+// The field docs are the `--help` text, whose brackets (`[default: ...]`,
+// `[params]`, units `[s]`) and placeholders (`<RESULTS_DIR>`) are literal
+// there, not links or HTML.
+#[allow(rustdoc::broken_intra_doc_links, rustdoc::invalid_html_tags)]
 pub struct PlotArgs {
     /// A sweep's results folder (fixed-points, survival or basin), or a
     /// table written by `fmch continue` (.parquet)

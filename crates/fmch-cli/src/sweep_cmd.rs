@@ -14,6 +14,10 @@ use std::time::{Duration, Instant};
 
 /// Arguments of `fmch sweep`.
 #[derive(Debug, Clone, Args)]
+// The field docs are the `--help` text, whose brackets (`[default: ...]`,
+// `[params]`, units `[s]`) and placeholders (`<RESULTS_DIR>`) are literal
+// there, not links or HTML.
+#[allow(rustdoc::broken_intra_doc_links, rustdoc::invalid_html_tags)]
 pub struct SweepArgs {
     /// The sweep spec (TOML), e.g. sweeps/paper-table2.toml
     pub spec: PathBuf,

@@ -30,6 +30,10 @@ use std::path::{Path, PathBuf};
 
 /// Arguments of `fmch vpp-fit`.
 #[derive(Debug, Clone, Args)]
+// The field docs are the `--help` text, whose brackets (`[default: ...]`,
+// `[params]`, units `[s]`) and placeholders (`<RESULTS_DIR>`) are literal
+// there, not links or HTML.
+#[allow(rustdoc::broken_intra_doc_links, rustdoc::invalid_html_tags)]
 pub struct VppFitArgs {
     /// Single-support table (.csv, or .parquet / .pq) with columns t [s],
     /// psi [rad], tau [N m], force [N], length [m]; or a trajectory written

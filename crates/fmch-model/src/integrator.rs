@@ -32,7 +32,7 @@
 //!   through start, midpoint and end has its extremum inside the step on the
 //!   crossing side (or near it), the extremum is searched for on the dense
 //!   output and, when it lies past zero, the first crossing is located in
-//!   the bracket from the step start (see [`find_dip`]). The first step of a
+//!   the bracket from the step start (see `find_dip`). The first step of a
 //!   call, which has no history, is always sampled. Far from zero this costs
 //!   a few multiplications per event and step; a sampled step costs one
 //!   evaluation of the event functions;

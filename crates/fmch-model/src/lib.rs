@@ -19,7 +19,7 @@
 //!
 //! ## Walk many steps
 //!
-//! [`walk`] runs up to `n` steps, returning each step's [`StepMetrics`] and,
+//! [`walk()`] runs up to `n` steps, returning each step's [`StepMetrics`] and,
 //! if it stopped early, the [`FailureReason`]. A [`TrajectoryRecorder`]
 //! samples the trajectory for tables and plots.
 //!
@@ -28,7 +28,7 @@
 //! * [`params`]: [`Params`] and [`PARAMS`] (every parameter declared once,
 //!   with its unit, allowed range and the paper's default), [`HipController`], [`LegPlacement`], validation.
 //! * [`dynamics`]: the equations of motion (eq. 1–5) on any [`Scalar`].
-//! * [`walk`]: the hybrid cycle (single support, touchdown, double support,
+//! * [`mod@walk`]: the hybrid cycle (single support, touchdown, double support,
 //!   takeoff, mid-stance section), failures, metrics.
 //! * [`integrator`]: Dormand–Prince 5(4) with dense output and events.
 //! * [`scalar`]: `f64` and forward-mode [`Dual`] numbers.

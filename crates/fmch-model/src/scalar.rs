@@ -269,7 +269,7 @@ const ATAN_G: [f64; 12] = [
 /// `atan2(y, x)` for the leg angle `theta = atan2(y_h, x_h - x_foot)` from
 /// the horizontal. A leg in stance is near vertical, `y > 0` and `|x| <=
 /// y / 2` (within 26.6 degrees of vertical), where `theta = pi/2 - atan(x /
-/// y)` with the polynomial [`ATAN_G`] (within 1 ulp of libm's
+/// y)` with the polynomial `ATAN_G` (within 1 ulp of libm's
 /// `atan2` at 600,000 test angles: the division, the polynomial and the
 /// subtraction each round once); anywhere
 /// else (and for NaN) it is `f64::atan2`. About four times cheaper than

@@ -411,7 +411,8 @@ fn paint(cells: &[Cell], level: u32, w: u64, h: u64) -> Vec<u16> {
     paint_ids(cells.iter().map(|c| (c.level, c.ix, c.iy, label_id(c.settling.outcome))), level, w, h)
 }
 
-/// [`paint`] on `(level, ix, iy, label id)` tuples.
+/// Paints `(level, ix, iy, label id)` tuples (levels <= `level`) onto the
+/// `w x h` grid of `level`, row-major (`u16::MAX` where no cell lies).
 pub fn paint_ids(cells: impl Iterator<Item = (u32, u64, u64, u16)>, level: u32, w: u64, h: u64) -> Vec<u16> {
     // Cells are in range by construction; `get_mut` keeps a bad index from
     // panicking.

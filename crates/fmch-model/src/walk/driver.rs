@@ -166,7 +166,7 @@ pub struct DrivenStep<const N: usize> {
 /// One step of the walking cycle from the body state `q0` with the stance
 /// foot A at `x = foot_a` and time 0, integrating `flow` (module docs).
 ///
-/// Per phase: the entry guards ([`check_entry`] semantics: a guard already
+/// Per phase: the entry guards (`check_entry` semantics: a guard already
 /// violated when the phase starts is a failure of that phase), the
 /// integration to the first event, and the event's meaning (the phase's
 /// primary guard ends it; any other names a [`FailureReason`]; none before

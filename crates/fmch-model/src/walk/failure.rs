@@ -15,13 +15,13 @@ pub enum FailureReason {
     Flight,
     /// The leading leg unloaded during double support.
     LeadingLegLiftoff,
-    /// The hip went below [`Limits::y_h_min`].
+    /// The hip went below [`Limits::y_h_min`](super::Limits::y_h_min).
     Fell,
-    /// The trunk left the range [`Limits::trunk_max`].
+    /// The trunk left the range [`Limits::trunk_max`](super::Limits::trunk_max).
     TrunkOutOfRange,
     /// The forward velocity reached zero (stopped, about to walk backwards).
     Stalled,
-    /// No mid-stance within [`Limits::t_max`].
+    /// No mid-stance within [`Limits::t_max`](super::Limits::t_max).
     NoMidStance,
     /// The hip passed over the leading foot before the trailing leg took off,
     /// so the single-support mid-stance section is never reached.
