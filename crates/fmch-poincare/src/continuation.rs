@@ -744,7 +744,8 @@ impl Ctx<'_> {
             .or_else(|| family().and_then(|f| multipliers_along(&dp, &z_of(&f))))
             .ok_or("eigen-decomposition of DP failed")?;
         let z = SectionState::from_array(self.axis.z_of(&c.w));
-        let (metrics, metrics_failure) = descriptors(&self.axis.params_of(&c.w), &self.fopts.sim, &z);
+        let (metrics, metrics_failure) =
+            descriptors(&self.axis.params_of(&c.w), &self.fopts.sim, &z, &mut Default::default());
         let mut fp = FixedPoint {
             status: NewtonStatus::Converged,
             formulation: Formulation::Family,

@@ -418,13 +418,17 @@ pub(crate) fn descriptors(
     params: &Params,
     sim: &fmch_model::SimOptions,
     z: &SectionState,
+    stats: &mut fmch_model::Stats,
 ) -> (Option<fmch_model::StepMetrics>, Option<FailureReason>) {
     match walk(params, sim, z, 1, &mut NoObserver) {
-        Ok(w) => match (w.steps.first(), w.failure) {
-            (Some(s), _) => (Some(s.metrics), None),
-            (None, Some((_, f))) => (None, Some(f.reason)),
-            (None, None) => (None, None),
-        },
+        Ok(w) => {
+            stats.add(&w.stats);
+            match (w.steps.first(), w.failure) {
+                (Some(s), _) => (Some(s.metrics), None),
+                (None, Some((_, f))) => (None, Some(f.reason)),
+                (None, None) => (None, None),
+            }
+        }
         Err(_) => (None, None),
     }
 }
@@ -462,6 +466,13 @@ pub struct Solver {
     pub map: StepMap,
     /// The map at the walk tolerance (seed walks, probes, screening).
     pub walker: StepMap,
+    /// Jacobians at converged solves (for their multipliers) so far.
+    pub multiplier_jacobians: usize,
+    /// Descriptor steps (one walked step with metrics per converged solve)
+    /// so far, and their integration work.
+    pub descriptor_steps: usize,
+    /// The integration work of the descriptor steps.
+    pub descriptor_stats: fmch_model::Stats,
 }
 
 impl Solver {
@@ -474,7 +485,16 @@ impl Solver {
         walk_sim.integrator.rtol = opts.walk_rtol.max(opts.sim.integrator.rtol);
         walk_sim.integrator.atol = opts.walk_rtol.max(opts.sim.integrator.atol);
         let walker = StepMap::new(params, &walk_sim)?;
-        Ok(Self { params: *params, opts: *opts, formulation: formulation_for(params, opts.mode), map, walker })
+        Ok(Self {
+            params: *params,
+            opts: *opts,
+            formulation: formulation_for(params, opts.mode),
+            map,
+            walker,
+            multiplier_jacobians: 0,
+            descriptor_steps: 0,
+            descriptor_stats: fmch_model::Stats::default(),
+        })
     }
 
     /// Step-map evaluations so far (plain, augmented and walks).
@@ -545,6 +565,7 @@ impl Solver {
         let run = newton_abandoning(&mut self.map, z.to_array(), self.formulation, &opts, abandon, known);
         let mut out = FixedPoint::from_run(&run, self.formulation);
         if run.status == NewtonStatus::Converged {
+            self.multiplier_jacobians += 1;
             match jacobian(&mut self.map, &run.z, &opts) {
                 Ok((_, dp)) => match floquet_multipliers(&dp, self.formulation) {
                     Some(m) => out.set_multipliers(&m, opts.stability_margin),
@@ -552,7 +573,9 @@ impl Solver {
                 },
                 Err(f) => out.status = NewtonStatus::StepFailed(f.reason),
             }
-            (out.metrics, out.metrics_failure) = descriptors(&self.params, &opts.sim, &out.z);
+            self.descriptor_steps += 1;
+            (out.metrics, out.metrics_failure) =
+                descriptors(&self.params, &opts.sim, &out.z, &mut self.descriptor_stats);
             if out.status != NewtonStatus::Converged {
                 out.stable = false;
             }
@@ -618,12 +641,12 @@ mod tests {
         let p = Params::default();
         let sim = fmch_model::SimOptions::default();
         let ok = SectionState { vx: 1.0, ..SectionState::default() };
-        let (m, f) = descriptors(&p, &sim, &ok);
+        let (m, f) = descriptors(&p, &sim, &ok, &mut Default::default());
         assert!(m.is_some_and(|m| m.step_time > 0.0) && f.is_none());
         let low = SectionState { y_h: 0.5, ..ok };
         let want = walk(&p, &sim, &low, 1, &mut NoObserver).unwrap().failure.map(|(_, f)| f.reason);
         assert!(want.is_some());
-        assert_eq!(descriptors(&p, &sim, &low), (None, want));
+        assert_eq!(descriptors(&p, &sim, &low, &mut Default::default()), (None, want));
     }
 
     #[test]

@@ -56,7 +56,7 @@ pub use continuation::{
 pub use fixed_point::{Multipliers, Seed, Solver, find_fixed_point, floquet_multipliers, has_gait_family, newton};
 pub use map::StepMap;
 pub use search::{
-    FoundGait, GaitSearch, SAME_GAIT_TOL, SearchEffort, SearchOptions, SearchOutcome, SeedGrid, SeedSource, same_gait,
-    search_gaits,
+    FoundGait, GaitSearch, SAME_GAIT_TOL, STAGES, SearchEffort, SearchOptions, SearchOutcome, SearchProfile, SeedGrid,
+    SeedSource, StageWork, same_gait, search_gaits,
 };
 pub use types::*;

@@ -38,6 +38,7 @@
 //! same order.
 
 use crate::fixed_point::{Probe, Solver, max_abs, residual, validate_speed};
+use crate::map::StepMap;
 use crate::types::*;
 use fmch_model::{FailureReason, ParamError, Params, SectionState};
 use serde::{Deserialize, Serialize};
@@ -139,6 +140,11 @@ pub struct SearchOptions {
     /// (`psi0 != 0`), where the symmetry is broken and gaits are rare
     /// (`MODEL.md`); default 2.
     pub grid_starts_isolated: usize,
+    /// Relative (and absolute) integration tolerance of the one step that
+    /// screens each grid seed (never tighter than `walk_rtol`): it decides
+    /// only whether the seed survives a step and the order in which the
+    /// survivors are solved, by one-step residual; default 1e-6.
+    pub screen_rtol: f64,
     /// Newton iterations of a grid start at most; default 12.
     pub grid_max_iter: usize,
     /// A grid start whose residual has not fallen below this after half of
@@ -165,6 +171,7 @@ impl Default for SearchOptions {
             grid: SeedGrid::default(),
             grid_starts: 6,
             grid_starts_isolated: 2,
+            screen_rtol: 1e-6,
             grid_max_iter: 12,
             grid_abandon: 1e-4,
             drift: true,
@@ -201,6 +208,9 @@ impl SearchOptions {
         }
         if self.grid_starts_isolated > 10_000 {
             return bad("grid_starts_isolated", self.grid_starts_isolated as f64, "in [0, 10000]");
+        }
+        if !(self.screen_rtol > 0.0 && self.screen_rtol <= 0.1) {
+            return bad("screen_rtol", self.screen_rtol, "in (0, 0.1]");
         }
         if !(1..=1000).contains(&self.grid_max_iter) {
             return bad("grid_max_iter", self.grid_max_iter as f64, "in [1, 1000]");
@@ -270,6 +280,10 @@ pub struct SearchEffort {
     pub neighbours: usize,
     /// Grid seeds whose first step failed (not solved).
     pub screened_out: usize,
+    /// Grid starts not solved because a Newton start of the search began at
+    /// the same state (the paper's seed, when its walk failed); each takes
+    /// its place among the `grid_starts`.
+    pub duplicates: usize,
     /// Newton solves started.
     pub newton_starts: usize,
     /// Step-map evaluations (plain, augmented and walks), all included.
@@ -277,6 +291,68 @@ pub struct SearchEffort {
     /// Right-hand-side evaluations of the integrator.
     pub rhs_evaluations: u64,
 }
+
+/// The stages of a search, in [`SearchProfile`] order.
+pub const STAGES: [&str; 7] = ["given", "seed_walk", "probe", "walk_solve", "drift", "screen", "grid"];
+
+/// The integration work of one stage of a search: counts, which do not
+/// depend on the machine's load.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct StageWork {
+    /// Plain step-map evaluations at the solve's tolerance (Newton residuals
+    /// and line searches).
+    pub plain: u64,
+    /// Variational (augmented) evaluations: Newton Jacobians and those at
+    /// converged solves.
+    pub variational: u64,
+    /// Of them, Jacobians at converged solves (for the multipliers).
+    pub multiplier_jacobians: u64,
+    /// Steps at the walk and screen tolerances, plain and variational
+    /// (seed walks, probes, screening, loose Newton of multi-start solves).
+    pub walker: u64,
+    /// Descriptor steps (one walked step with metrics per converged solve).
+    pub descriptor_steps: u64,
+    /// Right-hand-side evaluations, all of the above.
+    pub rhs: u64,
+}
+
+impl StageWork {
+    fn of(s: &Solver, screener: &StepMap) -> Self {
+        Self {
+            plain: s.map.evaluations as u64,
+            variational: s.map.variational_evaluations as u64,
+            multiplier_jacobians: s.multiplier_jacobians as u64,
+            walker: (s.walker.evaluations + s.walker.variational_evaluations + screener.evaluations) as u64,
+            descriptor_steps: s.descriptor_steps as u64,
+            rhs: s.map.stats.rhs_evals
+                + s.walker.stats.rhs_evals
+                + screener.stats.rhs_evals
+                + s.descriptor_stats.rhs_evals,
+        }
+    }
+    fn since(&self, before: &Self) -> Self {
+        Self {
+            plain: self.plain - before.plain,
+            variational: self.variational - before.variational,
+            multiplier_jacobians: self.multiplier_jacobians - before.multiplier_jacobians,
+            walker: self.walker - before.walker,
+            descriptor_steps: self.descriptor_steps - before.descriptor_steps,
+            rhs: self.rhs - before.rhs,
+        }
+    }
+    /// Adds another stage's work.
+    pub fn add(&mut self, o: &Self) {
+        self.plain += o.plain;
+        self.variational += o.variational;
+        self.multiplier_jacobians += o.multiplier_jacobians;
+        self.walker += o.walker;
+        self.descriptor_steps += o.descriptor_steps;
+        self.rhs += o.rhs;
+    }
+}
+
+/// The work of a search by stage ([`STAGES`]): where its time goes.
+pub type SearchProfile = [StageWork; 7];
 
 /// The result of [`search_gaits`].
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -299,6 +375,9 @@ pub struct GaitSearch {
     pub failure: Option<FailureReason>,
     /// What was tried.
     pub effort: SearchEffort,
+    /// The work by stage ([`STAGES`]; not in output tables).
+    #[serde(skip)]
+    pub profile: SearchProfile,
 }
 
 impl GaitSearch {
@@ -380,12 +459,25 @@ fn follow_family(solver: &mut Solver, fp: &FixedPoint, from: f64, to: f64, start
 /// The search state of one point.
 struct Search {
     solver: Solver,
+    mark: StageWork,
+    /// The map that screens the seed grid, at `screen_rtol`.
+    screener: StepMap,
+    /// The Newton starts so far (after the speed replacement): a grid seed
+    /// equal to one of them is not solved again.
+    tried: Vec<[f64; 5]>,
     speed: f64,
     out: GaitSearch,
     any_step: bool,
 }
 
 impl Search {
+    /// Charges the work since the last call to stage `k` of the profile.
+    fn charge(&mut self, k: usize) {
+        let now = StageWork::of(&self.solver, &self.screener);
+        self.out.profile[k].add(&now.since(&self.mark));
+        self.mark = now;
+    }
+
     /// Records a solve: a new gait, or a candidate for the best attempt.
     fn record(&mut self, source: SeedSource, fp: FixedPoint) {
         if fp.status == NewtonStatus::Converged {
@@ -405,8 +497,32 @@ impl Search {
 
     fn solve(&mut self, source: SeedSource, z: SectionState) {
         self.out.effort.newton_starts += 1;
+        self.tried.push(self.start_of(z));
         let fp = self.solver.solve(z, self.speed);
         self.record_start(source, fp);
+    }
+
+    /// The state a Newton start from `z` begins at (its speed replaced by
+    /// the requested one in the family formulation).
+    fn start_of(&self, z: SectionState) -> [f64; 5] {
+        let mut z = z;
+        if self.solver.formulation == Formulation::Family {
+            z.vx = self.speed;
+        }
+        z.to_array()
+    }
+
+    /// The solve from the walk's end (or the paper's seed when the walk
+    /// failed): Newton at the walk tolerance first, then the full solve
+    /// from where it converged ([`Solver::solve_screened`], with all of the
+    /// solve's iterations); stopped when heading for a gait already found
+    /// (the neighbour's, usually: a walk that survives ends near it).
+    fn solve_walk(&mut self, z: SectionState) {
+        self.out.effort.newton_starts += 1;
+        self.tried.push(self.start_of(z));
+        let known: Vec<[f64; 5]> = self.out.gaits.iter().map(|g| g.fixed_point.z.to_array()).collect();
+        let fp = self.solver.solve_screened(z, self.speed, f64::INFINITY, &known);
+        self.record_start(SeedSource::Walk, fp);
     }
 
     /// Records a Newton start: a finite residual at its first iterate means
@@ -422,6 +538,7 @@ impl Search {
     /// already found.
     fn solve_multistart(&mut self, source: SeedSource, z: SectionState, opts: &SearchOptions) {
         self.out.effort.newton_starts += 1;
+        self.tried.push(self.start_of(z));
         let known: Vec<[f64; 5]> = self.out.gaits.iter().map(|g| g.fixed_point.z.to_array()).collect();
         let mut gopts = self.solver.opts;
         // Flood seeds are gaits (of a neighbouring point): they get the
@@ -458,8 +575,13 @@ pub fn search_gaits(
     }
     let fopts = &opts.fixed_point;
     let solver = Solver::new(params, fopts)?;
+    let mut screen_sim = solver.walker.opts;
+    screen_sim.integrator.rtol = opts.screen_rtol.max(screen_sim.integrator.rtol);
+    screen_sim.integrator.atol = opts.screen_rtol.max(screen_sim.integrator.atol);
+    let screener = StepMap::new(params, &screen_sim)?;
     let family = solver.formulation == Formulation::Family;
     let mut s = Search {
+        mark: StageWork::of(&solver, &screener),
         solver,
         speed,
         out: GaitSearch {
@@ -470,7 +592,10 @@ pub fn search_gaits(
             walk: NoFixedPointEvidence { steps_survived: 0, failure: None, speed_drift_per_step: f64::NAN },
             failure: None,
             effort: SearchEffort::default(),
+            profile: SearchProfile::default(),
         },
+        tried: Vec::new(),
+        screener,
         any_step: false,
     };
     // 1. Given seeds.
@@ -500,6 +625,7 @@ pub fn search_gaits(
             s.solve(source, start);
         }
     }
+    s.charge(0);
     if opts.walk {
         walk_and_drift(&mut s, speed, family, opts);
     }
@@ -512,7 +638,7 @@ pub fn search_gaits(
         let mut first_failures: Vec<FailureReason> = Vec::new();
         for (k, z) in states.iter().enumerate() {
             s.out.effort.seeds += 1;
-            match s.solver.walk_step(z) {
+            match s.screener.step(z).map(|st| st.next) {
                 Ok(p) => {
                     s.any_step = true;
                     // Infinite when not finite (`max_abs`).
@@ -525,21 +651,31 @@ pub fn search_gaits(
                 }
             }
         }
+        s.charge(5);
         screened.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
         for &(_, _, z) in screened.iter().take(grid_starts) {
             if !opts.after_stable && has_stable(&s) {
                 break;
             }
+            // The paper's seed is a grid state: when the walk from it
+            // failed, the walk's solve started there already (and the grid
+            // start would only repeat it at a looser tolerance).
+            let z0 = s.start_of(z);
+            if s.tried.iter().any(|t| t.iter().zip(&z0).all(|(a, b)| (a - b).abs() <= 1e-12 * b.abs().max(1.0))) {
+                s.out.effort.duplicates += 1;
+                continue;
+            }
             s.solve_multistart(SeedSource::Grid, z, opts);
         }
+        s.charge(6);
         if s.out.gaits.is_empty() && s.out.failure.is_none() && s.out.best_attempt.is_none() {
             s.out.failure = most_frequent(&first_failures);
         }
     }
     // The verdict.
     let e = &mut s.out.effort;
-    e.map_evaluations = s.solver.map_evaluations();
-    e.rhs_evaluations = s.solver.rhs_evaluations();
+    e.map_evaluations = s.solver.map_evaluations() + s.screener.evaluations;
+    e.rhs_evaluations = s.solver.rhs_evaluations() + s.screener.stats.rhs_evals;
     s.out.outcome = if !s.out.gaits.is_empty() {
         s.out.best_attempt = None;
         s.out.failure = None;
@@ -570,6 +706,7 @@ fn walk_and_drift(s: &mut Search, speed: f64, family: bool, opts: &SearchOptions
     s.out.effort.seeds += 1;
     let mut walk = Probe::new(paper);
     walk.extend(&mut s.solver.walker, fopts.seed_steps);
+    s.charge(1);
     // A seed walk that fails falls back to the seed itself, and its drift
     // is not reported; one that survives goes on to `probe_steps`.
     let seed_walk_failed = walk.failure.is_some();
@@ -577,12 +714,14 @@ fn walk_and_drift(s: &mut Search, speed: f64, family: bool, opts: &SearchOptions
     if !seed_walk_failed {
         walk.extend(&mut s.solver.walker, fopts.probe_steps.saturating_sub(walk.steps));
     }
+    s.charge(2);
     s.out.walk = walk.evidence();
     if seed_walk_failed {
         s.out.walk.speed_drift_per_step = f64::NAN;
     }
     s.any_step |= walk.steps > 0;
-    s.solve(SeedSource::Walk, start);
+    s.solve_walk(start);
+    s.charge(3);
     // 3. Drift: the walk survived the probe but settled at another speed.
     let v_w = walk.end.vx;
     if opts.drift
@@ -604,6 +743,7 @@ fn walk_and_drift(s: &mut Search, speed: f64, family: bool, opts: &SearchOptions
                 s.record(SeedSource::Drift, fp);
             }
         }
+        s.charge(4);
     }
 }
 

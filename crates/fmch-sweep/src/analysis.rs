@@ -726,6 +726,7 @@ mod tests {
                 seeds: 7,
                 neighbours: 1,
                 screened_out: 2,
+                duplicates: 0,
                 newton_starts: 4,
                 map_evaluations: 9,
                 rhs_evaluations: 99,
