@@ -31,6 +31,9 @@ fn main() {
     if let Some(w) = std::env::var("SCREEN_RTOL").ok().and_then(|v| v.parse().ok()) {
         opts.screen_rtol = w;
     }
+    if let Some(w) = std::env::var("GRID_RTOL").ok().and_then(|v| v.parse().ok()) {
+        opts.grid_rtol = w;
+    }
     // [found, not found] x stage.
     let mut work = [[StageWork::default(); 7]; 2];
     let mut points = [0u64; 2];

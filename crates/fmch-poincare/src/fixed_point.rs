@@ -526,28 +526,58 @@ impl Solver {
     /// solve from its result. A start that goes nowhere costs about half as
     /// much as at the solve's own tolerance.
     pub fn solve_screened(&mut self, z0: SectionState, speed: f64, abandon: f64, known: &[[f64; 5]]) -> FixedPoint {
+        self.solve_screened_on(None, z0, speed, abandon, known)
+    }
+
+    /// [`Solver::solve_screened`] with the loose Newton on `loose_map` (of
+    /// the same parameters, at a tolerance `rtol = atol` no tighter than the
+    /// walker's; residual tolerance `max(tol, 100 rtol)`) instead of the
+    /// walker; its evaluations count in the result's work.
+    pub fn solve_screened_on(
+        &mut self,
+        loose_map: Option<&mut StepMap>,
+        z0: SectionState,
+        speed: f64,
+        abandon: f64,
+        known: &[[f64; 5]],
+    ) -> FixedPoint {
         let (e0, r0) = (self.map_evaluations(), self.rhs_evaluations());
         let mut z = z0;
         if self.formulation == Formulation::Family {
             z.vx = speed;
         }
         let mut loose = self.opts;
-        loose.tol = self.opts.tol.max(100.0 * self.opts.walk_rtol);
-        let abandon_at = abandon.is_finite().then_some(abandon.max(loose.tol));
-        let run = newton_abandoning(&mut self.walker, z.to_array(), self.formulation, &loose, abandon_at, known);
+        // The work on an outside map (the walker's is in the solver's counts).
+        let mut extra = (0, 0);
+        let run = {
+            let external = loose_map.is_some();
+            let map = match loose_map {
+                Some(m) => m,
+                None => &mut self.walker,
+            };
+            let rtol = map.opts.integrator.rtol.max(self.opts.walk_rtol);
+            loose.tol = self.opts.tol.max(100.0 * rtol);
+            let abandon_at = abandon.is_finite().then_some(abandon.max(loose.tol));
+            let (m0, q0) = (map.evaluations + map.variational_evaluations, map.stats.rhs_evals);
+            let run = newton_abandoning(map, z.to_array(), self.formulation, &loose, abandon_at, known);
+            if external {
+                extra = (map.evaluations + map.variational_evaluations - m0, map.stats.rhs_evals - q0);
+            }
+            run
+        };
         let mut out = if run.status == NewtonStatus::Converged {
             let mut full = self.opts;
             full.max_iter = self.opts.max_iter.max(6);
             let saved = std::mem::replace(&mut self.opts, full);
-            let mut fp = self.solve(SectionState::from_array(run.z), speed);
+            let mut fp = self.solve_abandoning(SectionState::from_array(run.z), speed, f64::INFINITY, known);
             self.opts = saved;
             fp.iterations += run.iterations;
             fp
         } else {
             FixedPoint::from_run(&run, self.formulation)
         };
-        out.map_evaluations = self.map_evaluations() - e0;
-        out.rhs_evaluations = self.rhs_evaluations() - r0;
+        out.map_evaluations = self.map_evaluations() - e0 + extra.0;
+        out.rhs_evaluations = self.rhs_evaluations() - r0 + extra.1;
         out
     }
 

@@ -145,6 +145,12 @@ pub struct SearchOptions {
     /// only whether the seed survives a step and the order in which the
     /// survivors are solved, by one-step residual; default 1e-6.
     pub screen_rtol: f64,
+    /// Relative (and absolute) integration tolerance of the loose Newton of
+    /// a grid start (never tighter than `walk_rtol`), whose residual
+    /// tolerance is `max(tol, 100 grid_rtol)`: 1e-4 by default, the
+    /// abandonment threshold; a start that reaches it is polished by the
+    /// full solve. Default 1e-6.
+    pub grid_rtol: f64,
     /// Newton iterations of a grid start at most; default 12.
     pub grid_max_iter: usize,
     /// A grid start whose residual has not fallen below this after half of
@@ -172,6 +178,7 @@ impl Default for SearchOptions {
             grid_starts: 6,
             grid_starts_isolated: 2,
             screen_rtol: 1e-6,
+            grid_rtol: 1e-6,
             grid_max_iter: 12,
             grid_abandon: 1e-4,
             drift: true,
@@ -211,6 +218,9 @@ impl SearchOptions {
         }
         if !(self.screen_rtol > 0.0 && self.screen_rtol <= 0.1) {
             return bad("screen_rtol", self.screen_rtol, "in (0, 0.1]");
+        }
+        if !(self.grid_rtol > 0.0 && self.grid_rtol <= 0.01) {
+            return bad("grid_rtol", self.grid_rtol, "in (0, 0.01]");
         }
         if !(1..=1000).contains(&self.grid_max_iter) {
             return bad("grid_max_iter", self.grid_max_iter as f64, "in [1, 1000]");
@@ -317,17 +327,17 @@ pub struct StageWork {
 }
 
 impl StageWork {
-    fn of(s: &Solver, screener: &StepMap) -> Self {
+    fn of(s: &Solver, screener: &[&StepMap], grid: Option<&StepMap>) -> Self {
+        let extra: Vec<&StepMap> = screener.iter().copied().chain(grid).collect();
+        let evals: usize = extra.iter().map(|m| m.evaluations + m.variational_evaluations).sum();
+        let rhs: u64 = extra.iter().map(|m| m.stats.rhs_evals).sum();
         Self {
             plain: s.map.evaluations as u64,
             variational: s.map.variational_evaluations as u64,
             multiplier_jacobians: s.multiplier_jacobians as u64,
-            walker: (s.walker.evaluations + s.walker.variational_evaluations + screener.evaluations) as u64,
+            walker: (s.walker.evaluations + s.walker.variational_evaluations + evals) as u64,
             descriptor_steps: s.descriptor_steps as u64,
-            rhs: s.map.stats.rhs_evals
-                + s.walker.stats.rhs_evals
-                + screener.stats.rhs_evals
-                + s.descriptor_stats.rhs_evals,
+            rhs: s.map.stats.rhs_evals + s.walker.stats.rhs_evals + rhs + s.descriptor_stats.rhs_evals,
         }
     }
     fn since(&self, before: &Self) -> Self {
@@ -462,6 +472,9 @@ struct Search {
     mark: StageWork,
     /// The map that screens the seed grid, at `screen_rtol`.
     screener: StepMap,
+    /// The map of the grid starts' loose Newton, at `grid_rtol` (the walker
+    /// when that is not looser than `walk_rtol`).
+    grid_map: Option<StepMap>,
     /// The Newton starts so far (after the speed replacement): a grid seed
     /// equal to one of them is not solved again.
     tried: Vec<[f64; 5]>,
@@ -473,7 +486,7 @@ struct Search {
 impl Search {
     /// Charges the work since the last call to stage `k` of the profile.
     fn charge(&mut self, k: usize) {
-        let now = StageWork::of(&self.solver, &self.screener);
+        let now = StageWork::of(&self.solver, &[&self.screener], self.grid_map.as_ref());
         self.out.profile[k].add(&now.since(&self.mark));
         self.mark = now;
     }
@@ -548,7 +561,8 @@ impl Search {
             gopts.max_iter = opts.grid_max_iter;
         }
         let saved = std::mem::replace(&mut self.solver.opts, gopts);
-        let fp = self.solver.solve_screened(z, self.speed, abandon, &known);
+        let loose_map = if source == SeedSource::Grid { self.grid_map.as_mut() } else { None };
+        let fp = self.solver.solve_screened_on(loose_map, z, self.speed, abandon, &known);
         self.solver.opts = saved;
         self.record_start(source, fp);
     }
@@ -579,9 +593,17 @@ pub fn search_gaits(
     screen_sim.integrator.rtol = opts.screen_rtol.max(screen_sim.integrator.rtol);
     screen_sim.integrator.atol = opts.screen_rtol.max(screen_sim.integrator.atol);
     let screener = StepMap::new(params, &screen_sim)?;
+    let grid_map = if opts.grid_rtol > fopts.walk_rtol {
+        let mut sim = solver.walker.opts;
+        sim.integrator.rtol = opts.grid_rtol.max(sim.integrator.rtol);
+        sim.integrator.atol = opts.grid_rtol.max(sim.integrator.atol);
+        Some(StepMap::new(params, &sim)?)
+    } else {
+        None
+    };
     let family = solver.formulation == Formulation::Family;
     let mut s = Search {
-        mark: StageWork::of(&solver, &screener),
+        mark: StageWork::of(&solver, &[&screener], grid_map.as_ref()),
         solver,
         speed,
         out: GaitSearch {
@@ -596,6 +618,7 @@ pub fn search_gaits(
         },
         tried: Vec::new(),
         screener,
+        grid_map,
         any_step: false,
     };
     // 1. Given seeds.
@@ -674,8 +697,11 @@ pub fn search_gaits(
     }
     // The verdict.
     let e = &mut s.out.effort;
-    e.map_evaluations = s.solver.map_evaluations() + s.screener.evaluations;
-    e.rhs_evaluations = s.solver.rhs_evaluations() + s.screener.stats.rhs_evals;
+    let g = s.grid_map.as_ref();
+    e.map_evaluations = s.solver.map_evaluations()
+        + s.screener.evaluations
+        + g.map_or(0, |m| m.evaluations + m.variational_evaluations);
+    e.rhs_evaluations = s.solver.rhs_evaluations() + s.screener.stats.rhs_evals + g.map_or(0, |m| m.stats.rhs_evals);
     s.out.outcome = if !s.out.gaits.is_empty() {
         s.out.best_attempt = None;
         s.out.failure = None;
