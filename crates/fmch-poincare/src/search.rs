@@ -12,7 +12,9 @@
 //!    first, falling back to the seed itself when that walk fails) and the
 //!    gaits of neighbouring parameter points (used as they are);
 //! 2. **the walk** ([`SeedSource::Walk`]): the paper's initial condition at
-//!    the requested speed, walked `seed_steps` steps;
+//!    the requested speed, walked `seed_steps` steps (solved at the walk
+//!    tolerance first, then in full; stopped when heading for a gait the
+//!    given seeds found);
 //! 3. **drift** ([`SeedSource::Drift`], family formulation only): a walk
 //!    that survives `probe_steps` steps but ends at another speed `v_w` has
 //!    found the family there; solve at `v_w` from its end, then follow the
@@ -21,7 +23,9 @@
 //! 4. **the seed grid** ([`SeedSource::Grid`]): `n_y_h x n_dphi` section
 //!    states `(y_h, v, 0, pi/2, phi')` over [`SeedGrid`] (hip height
 //!    0.9–0.99 `l0`, trunk rate ±1 rad/s by default). Each is screened by
-//!    one step of the walker; those that survive are solved in order of
+//!    one step at [`SearchOptions::screen_rtol`]; those that survive are
+//!    solved (a loose Newton at [`SearchOptions::grid_rtol`], then the full
+//!    solve) in order of
 //!    their one-step residual `|P(z) - z|_inf` (ties by grid index), at most
 //!    [`SearchOptions::grid_starts`] of them, each Newton limited to
 //!    [`SearchOptions::grid_max_iter`] iterations and abandoned when it has

@@ -59,4 +59,8 @@ fn bad_seeds_and_options_name_the_field() {
     let o = SearchOptions { grid: SeedGrid { n_y_h: 0, ..SeedGrid::default() }, ..SearchOptions::default() };
     assert_eq!(search_gaits(&p, 1.0, &[], &o).unwrap_err().field, "seed_grid.n_y_h");
     assert_eq!(search_gaits(&p, f64::NAN, &[], &SearchOptions::default()).unwrap_err().field, "speed");
+    let o = SearchOptions { screen_rtol: 0.0, ..SearchOptions::default() };
+    assert_eq!(search_gaits(&p, 1.0, &[], &o).unwrap_err().field, "screen_rtol");
+    let o = SearchOptions { grid_rtol: 0.5, ..SearchOptions::default() };
+    assert_eq!(search_gaits(&p, 1.0, &[], &o).unwrap_err().field, "grid_rtol");
 }

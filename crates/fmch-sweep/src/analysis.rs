@@ -731,6 +731,7 @@ mod tests {
                 map_evaluations: 9,
                 rhs_evaluations: 99,
             },
+            profile: Default::default(),
         }
     }
 
