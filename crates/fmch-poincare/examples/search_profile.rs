@@ -46,14 +46,16 @@ fn main() {
             for im in 0..5 {
                 for ic in 0..4 {
                     row += 1;
-                    if row % stride != 0 {
+                    if !row.is_multiple_of(stride) {
                         continue;
                     }
-                    let mut p = Params::default();
-                    p.psi0 = psi0;
-                    p.k_n = lin(10.0, 40.0, 10, ik);
-                    p.mu = lin(0.2, 0.4, 5, im);
-                    p.c = lin(0.1, 0.5, 4, ic);
+                    let p = Params {
+                        psi0,
+                        k_n: lin(10.0, 40.0, 10, ik),
+                        mu: lin(0.2, 0.4, 5, im),
+                        c: lin(0.1, 0.5, 4, ic),
+                        ..Params::default()
+                    };
                     let mut last: Option<(SectionState, Formulation)> = None;
                     for iv in 0..10 {
                         let v = lin(0.5, 1.3, 10, iv);
