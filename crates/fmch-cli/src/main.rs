@@ -27,6 +27,7 @@ mod args;
 mod compare_cmd;
 mod continue_cmd;
 mod error;
+mod fixed;
 mod fixed_point_cmd;
 mod output;
 mod plot;

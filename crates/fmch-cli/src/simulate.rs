@@ -5,7 +5,7 @@
 use crate::args::{InitialArgs, ModelArgs};
 use crate::error::user;
 use crate::output::json_num as num;
-use crate::{output, plot};
+use crate::{fixed, output, plot};
 use anyhow::Context as _;
 use clap::Args;
 use fmch_model::{
@@ -403,23 +403,28 @@ pub fn report(setup: &RunSetup, w: &Walk) -> String {
         "trunk max [deg]",
         "hip work [J]"
     );
+    s.reserve(w.steps.len() * 130);
     for r in &w.steps {
         let m = &r.metrics;
-        let _ = writeln!(
-            s,
-            "{:>5} {:>9.4} {:>10.4} {:>9.4} {:>7.2} {:>11.4} {:>10.1} {:>15.3} {:>15.4} {:>15.4} {:>12.4}",
-            r.index,
-            r.t_start,
-            m.step_length,
-            m.step_time,
-            100.0 * m.ds_fraction,
-            m.mean_speed,
-            m.peak_force_a.max(m.peak_force_b),
-            m.peak_torque_total,
-            (m.phi_min - FRAC_PI_2).to_degrees(),
-            (m.phi_max - FRAC_PI_2).to_degrees(),
-            m.hip_work
-        );
+        let _ = write!(s, "{:>5}", r.index);
+        // (value, width, decimals) of each column after the step number.
+        let columns = [
+            (r.t_start, 9, 4),
+            (m.step_length, 10, 4),
+            (m.step_time, 9, 4),
+            (100.0 * m.ds_fraction, 7, 2),
+            (m.mean_speed, 11, 4),
+            (m.peak_force_a.max(m.peak_force_b), 10, 1),
+            (m.peak_torque_total, 15, 3),
+            ((m.phi_min - FRAC_PI_2).to_degrees(), 15, 4),
+            ((m.phi_max - FRAC_PI_2).to_degrees(), 15, 4),
+            (m.hip_work, 12, 4),
+        ];
+        for (x, width, prec) in columns {
+            s.push(' ');
+            fixed::push_fixed(&mut s, x, width, prec);
+        }
+        s.push('\n');
     }
     let _ = writeln!(s);
     match &w.failure {

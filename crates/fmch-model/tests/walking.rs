@@ -372,10 +372,163 @@ fn step_metrics_do_not_depend_on_the_integrator_steps() {
         b.hip_work_negative
     );
     assert!((a.hip_work - b.hip_work).abs() < 1e-7, "{} vs {}", a.hip_work, b.hip_work);
-    // Peaks are maxima over the samples (pieces of at most METRICS_PIECE).
-    for (x, y) in
-        [(a.peak_force_a, b.peak_force_a), (a.peak_grf_y, b.peak_grf_y), (a.peak_torque_total, b.peak_torque_total)]
-    {
-        assert!(close(x, y, 2e-4), "peak {x} vs {y}");
+    // Peaks are located on the dense output (not the largest samples, which
+    // were off by up to 1.5e-4): they agree with the independent DOPRI5
+    // run to the integration error, 1e-7 at rtol 1e-8 (5.3e-8 seen) and
+    // 5e-9 at rtol 1e-10 (7.5e-10 seen).
+    for (tol, rel) in [(1e-8, 1e-7), (1e-10, 5e-9)] {
+        let a = metrics(Method::Dop853, tol);
+        for (name, x, y) in peaks(&a).into_iter().zip(peaks(&b)).map(|((n, x), (_, y))| (n, x, y)) {
+            assert!(close(x, y, rel), "rtol {tol:e}: {name} {x} vs {y}");
+        }
+    }
+}
+
+/// The peak metrics of a step by name.
+fn peaks(m: &StepMetrics) -> [(&'static str, f64); 8] {
+    [
+        ("peak_force_a", m.peak_force_a),
+        ("peak_force_b", m.peak_force_b),
+        ("peak_grf_y", m.peak_grf_y),
+        ("peak_torque_a", m.peak_torque_a),
+        ("peak_torque_b", m.peak_torque_b),
+        ("peak_torque_total", m.peak_torque_total),
+        ("phi_min", m.phi_min),
+        ("phi_max", m.phi_max),
+    ]
+}
+
+/// A brute-force reference for the step metrics: every quantity sampled
+/// every `H` seconds of each integration step (its ends included), peaks
+/// the largest sample refined by the parabola through it and its two
+/// neighbours (error O(H^3)), works by the composite 3-point
+/// Gauss-Legendre rule on pieces of `H` cut at the sign changes of the
+/// power (bisection). Independent of the metrics' quadrature and peak
+/// search; built from `Model::leg` and `Model::hip_power`.
+struct BruteForce {
+    model: Model,
+    /// Per quantity, the samples of the current phase.
+    samples: Vec<Vec<f64>>,
+    best: [f64; 8],
+    positive: f64,
+    negative: f64,
+}
+
+impl BruteForce {
+    const H: f64 = 1e-5;
+    fn new(model: Model) -> Self {
+        Self { model, samples: vec![vec![]; 8], best: [f64::NEG_INFINITY; 8], positive: 0.0, negative: 0.0 }
+    }
+    /// Peak quantities as in `peaks` (phi_min as -phi), and the power.
+    fn values(&self, feet: [Option<f64>; 2], q: &[f64; 6]) -> ([f64; 8], f64) {
+        let mut v = [f64::NEG_INFINITY; 8];
+        let (mut gy, mut tau, mut power) = (0.0, 0.0, 0.0);
+        for (i, foot) in feet.iter().enumerate() {
+            let Some(foot) = *foot else { continue };
+            let leg = self.model.leg(q, foot);
+            power += self.model.hip_power(q, &leg, foot);
+            gy += leg.grf_y;
+            tau += leg.tau;
+            v[i] = leg.f;
+            v[3 + i] = leg.tau.abs();
+        }
+        (v[2], v[5], v[6], v[7]) = (gy, tau.abs(), -q[idx::PHI], q[idx::PHI]);
+        (v, power)
+    }
+    fn flush(&mut self) {
+        for (k, s) in self.samples.iter_mut().enumerate() {
+            for i in 0..s.len() {
+                let mut peak = s[i];
+                if i > 0 && i + 1 < s.len() && s[i] >= s[i - 1] && s[i] >= s[i + 1] {
+                    let (fa, fm, fb) = (s[i - 1], s[i], s[i + 1]);
+                    let curv = fa - 2.0 * fm + fb;
+                    if curv < 0.0 {
+                        peak = fm - 0.125 * (fb - fa) * (fb - fa) / curv;
+                    }
+                }
+                self.best[k] = self.best[k].max(peak);
+            }
+            s.clear();
+        }
+    }
+    fn metrics(mut self) -> ([f64; 8], f64, f64) {
+        self.flush();
+        let b = self.best;
+        ([b[0], b[1], b[2], b[3], b[4], b[5], -b[6], b[7]], self.positive, self.negative)
+    }
+}
+
+impl StepObserver for BruteForce {
+    fn phase_start(&mut self, _: Phase, _: [Option<f64>; 2], _: f64, _: &[f64; 6]) {
+        self.flush();
+    }
+    fn segment(&mut self, _: Phase, feet: [Option<f64>; 2], seg: &Segment<6>) {
+        let n = ((seg.t_end - seg.t0) / Self::H).ceil().max(1.0) as usize;
+        let h = (seg.t_end - seg.t0) / n as f64;
+        let first = usize::from(!self.samples[0].is_empty());
+        for j in first..=n {
+            let v = self.values(feet, &seg.eval(seg.t0 + j as f64 * h)).0;
+            for (s, x) in self.samples.iter_mut().zip(v) {
+                s.push(x);
+            }
+        }
+        let p = |t: f64| self.values(feet, &seg.eval(t)).1;
+        let gl3 = [(0.112_701_665_379_258_3, 5.0 / 18.0), (0.5, 8.0 / 18.0), (0.887_298_334_620_741_7, 5.0 / 18.0)];
+        let rule = |a: f64, b: f64| gl3.iter().map(|(x, w)| w * p(a + x * (b - a))).sum::<f64>() * (b - a);
+        let (mut pos, mut neg) = (0.0, 0.0);
+        for j in 0..n {
+            let (a, b) = (seg.t0 + j as f64 * h, seg.t0 + (j + 1) as f64 * h);
+            let mut cut = vec![a];
+            let pa = p(a);
+            if pa * p(b) < 0.0 {
+                let (mut lo, mut hi) = (a, b);
+                for _ in 0..60 {
+                    let mid = 0.5 * (lo + hi);
+                    if p(mid) * pa > 0.0 { lo = mid } else { hi = mid }
+                }
+                cut.push(0.5 * (lo + hi));
+            }
+            cut.push(b);
+            for w in cut.windows(2) {
+                let i = rule(w[0], w[1]);
+                if i > 0.0 { pos += i } else { neg += i }
+            }
+        }
+        self.positive += pos;
+        self.negative += neg;
+    }
+}
+
+/// The located peaks and the positive and negative works against the
+/// brute-force reference (`BruteForce`, sampling every 10 us on a DOPRI5
+/// integration at rtol 1e-12): they agree to the integration error of the
+/// DOP853 run at rtol 1e-10 (at most 7.5e-10 relative seen), where the
+/// largest samples of the earlier metrics were off by up to 1.4e-4. FMCH
+/// with several sign changes of the hip power per step, the linear hip
+/// spring (torque jumps at the events) and VPP.
+#[test]
+fn located_peaks_and_works_match_a_brute_force_reference() {
+    let cases = [
+        Params { c: 0.5, mu: 0.35, ..Params::default() },
+        Params { hip: HipKind::Linear, k_hip: 150.0, ..Params::default() },
+        Params { hip: HipKind::Vpp, ..Params::default() },
+    ];
+    for params in cases {
+        let model = Model::new(&params);
+        let z = SectionState::default();
+        let mut reference = BruteForce::new(model);
+        let mut opts = SimOptions::with_tolerances(1e-12, 1e-12);
+        opts.integrator.method = Method::Dopri5;
+        step(&model, &opts, &z, None, &mut Stats::default(), &mut reference).unwrap();
+        let (expected, positive, negative) = reference.metrics();
+        let mut obs = MetricsObserver::new(model);
+        let opts = SimOptions::with_tolerances(1e-10, 1e-10);
+        let s = step(&model, &opts, &z, None, &mut Stats::default(), &mut obs).unwrap();
+        let m = obs.finish(&s);
+        for ((name, x), y) in peaks(&m).into_iter().zip(expected) {
+            assert!((x - y).abs() <= 5e-9 * y.abs(), "{:?} {name}: {x} vs {y}", params.hip);
+        }
+        assert!((m.hip_work_positive - positive).abs() <= 5e-9 * positive, "{} vs {positive}", m.hip_work_positive);
+        assert!((m.hip_work_negative - negative).abs() <= 5e-9 * -negative, "{} vs {negative}", m.hip_work_negative);
     }
 }

@@ -8,10 +8,10 @@ use serde::{Deserialize, Serialize};
 /// What a biomechanist looks at in one step (mid-stance to mid-stance).
 ///
 /// Leg A is the trailing leg (stance at the starting section), leg B the
-/// leading one. Peaks and ranges are taken over the accepted integration
-/// points and three Gauss–Legendre points inside each step; works are
-/// integrated with the 3-point Gauss–Legendre rule on the dense output
-/// (exact for the quintic pieces of the interpolant's error order).
+/// leading one. Peaks and the trunk range are the maxima and minima of
+/// the curves on the integrator's dense output, located (not sampled);
+/// works are integrated with the 4-point Gauss–Legendre rule on the dense
+/// output per integration step ([`MetricsObserver`] says how).
 #[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
 pub struct StepMetrics {
     /// Distance between the feet `x_B - x_A`, m.
@@ -64,9 +64,46 @@ pub struct StepMetrics {
     pub torque_jump_to: f64,
 }
 
-/// Gauss–Legendre 3-point nodes on [0, 1] and weights.
-const GL3: [(f64, f64); 3] =
-    [(0.112_701_665_379_258_31, 5.0 / 18.0), (0.5, 8.0 / 18.0), (0.887_298_334_620_741_7, 5.0 / 18.0)];
+/// A Gauss–Legendre rule on `[0, 1]`: nodes `(1 ± x) / 2` and weights
+/// `w / 2` from the tabulated rule on `[-1, 1]` (Abramowitz & Stegun,
+/// table 25.4).
+const fn gauss_legendre<const N: usize>(half: [(f64, f64); N]) -> [(f64, f64); N] {
+    let mut r = [(0.0, 0.0); N];
+    let mut i = 0;
+    while i < N {
+        r[i] = (0.5 * (1.0 + half[i].0), 0.5 * half[i].1);
+        i += 1;
+    }
+    r
+}
+
+/// The 4-point rule, exact for polynomials of degree 7 (the degree of
+/// DOP853's dense output).
+const GL4: [(f64, f64); 4] = gauss_legendre([
+    (-0.8611363115940526, 0.34785484513745385),
+    (-0.33998104358485626, 0.6521451548625461),
+    (0.33998104358485626, 0.6521451548625461),
+    (0.8611363115940526, 0.34785484513745385),
+]);
+
+/// The rule of the works: one per one-signed piece of each integration
+/// step (the steps are cut only at the sign changes of the hip power).
+const RULE: [(f64, f64); 4] = GL4;
+/// Number of nodes of [`RULE`].
+const NODES: usize = RULE.len();
+
+/// The quantities whose largest value over the step is a peak metric, as
+/// indices into [`Sample::v`]: leg forces, vertical GRF, |hip torques|,
+/// trunk angle and its negative (for the smallest trunk angle).
+const NQ: usize = 8;
+const Q_FORCE_A: usize = 0;
+const Q_FORCE_B: usize = 1;
+const Q_GRF_Y: usize = 2;
+const Q_TORQUE_A: usize = 3;
+const Q_TORQUE_B: usize = 4;
+const Q_TORQUE_TOTAL: usize = 5;
+const Q_PHI: usize = 6;
+const Q_NEG_PHI: usize = 7;
 
 /// The feet in contact as a list (the first `n` entries) and which leg,
 /// A (0) or B (1), each entry is.
@@ -79,54 +116,124 @@ fn contact(feet: [Option<f64>; 2]) -> ([f64; 2], usize, [usize; 2]) {
     }
 }
 
+/// The peak quantities at one time (`-inf` for a leg not in contact).
+#[derive(Debug, Clone, Copy)]
+struct Sample {
+    t: f64,
+    v: [f64; NQ],
+    /// The stored segment whose interval ends at or after `t` and contains
+    /// it (`usize::MAX` for a phase's first sample, at its start).
+    seg: usize,
+}
+
+/// A local maximum of the samples of quantity `q`: the middle of three
+/// consecutive samples of one phase (time, value), no lower than either
+/// neighbour. `left` and `right` are the segments holding `[a, m]` and
+/// `[m, b]`.
+#[derive(Debug, Clone, Copy)]
+struct Candidate {
+    q: usize,
+    a: (f64, f64),
+    m: (f64, f64),
+    b: (f64, f64),
+    left: usize,
+    right: usize,
+}
+
+impl Candidate {
+    /// The vertex value of the parabola through the three samples (the
+    /// middle value when they do not bracket a concave vertex).
+    fn vertex(&self) -> f64 {
+        let ((ta, fa), (tm, fm), (tb, fb)) = (self.a, self.m, self.b);
+        let (da, db) = (tm - ta, tb - tm);
+        // Divided differences of f at ta, tm, tb.
+        let (sa, sb) = ((fm - fa) / da, (fb - fm) / db);
+        let c2 = (sb - sa) / (tb - ta);
+        if c2.is_nan() || c2 >= 0.0 {
+            return fm;
+        }
+        // f = fm + s (t - tm) + c2 (t - tm)^2 with s the slope at tm.
+        let s = sa + c2 * da;
+        let peak = fm - 0.25 * s * s / c2;
+        if peak.is_finite() { peak.max(fm) } else { fm }
+    }
+}
+
 /// Accumulates [`StepMetrics`] from the integration segments.
+///
+/// Works: the hip power `p` is integrated over each integration step with
+/// the 4-point Gauss–Legendre rule ([`RULE`]) on the dense output, and so
+/// is `|p|` where `p` keeps its sign at the rule's nodes and the step's
+/// ends. Where it does not, the step is cut at the sign changes and each
+/// one-signed part gets its own rule ([`MetricsObserver::abs_work`]), so
+/// the kink of `|p|` never sits inside a rule. The step sizes do not
+/// matter: DOP853 at rtol 1e-8 and DOPRI5 at 1e-11, with ten times as many
+/// steps, agree to 1e-7 (test `step_metrics_do_not_depend_on_the_integrator_steps`).
+///
+/// Peaks: the quantities are sampled at those nodes and ends; every local
+/// maximum of the samples inside a phase that may hold the step's largest
+/// value is then located on the dense output ([`locate_max`]), so a peak
+/// is the curve's maximum to about 1e-10 of its value, not the largest
+/// sample (which was up to 1.5e-4 low with samples every 1.25 ms). Every
+/// local maximum is a candidate, so both humps of a two-humped curve (the
+/// vertical GRF in walking) are looked at. Values at phase boundaries
+/// (where the torques of a linear hip spring jump) are exact samples.
+///
+/// Cost per step of the Table II gait at rtol 1e-8 (9 integration steps):
+/// 48 samples, about 16 evaluations to locate the peaks and 5 for each
+/// sign change of the power.
 #[derive(Debug, Clone)]
 pub struct MetricsObserver {
     model: Model,
     m: StepMetrics,
-    /// Hip power at the end of the last piece (or the phase start), W.
+    /// Largest sample (or located peak) of each quantity so far.
+    best: [f64; NQ],
+    /// Hip power at the end of the last segment (or the phase start), W.
     last_power: Option<f64>,
+    /// The last two samples of the current phase, older first.
+    hist: [Option<Sample>; 2],
+    /// The step's segments with the feet in contact, in time order.
+    segs: Vec<(Segment<6>, [Option<f64>; 2])>,
+    /// Local maxima of the samples, located at [`MetricsObserver::finish`].
+    cands: Vec<Candidate>,
 }
-
-/// Longest stretch, s, one 3-point Gauss–Legendre rule of the works (and
-/// the peak sampling) covers: a longer integration step is cut into equal
-/// pieces. The quadrature's accuracy then does not depend on the
-/// integrator's step size (DOP853's steps are about four times DOPRI5's).
-pub const METRICS_PIECE: f64 = 0.005;
 
 impl MetricsObserver {
     /// A fresh accumulator.
     pub fn new(model: Model) -> Self {
         Self {
             model,
-            m: StepMetrics { phi_min: f64::INFINITY, phi_max: f64::NEG_INFINITY, ..Default::default() },
+            m: StepMetrics::default(),
+            best: [f64::NEG_INFINITY; NQ],
             last_power: None,
+            hist: [None; 2],
+            segs: Vec::with_capacity(16),
+            cands: Vec::new(),
         }
     }
-    fn sample(&mut self, feet: [Option<f64>; 2], q: &[f64; 6]) -> f64 {
-        let m = &mut self.m;
-        m.phi_min = m.phi_min.min(q[idx::PHI]);
-        m.phi_max = m.phi_max.max(q[idx::PHI]);
+
+    /// The peak quantities and the total hip power at `q`, W.
+    #[inline]
+    fn values(&self, feet: [Option<f64>; 2], q: &[f64; 6]) -> ([f64; NQ], f64) {
+        let mut v = [f64::NEG_INFINITY; NQ];
         let (mut gy, mut tau, mut power) = (0.0, 0.0, 0.0);
         let (contact, n, which) = contact(feet);
         self.model.legs_with_power(q, &contact[..n], |k, leg, p| {
             gy += leg.grf_y;
             tau += leg.tau;
             power += p;
-            let (pf, pt) = if which[k] == 0 {
-                (&mut m.peak_force_a, &mut m.peak_torque_a)
-            } else {
-                (&mut m.peak_force_b, &mut m.peak_torque_b)
-            };
-            *pf = pf.max(leg.f);
-            *pt = pt.max(leg.tau.abs());
+            let (f, t) = if which[k] == 0 { (Q_FORCE_A, Q_TORQUE_A) } else { (Q_FORCE_B, Q_TORQUE_B) };
+            v[f] = leg.f;
+            v[t] = leg.tau.abs();
         });
-        m.peak_grf_y = m.peak_grf_y.max(gy);
-        m.peak_torque_total = m.peak_torque_total.max(tau.abs());
-        power
+        v[Q_GRF_Y] = gy;
+        v[Q_TORQUE_TOTAL] = tau.abs();
+        v[Q_PHI] = q[idx::PHI];
+        v[Q_NEG_PHI] = -q[idx::PHI];
+        (v, power)
     }
 
-    /// The total hip power at `q`, W (no peaks recorded).
+    /// The total hip power at `q`, W.
     fn power(&self, feet: [Option<f64>; 2], q: &[f64; 6]) -> f64 {
         let (contact, n, _) = contact(feet);
         let mut total = 0.0;
@@ -134,43 +241,119 @@ impl MetricsObserver {
         total
     }
 
-    /// `int |p| dt` over `ts[0] .. ts[4]` where the power `p` (sampled at
-    /// `ts`) changes sign: the piece is cut at each sign change between
-    /// consecutive samples (the root located on the dense output by the
-    /// Illinois method) and each one-signed part gets its own 3-point
-    /// Gauss–Legendre rule, so the kink of `|p|` never sits inside a rule.
-    fn abs_work(&self, feet: [Option<f64>; 2], seg: &Segment<6>, ts: &[f64; 5], ps: &[f64; 5]) -> f64 {
+    /// Samples the peak quantities at `t` (on segment `seg`, `usize::MAX`
+    /// at a phase start) and notes the local maxima it completes; returns
+    /// the hip power there.
+    fn sample(&mut self, feet: [Option<f64>; 2], t: f64, q: &[f64; 6], seg: usize) -> f64 {
+        let (v, power) = self.values(feet, q);
+        for (b, x) in self.best.iter_mut().zip(v) {
+            *b = b.max(x);
+        }
+        let s = Sample { t, v, seg };
+        if let [Some(a), Some(m)] = self.hist {
+            for q in 0..NQ {
+                let (fa, fm, fb) = (a.v[q], m.v[q], v[q]);
+                if fm >= fa && fm >= fb && (fm > fa || fm > fb) {
+                    self.cands.push(Candidate { q, a: (a.t, fa), m: (m.t, fm), b: (t, fb), left: m.seg, right: seg });
+                }
+            }
+        }
+        self.hist = [self.hist[1], Some(s)];
+        power
+    }
+
+    /// `int |p| dt` over a segment where the power `p`, sampled at `ts`
+    /// (the segment's ends and the rule's nodes), changes sign between
+    /// samples; `net` is the rule's `int p dt` over the whole segment. The
+    /// segment is cut at the sign changes, each one-signed part but the last
+    /// gets its own rule on the dense output, and the last part is `net`
+    /// less the others (`p` is smooth across a cut: only `|p|` has a kink),
+    /// so the kink of `|p|` never sits inside a rule. The cuts are the roots
+    /// of the polynomial through the samples (degree `NODES + 1`; Illinois
+    /// method), which costs no evaluations of the model: a cut off by
+    /// `delta` changes the integral by about `|p'| delta^2`.
+    fn abs_work(
+        &self,
+        feet: [Option<f64>; 2],
+        seg: &Segment<6>,
+        ts: &[f64; NODES + 2],
+        ps: &[f64; NODES + 2],
+        net: f64,
+    ) -> f64 {
+        let (t0, dt) = (ts[0], ts[NODES + 1] - ts[0]);
+        let poly = Newton::new(&ts.map(|t| (t - t0) / dt), ps);
         let p_at = |t: f64| self.power(feet, &seg.eval(t));
-        let mut cuts = [0.0; 6];
-        let mut n = 0;
-        cuts[n] = ts[0];
-        n += 1;
-        for k in 0..4 {
+        let integral =
+            |a: f64, b: f64| RULE.iter().map(|(node, weight)| weight * p_at(a + node * (b - a))).sum::<f64>() * (b - a);
+        let (mut from, mut total, mut signed) = (t0, 0.0, 0.0);
+        for k in 0..NODES + 1 {
             let (fa, fb) = (ps[k], ps[k + 1]);
             // A sign change (NaN and zero ends are not brackets).
             if fa * fb >= 0.0 || (fa * fb).is_nan() {
                 continue;
             }
-            let (_, root) =
-                crate::integrator::illinois(p_at, (ts[k], fa), (ts[k + 1], fb), fa, 1e-12 * (ts[4] - ts[0]));
-            cuts[n] = root;
-            n += 1;
+            let (sa, sb) = (poly.s[k], poly.s[k + 1]);
+            let (_, root) = crate::integrator::illinois(|x| poly.eval(x), (sa, fa), (sb, fb), fa, 1e-14);
+            let r = t0 + root * dt;
+            let i = integral(from, r);
+            total += i.abs();
+            signed += i;
+            from = r;
         }
-        cuts[n] = ts[4];
-        n += 1;
-        cuts[..n]
-            .windows(2)
-            .map(|w| {
-                let h = w[1] - w[0];
-                GL3.iter().map(|(node, weight)| weight * p_at(w[0] + node * h)).sum::<f64>().abs() * h
-            })
-            .sum()
+        total + (net - signed).abs()
+    }
+
+    /// Quantity `q` at time `t` on stored segment `k` (only the legs it
+    /// needs).
+    fn value_at(&self, q: usize, k: usize, t: f64) -> f64 {
+        let (seg, feet) = &self.segs[k];
+        let y = seg.eval(t);
+        let feet = match q {
+            Q_PHI => return y[idx::PHI],
+            Q_NEG_PHI => return -y[idx::PHI],
+            Q_FORCE_A | Q_TORQUE_A => [feet[0], None],
+            Q_FORCE_B | Q_TORQUE_B => [None, feet[1]],
+            _ => *feet,
+        };
+        self.values(feet, &y).0[q]
+    }
+
+    /// Locates the local maxima that may beat the largest sample: in order
+    /// of their parabolic estimate, each whose estimate (with its gain over
+    /// the middle sample as margin) reaches the best value so far.
+    fn locate_peaks(&mut self) {
+        let mut cands = std::mem::take(&mut self.cands);
+        let est: Vec<f64> = cands.iter().map(Candidate::vertex).collect();
+        let mut order: Vec<usize> = (0..cands.len()).collect();
+        order.sort_by(|&i, &j| est[j].total_cmp(&est[i]));
+        for i in order {
+            let c = cands[i];
+            let gain = est[i] - c.m.1;
+            if est[i].is_nan() || est[i] + gain < self.best[c.q] {
+                continue;
+            }
+            let f = |t: f64| self.value_at(c.q, if t <= c.m.0 { c.left } else { c.right }, t);
+            let peak = locate_max(f, c.a, c.m, c.b, PEAK_REL);
+            self.best[c.q] = self.best[c.q].max(peak);
+        }
+        cands.clear();
+        self.cands = cands;
     }
 
     /// The metrics of a completed step.
     pub fn finish(mut self, step: &Step) -> StepMetrics {
+        self.locate_peaks();
+        let b = &self.best;
         let e = &step.events;
         let m = &mut self.m;
+        m.peak_force_a = b[Q_FORCE_A].max(0.0);
+        m.peak_force_b = b[Q_FORCE_B].max(0.0);
+        m.peak_grf_y = b[Q_GRF_Y].max(0.0);
+        m.peak_torque_a = b[Q_TORQUE_A].max(0.0);
+        m.peak_torque_b = b[Q_TORQUE_B].max(0.0);
+        m.peak_torque_total = b[Q_TORQUE_TOTAL].max(0.0);
+        m.phi_min = -b[Q_NEG_PHI];
+        m.phi_max = b[Q_PHI];
         m.step_length = e.foot_b;
         m.step_time = e.t_end;
         m.t_touchdown = e.t_td;
@@ -187,43 +370,144 @@ impl MetricsObserver {
     }
 }
 
+/// Relative accuracy to which [`locate_max`] locates a peak's value.
+const PEAK_REL: f64 = 1e-10;
+
+/// A polynomial through `N` points in Newton's form.
+struct Newton<const N: usize> {
+    s: [f64; N],
+    c: [f64; N],
+}
+
+impl<const N: usize> Newton<N> {
+    /// The polynomial through `(s[i], p[i])` (divided differences).
+    fn new(s: &[f64; N], p: &[f64; N]) -> Self {
+        let mut c = *p;
+        for j in 1..N {
+            for i in (j..N).rev() {
+                c[i] = (c[i] - c[i - 1]) / (s[i] - s[i - j]);
+            }
+        }
+        Self { s: *s, c }
+    }
+    /// Its value at `x` (Horner).
+    fn eval(&self, x: f64) -> f64 {
+        let mut r = self.c[N - 1];
+        for i in (0..N - 1).rev() {
+            r = r * (x - self.s[i]) + self.c[i];
+        }
+        r
+    }
+}
+
+/// The vertex of the parabola through `x`, `w`, `v` (time, value), as the
+/// step from `x` and the vertex value, when it is a maximum.
+fn vertex((tx, fx): (f64, f64), (tw, fw): (f64, f64), (tv, fv): (f64, f64)) -> Option<(f64, f64)> {
+    let (dw, dv) = (tw - tx, tv - tx);
+    // f = fx + s d + c d^2 through the two other points.
+    let (qw, qv) = ((fw - fx) / dw, (fv - fx) / dv);
+    let c = (qw - qv) / (dw - dv);
+    let s = qw - c * dw;
+    let d = -0.5 * s / c;
+    let peak = fx + 0.5 * s * d;
+    (c < 0.0 && d.is_finite() && peak.is_finite()).then_some((d, peak))
+}
+
+/// The largest value of `f` on `[a, b]` near its sample `m` (time, value),
+/// with `f(m)` no lower than `f(a)`, `f(b)`: successive parabolic
+/// interpolation through the three best points so far, kept inside the
+/// shrinking bracket and falling back to a golden-section step where the
+/// parabola is not concave or its vertex leaves the bracket (the
+/// safeguards of Brent's `localmin`, R. P. Brent, *Algorithms for
+/// Minimization without Derivatives*, 1973, ch. 5). Stops when two
+/// successive parabolas predict the same largest value, and it lies
+/// within `rel |f|` of the best value evaluated, which is returned (a value
+/// of `f`, not an extrapolation).
+fn locate_max(mut f: impl FnMut(f64) -> f64, a: (f64, f64), m: (f64, f64), b: (f64, f64), rel: f64) -> f64 {
+    const GOLDEN: f64 = 0.381_966_011_250_105_1; // (3 - sqrt 5) / 2
+    let (mut lo, mut hi) = (a.0, b.0);
+    // Brent's `x` (best), `w` (second best) and `v` (the previous `w`).
+    let mut x = m;
+    let (mut w, mut v) = if a.1 >= b.1 { (a, b) } else { (b, a) };
+    let mut last_peak = f64::NAN;
+    for _ in 0..60 {
+        let tol = 4.0 * f64::EPSILON * x.0.abs().max(hi - lo);
+        if hi - lo <= tol {
+            break;
+        }
+        let u = match vertex(x, w, v) {
+            Some((d, peak)) if x.0 + d > lo && x.0 + d < hi => {
+                let eps = rel * x.1.abs();
+                if peak - x.1 <= eps && (peak - last_peak).abs() <= eps {
+                    break;
+                }
+                last_peak = peak;
+                x.0 + d
+            }
+            _ => {
+                last_peak = f64::NAN;
+                if hi - x.0 > x.0 - lo { x.0 + GOLDEN * (hi - x.0) } else { x.0 - GOLDEN * (x.0 - lo) }
+            }
+        };
+        if u == x.0 {
+            break;
+        }
+        let fu = (u, f(u));
+        if fu.1 >= x.1 {
+            if u >= x.0 {
+                lo = x.0;
+            } else {
+                hi = x.0;
+            }
+            (v, w, x) = (w, x, fu);
+        } else {
+            if u < x.0 {
+                lo = u;
+            } else {
+                hi = u;
+            }
+            if fu.1 >= w.1 || w.0 == x.0 {
+                (v, w) = (w, fu);
+            } else {
+                v = fu;
+            }
+        }
+    }
+    x.1
+}
+
 impl StepObserver for MetricsObserver {
-    fn phase_start(&mut self, _phase: Phase, feet: [Option<f64>; 2], _t: f64, q: &[f64; 6]) {
-        self.last_power = Some(self.sample(feet, q));
+    fn phase_start(&mut self, _phase: Phase, feet: [Option<f64>; 2], t: f64, q: &[f64; 6]) {
+        self.hist = [None; 2];
+        self.last_power = Some(self.sample(feet, t, q, usize::MAX));
     }
     fn segment(&mut self, _phase: Phase, feet: [Option<f64>; 2], seg: &Segment<6>) {
         let dt = seg.t_end - seg.t0;
         if dt.is_nan() || dt <= 0.0 {
             return;
         }
-        let pieces = (dt / METRICS_PIECE).ceil().max(1.0);
-        let n = pieces as usize;
-        let mut pa = match self.last_power {
+        let k = self.segs.len();
+        self.segs.push((*seg, feet));
+        let p0 = match self.last_power {
             Some(p) => p,
             None => self.power(feet, &seg.eval(seg.t0)),
         };
-        for j in 0..n {
-            let a = seg.t0 + dt * (j as f64 / pieces);
-            let b = if j + 1 == n { seg.t_end } else { seg.t0 + dt * ((j + 1) as f64 / pieces) };
-            let h = b - a;
-            let (mut ts, mut ps) = ([a, 0.0, 0.0, 0.0, b], [pa, 0.0, 0.0, 0.0, 0.0]);
-            let mut w = 0.0;
-            for (k, (node, weight)) in GL3.iter().enumerate() {
-                let t = a + node * h;
-                let p = self.sample(feet, &seg.eval(t));
-                (ts[k + 1], ps[k + 1]) = (t, p);
-                w += weight * p;
-            }
-            let pb = self.sample(feet, &seg.eval(b));
-            ps[4] = pb;
-            let one_signed = ps.iter().all(|&p| p >= 0.0) || ps.iter().all(|&p| p <= 0.0);
-            let w_abs = if one_signed { w.abs() * h } else { self.abs_work(feet, seg, &ts, &ps) };
-            self.m.hip_work += w * h;
-            self.m.hip_work_positive += 0.5 * (w_abs + w * h);
-            self.m.hip_work_negative += 0.5 * (w * h - w_abs);
-            pa = pb;
+        let (mut ts, mut ps) = ([seg.t0; NODES + 2], [p0; NODES + 2]);
+        let mut w = 0.0;
+        for (i, (node, weight)) in RULE.iter().enumerate() {
+            let t = seg.t0 + node * dt;
+            let p = self.sample(feet, t, &seg.eval(t), k);
+            (ts[i + 1], ps[i + 1]) = (t, p);
+            w += weight * p;
         }
-        self.last_power = Some(pa);
+        ts[NODES + 1] = seg.t_end;
+        ps[NODES + 1] = self.sample(feet, seg.t_end, &seg.eval(seg.t_end), k);
+        let one_signed = ps.iter().all(|&p| p >= 0.0) || ps.iter().all(|&p| p <= 0.0);
+        let w_abs = if one_signed { w.abs() * dt } else { self.abs_work(feet, seg, &ts, &ps, w * dt) };
+        self.m.hip_work += w * dt;
+        self.m.hip_work_positive += 0.5 * (w_abs + w * dt);
+        self.m.hip_work_negative += 0.5 * (w * dt - w_abs);
+        self.last_power = Some(ps[NODES + 1]);
     }
 }
 
