@@ -109,8 +109,8 @@ mod tests {
         }
         // Decimal ties and their neighbours, e.g. k.5 / 10^p.
         for k in 0..2000 {
-            for p in 0..5 {
-                let t = (k as f64 + 0.5) / POW10[p];
+            for p in &POW10[..5] {
+                let t = (k as f64 + 0.5) / p;
                 values.extend([t, -t, f64::from_bits(t.to_bits() + 1), f64::from_bits(t.to_bits() - 1)]);
             }
         }

@@ -180,8 +180,8 @@ impl Candidate {
 /// (where the torques of a linear hip spring jump) are exact samples.
 ///
 /// Cost per step of the Table II gait at rtol 1e-8 (9 integration steps):
-/// 48 samples, about 16 evaluations to locate the peaks and 5 for each
-/// sign change of the power.
+/// 48 samples, about 17 evaluations to locate the peaks and 5 for each
+/// sign change of the power (about 3).
 #[derive(Debug, Clone)]
 pub struct MetricsObserver {
     model: Model,
