@@ -162,17 +162,17 @@ impl Candidate {
 /// Accumulates [`StepMetrics`] from the integration segments.
 ///
 /// Works: the hip power `p` is integrated over each integration step with
-/// the 4-point Gauss–Legendre rule ([`RULE`]) on the dense output, and so
+/// the 4-point Gauss–Legendre rule (`RULE`) on the dense output, and so
 /// is `|p|` where `p` keeps its sign at the rule's nodes and the step's
 /// ends. Where it does not, the step is cut at the sign changes and each
-/// one-signed part gets its own rule ([`MetricsObserver::abs_work`]), so
+/// one-signed part gets its own rule (`MetricsObserver::abs_work`), so
 /// the kink of `|p|` never sits inside a rule. The step sizes do not
 /// matter: DOP853 at rtol 1e-8 and DOPRI5 at 1e-11, with ten times as many
 /// steps, agree to 1e-7 (test `step_metrics_do_not_depend_on_the_integrator_steps`).
 ///
 /// Peaks: the quantities are sampled at those nodes and ends; every local
 /// maximum of the samples inside a phase that may hold the step's largest
-/// value is then located on the dense output ([`locate_max`]), so a peak
+/// value is then located on the dense output (`locate_max`), so a peak
 /// is the curve's maximum to about 1e-10 of its value, not the largest
 /// sample (which was up to 1.5e-4 low with samples every 1.25 ms). Every
 /// local maximum is a candidate, so both humps of a two-humped curve (the
