@@ -5,7 +5,7 @@ use crate::error::user;
 use crate::simulate::{RunSetup, phase_name};
 use anyhow::Context;
 use arrow_array::RecordBatch;
-use fmch_model::{LegSample, TrajectoryPoint, Walk, idx};
+use fmch_model::{LegSample, TrajectoryPoint, Walk};
 use fmch_sweep::row_struct;
 use fmch_sweep::rows::RowBuilder;
 use parquet::file::metadata::KeyValue;
@@ -177,14 +177,14 @@ impl TrajectoryRow {
             t: p.t,
             step: p.step,
             phase: phase_name(p.phase),
-            x: p.q[idx::X],
-            y: p.q[idx::Y],
-            phi: p.q[idx::PHI],
-            vx: p.q[idx::VX],
-            vy: p.q[idx::VY],
-            dphi: p.q[idx::DPHI],
-            x_h: p.hip.0,
-            y_h: p.hip.1,
+            x: p.q.x,
+            y: p.q.y,
+            phi: p.q.phi,
+            vx: p.q.vx,
+            vy: p.q.vy,
+            dphi: p.q.dphi,
+            x_h: p.hip.x,
+            y_h: p.hip.y,
             leg1_contact: l1.contact,
             leg1_foot_x: geometric(l1, l1.foot_x),
             leg1_length: geometric(l1, l1.length),
@@ -472,13 +472,14 @@ mod tests {
         };
         check("t", &|q| Some(q.t));
         check("step", &|q| Some(q.step as f64));
-        for (name, k) in
-            [("x", idx::X), ("y", idx::Y), ("phi", idx::PHI), ("vx", idx::VX), ("vy", idx::VY), ("dphi", idx::DPHI)]
-        {
-            check(name, &|q| Some(q.q[k]));
-        }
-        check("x_h", &|q| Some(q.hip.0));
-        check("y_h", &|q| Some(q.hip.1));
+        check("x", &|q| Some(q.q.x));
+        check("y", &|q| Some(q.q.y));
+        check("phi", &|q| Some(q.q.phi));
+        check("vx", &|q| Some(q.q.vx));
+        check("vy", &|q| Some(q.q.vy));
+        check("dphi", &|q| Some(q.q.dphi));
+        check("x_h", &|q| Some(q.hip.x));
+        check("y_h", &|q| Some(q.hip.y));
         for k in 0..2 {
             let c = |n: &str| format!("leg{}_{n}", k + 1);
             let on = |q: &TrajectoryPoint, v: f64| q.legs[k].contact.then_some(v);

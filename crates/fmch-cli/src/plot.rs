@@ -7,7 +7,7 @@
 use crate::output::write_atomically;
 use crate::simulate::{RunSetup, describe_controller};
 use anyhow::anyhow;
-use fmch_model::{Phase, TrajectoryPoint, Walk, idx};
+use fmch_model::{Phase, TrajectoryPoint, Walk};
 use plotters::prelude::*;
 use std::f64::consts::FRAC_PI_2;
 use std::path::Path;
@@ -246,7 +246,7 @@ fn draw_to(file: &Path, setup: &RunSetup, w: &Walk, points: &[TrajectoryPoint]) 
         .map_err(|x| e(&x))?;
 
     // Panel 2: trunk angle over the whole walk.
-    let trunk = |p: &TrajectoryPoint| (p.q[idx::PHI] - FRAC_PI_2).to_degrees();
+    let trunk = |p: &TrajectoryPoint| (p.q.phi - FRAC_PI_2).to_degrees();
     let (t_first, t_last) = (points[0].t, points[points.len() - 1].t);
     let (plo, phi_hi) = padded_range(points.iter().map(trunk), 0.02);
     let phi_hi = phi_hi + 0.22 * (phi_hi - plo);

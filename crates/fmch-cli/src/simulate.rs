@@ -252,7 +252,14 @@ impl<'a> TrajectorySink<'a> {
 }
 
 impl WalkObserver for TrajectorySink<'_> {
-    fn phase_start(&mut self, ctx: &StepContext, phase: Phase, feet: [Option<f64>; 2], t: f64, q: &[f64; 6]) {
+    fn phase_start(
+        &mut self,
+        ctx: &StepContext,
+        phase: Phase,
+        feet: [Option<f64>; 2],
+        t: f64,
+        q: &fmch_model::Body<f64>,
+    ) {
         if !self.announced && ctx.index == 1 {
             let rows = self.rec.points.len();
             self.announce(rows);

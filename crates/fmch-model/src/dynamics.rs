@@ -2,28 +2,72 @@
 //! corrections of `shared/MODEL.md`), written once for any [`Scalar`] so that
 //! the same code gives values and exact derivatives.
 //!
-//! The configuration state is `q = [x, y, phi, x', y', phi']`: CoM position
-//! (m), trunk angle from the horizontal (rad, counter-clockwise, upright is
-//! `pi/2`) and their rates. Feet are points `(x_i, 0)` on the ground.
+//! The configuration state is a [`Body`]: CoM position (m), trunk angle
+//! from the horizontal (rad, counter-clockwise, upright is `pi/2`) and their
+//! rates. Feet are points `(x_i, 0)` on the ground. Plane geometry (hip
+//! position and velocity, leg vector, ground reaction force) is
+//! `nalgebra::Vector2<S>`.
 
 use crate::params::{HipController, LegPlacement, Params};
 use crate::scalar::Scalar;
+use nalgebra::Vector2;
 use std::f64::consts::PI;
 
-/// Index of each component in the state array.
-pub mod idx {
-    /// CoM horizontal position, m.
-    pub const X: usize = 0;
-    /// CoM height, m.
-    pub const Y: usize = 1;
-    /// Trunk angle from the horizontal, rad.
-    pub const PHI: usize = 2;
-    /// CoM horizontal velocity, m/s.
-    pub const VX: usize = 3;
-    /// CoM vertical velocity, m/s.
-    pub const VY: usize = 4;
-    /// Trunk angular velocity, rad/s.
-    pub const DPHI: usize = 5;
+/// The body state `q = (x, y, phi, x', y', phi')`: the trunk's centre of
+/// mass and pitch, and their rates (`shared/MODEL.md`, "State").
+///
+/// `#[repr(C)]` with six fields of one type, in the order of the
+/// integrator's state vector `[S; 6]` (and of the first six components of
+/// the variational state): [`From`] converts both ways at the integrator
+/// boundary, a no-op after inlining.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Body<S> {
+    /// CoM horizontal position `x`, m.
+    pub x: S,
+    /// CoM height `y`, m.
+    pub y: S,
+    /// Trunk angle from the horizontal `phi`, rad, counter-clockwise;
+    /// upright is `pi/2`.
+    pub phi: S,
+    /// CoM horizontal velocity `x'`, m/s.
+    pub vx: S,
+    /// CoM vertical velocity `y'`, m/s.
+    pub vy: S,
+    /// Trunk angular velocity `phi'`, rad/s.
+    pub dphi: S,
+}
+
+impl<S> From<[S; 6]> for Body<S> {
+    /// From `[x, y, phi, x', y', phi']`.
+    #[inline(always)]
+    fn from([x, y, phi, vx, vy, dphi]: [S; 6]) -> Self {
+        Self { x, y, phi, vx, vy, dphi }
+    }
+}
+
+impl<S> From<Body<S>> for [S; 6] {
+    /// To `[x, y, phi, x', y', phi']`.
+    #[inline(always)]
+    fn from(q: Body<S>) -> Self {
+        [q.x, q.y, q.phi, q.vx, q.vy, q.dphi]
+    }
+}
+
+impl<S: Scalar> Body<S> {
+    /// CoM velocity `(x', y')`, m/s.
+    #[inline]
+    pub fn velocity(&self) -> Vector2<S> {
+        Vector2::new(self.vx, self.vy)
+    }
+}
+
+impl Body<f64> {
+    /// Whether every component is finite.
+    #[inline]
+    pub fn is_finite(&self) -> bool {
+        <[f64; 6]>::from(*self).iter().all(|v| v.is_finite())
+    }
 }
 
 /// The parameters the vector field needs, resolved once per step.
@@ -68,49 +112,64 @@ impl Model {
         }
     }
 
-    /// Hip position (eq. 1): `x_h = x - r_h cos phi`, `y_h = y - r_h sin phi`.
+    /// Hip position (eq. 1), m: `x_h = x - r_h cos phi`, `y_h = y - r_h sin
+    /// phi`.
     #[inline]
-    pub fn hip<S: Scalar>(&self, q: &[S; 6]) -> (S, S) {
-        let (s, c) = q[idx::PHI].sin_cos();
-        (q[idx::X] - c.scale(self.r_h), q[idx::Y] - s.scale(self.r_h))
+    pub fn hip<S: Scalar>(&self, q: &Body<S>) -> Vector2<S> {
+        let (s, c) = q.phi.sin_cos();
+        self.hip_at(q, s, c)
     }
 
-    /// Hip velocity.
+    /// [`Model::hip`] with `(sin phi, cos phi)` already known.
+    #[inline(always)]
+    fn hip_at<S: Scalar>(&self, q: &Body<S>, s: S, c: S) -> Vector2<S> {
+        Vector2::new(q.x - c.scale(self.r_h), q.y - s.scale(self.r_h))
+    }
+
+    /// Hip velocity, m/s: `x_h' = x' + r_h phi' sin phi`, `y_h' = y' - r_h
+    /// phi' cos phi`.
     #[inline]
-    pub fn hip_velocity<S: Scalar>(&self, q: &[S; 6]) -> (S, S) {
-        let w = q[idx::DPHI];
-        let (s, c) = q[idx::PHI].sin_cos();
-        (q[idx::VX] + (s * w).scale(self.r_h), q[idx::VY] - (c * w).scale(self.r_h))
+    pub fn hip_velocity<S: Scalar>(&self, q: &Body<S>) -> Vector2<S> {
+        let (s, c) = q.phi.sin_cos();
+        self.hip_velocity_at(q, s, c)
+    }
+
+    /// [`Model::hip_velocity`] with `(sin phi, cos phi)` already known.
+    #[inline(always)]
+    fn hip_velocity_at<S: Scalar>(&self, q: &Body<S>, s: S, c: S) -> Vector2<S> {
+        let w = q.dphi;
+        Vector2::new(q.vx + (s * w).scale(self.r_h), q.vy - (c * w).scale(self.r_h))
     }
 
     /// Everything about leg `i` with its foot at `(foot, 0)` (eq. 2, 5, 7–12).
     #[inline]
-    pub fn leg<S: Scalar>(&self, q: &[S; 6], foot: S) -> Leg<S> {
-        let (xh, yh) = self.hip(q);
-        self.leg_at(xh, yh, q[idx::PHI], foot)
+    pub fn leg<S: Scalar>(&self, q: &Body<S>, foot: S) -> Leg<S> {
+        self.leg_at(self.hip(q), q.phi, foot)
     }
 
-    /// [`Model::leg`] with the hip position `(xh, yh)` already known.
+    /// [`Model::leg`] with the hip position already known.
     #[inline(always)]
-    fn leg_at<S: Scalar>(&self, xh: S, yh: S, phi: S, foot: S) -> Leg<S> {
-        let dx = xh - foot;
-        let l2 = dx * dx + yh * yh;
+    fn leg_at<S: Scalar>(&self, hip: Vector2<S>, phi: S, foot: S) -> Leg<S> {
+        let d = leg_vector(hip, foot);
+        let l2 = d.x * d.x + d.y * d.y;
         let l = l2.sqrt();
         let f = (S::cst(self.l0) - l).scale(self.k);
-        let theta = yh.atan2(dx);
+        let theta = d.y.atan2(d.x);
         let psi = wrap_angle(theta - phi);
         let tau = self.hip.torque(f, l, psi);
-        // One division: a = F / l, b = tau / l^2.
+        // One division: a = F / l, b = tau / l^2. The GRF (eq. 5) is the
+        // spring force along the leg, a d, plus the force of the hip
+        // torque across it, b (d_y, -d_x).
         let inv_l = S::cst(1.0) / l;
         let a = f * inv_l;
         let b = tau * inv_l * inv_l;
-        let grf_x = a * dx + b * yh;
-        let grf_y = a * yh - b * dx;
-        Leg { l, f, theta, psi, tau, grf_x, grf_y }
+        let grf = Vector2::new(a * d.x + b * d.y, a * d.y - b * d.x);
+        Leg { l, f, theta, psi, tau, grf }
     }
 
     /// The vector field `q' = f(q)` with the legs whose feet are given in
-    /// contact (eq. 3–4 with the corrections of MODEL.md):
+    /// contact (eq. 3–4 with the corrections of MODEL.md), as the
+    /// integrator's array `[x', y', phi', x'', y'', phi'']`:
     ///
     /// ```text
     /// m x''   = sum GRF_x,i
@@ -118,16 +177,16 @@ impl Model {
     /// J phi'' = sum tau_i + r_h sum (GRF_x,i sin phi - GRF_y,i cos phi)
     /// ```
     #[inline]
-    pub fn rhs<S: Scalar>(&self, q: &[S; 6], feet: &[S]) -> [S; 6] {
+    pub fn rhs<S: Scalar>(&self, q: &Body<S>, feet: &[S]) -> [S; 6] {
         self.field(q, feet, |_, _| {}).0
     }
 
     /// [`Model::rhs`], the legs it computed (up to two; unused entries are
     /// copies of the first) and the hip position, for event functions.
     #[inline]
-    pub fn rhs_with_legs<S: Scalar>(&self, q: &[S; 6], feet: &[S]) -> ([S; 6], [Leg<S>; 2], (S, S)) {
+    pub fn rhs_with_legs<S: Scalar>(&self, q: &Body<S>, feet: &[S]) -> ([S; 6], [Leg<S>; 2], Vector2<S>) {
         let z = S::cst(0.0);
-        let mut legs = [Leg { l: z, f: z, theta: z, psi: z, tau: z, grf_x: z, grf_y: z }; 2];
+        let mut legs = [Leg { l: z, f: z, theta: z, psi: z, tau: z, grf: Vector2::new(z, z) }; 2];
         let (f, hip) = self.field(q, feet, |k, leg| {
             if k < 2 {
                 legs[k] = *leg;
@@ -142,39 +201,40 @@ impl Model {
     /// The vector field, handing each leg to `on_leg`; always inlined so
     /// that the plain field keeps nothing of the legs.
     #[inline(always)]
-    fn field<S: Scalar, F: FnMut(usize, &Leg<S>)>(&self, q: &[S; 6], feet: &[S], mut on_leg: F) -> ([S; 6], (S, S)) {
-        let mut fx = S::cst(0.0);
-        let mut fy = S::cst(0.0);
-        let mut tau = S::cst(0.0);
-        let phi = q[idx::PHI];
-        let (s, c) = phi.sin_cos();
-        let (xh, yh) = (q[idx::X] - c.scale(self.r_h), q[idx::Y] - s.scale(self.r_h));
+    fn field<S: Scalar, F: FnMut(usize, &Leg<S>)>(
+        &self,
+        q: &Body<S>,
+        feet: &[S],
+        mut on_leg: F,
+    ) -> ([S; 6], Vector2<S>) {
+        let z = S::cst(0.0);
+        let mut grf = Vector2::new(z, z);
+        let mut tau = z;
+        let (s, c) = q.phi.sin_cos();
+        let hip = self.hip_at(q, s, c);
         for (k, &foot) in feet.iter().enumerate() {
-            let leg = self.leg_at(xh, yh, phi, foot);
-            fx = fx + leg.grf_x;
-            fy = fy + leg.grf_y;
-            tau = tau + leg.tau;
+            let leg = self.leg_at(hip, q.phi, foot);
+            grf += leg.grf;
+            tau += leg.tau;
             on_leg(k, &leg);
         }
-        let ddx = fx.scale(self.inv_m);
-        let ddy = fy.scale(self.inv_m) - S::cst(self.g);
-        let ddphi = (tau + (fx * s - fy * c).scale(self.r_h)).scale(self.inv_j);
-        ([q[idx::VX], q[idx::VY], q[idx::DPHI], ddx, ddy, ddphi], (xh, yh))
+        let ddx = grf.x.scale(self.inv_m);
+        let ddy = grf.y.scale(self.inv_m) - S::cst(self.g);
+        let ddphi = (tau + (grf.x * s - grf.y * c).scale(self.r_h)).scale(self.inv_j);
+        ([q.vx, q.vy, q.dphi, ddx, ddy, ddphi], hip)
     }
 
     /// Touchdown guard (eq. 6): the height of the swing foot,
     /// `y_h + l0 O_y / |O|`; touchdown where it crosses zero downwards.
     #[inline]
-    pub fn swing_foot_height<S: Scalar>(&self, q: &[S; 6]) -> S {
-        let (_, yh) = self.hip(q);
-        self.swing_foot_height_at(q, yh)
+    pub fn swing_foot_height<S: Scalar>(&self, q: &Body<S>) -> S {
+        self.swing_foot_height_at(q, self.hip(q).y)
     }
 
     /// [`Model::swing_foot_height`] with the hip height `yh` already known.
     #[inline]
-    pub fn swing_foot_height_at<S: Scalar>(&self, q: &[S; 6], yh: S) -> S {
-        let (_, uy) = self.leg.direction(q[idx::VX], q[idx::VY]);
-        yh + uy.scale(self.l0)
+    pub fn swing_foot_height_at<S: Scalar>(&self, q: &Body<S>, yh: S) -> S {
+        yh + self.leg.direction(q.velocity()).y.scale(self.l0)
     }
 
     /// Where the swing foot lands: `x_h + l0 O_x / |O|`. At the located
@@ -182,15 +242,15 @@ impl Model {
     /// tolerance; the foot is placed at `x_h + sqrt(l0^2 - y_h^2)` along the
     /// same side so that the new leg starts exactly at rest length.
     #[inline]
-    pub fn touchdown_foot<S: Scalar>(&self, q: &[S; 6]) -> S {
-        let (xh, yh) = self.hip(q);
-        let (ux, _) = self.leg.direction(q[idx::VX], q[idx::VY]);
-        let r2 = S::cst(self.l0 * self.l0) - yh * yh;
+    pub fn touchdown_foot<S: Scalar>(&self, q: &Body<S>) -> S {
+        let hip = self.hip(q);
+        let ux = self.leg.direction(q.velocity()).x;
+        let r2 = S::cst(self.l0 * self.l0) - hip.y * hip.y;
         if r2.re() > 0.0 {
             let dx = r2.sqrt();
-            if ux.re() >= 0.0 { xh + dx } else { xh - dx }
+            if ux.re() >= 0.0 { hip.x + dx } else { hip.x - dx }
         } else {
-            xh + ux.scale(self.l0)
+            hip.x + ux.scale(self.l0)
         }
     }
 
@@ -198,15 +258,15 @@ impl Model {
     /// (or, for a stance leg in single support, the model flies) where it
     /// reaches zero (MODEL.md, takeoff rule).
     #[inline]
-    pub fn unloading<S: Scalar>(&self, q: &[S; 6], foot: S) -> S {
+    pub fn unloading<S: Scalar>(&self, q: &Body<S>, foot: S) -> S {
         self.leg(q, foot).unloading()
     }
 
     /// Total mechanical energy, J: kinetic, gravitational and the elastic
     /// energy of the legs in contact.
-    pub fn energy(&self, q: &[f64; 6], feet: &[f64]) -> f64 {
-        let kin = 0.5 * self.m * (q[idx::VX].powi(2) + q[idx::VY].powi(2)) + 0.5 * self.j * q[idx::DPHI].powi(2);
-        let pot = self.m * self.g * q[idx::Y];
+    pub fn energy(&self, q: &Body<f64>, feet: &[f64]) -> f64 {
+        let kin = 0.5 * self.m * (q.vx.powi(2) + q.vy.powi(2)) + 0.5 * self.j * q.dphi.powi(2);
+        let pot = self.m * self.g * q.y;
         let el: f64 = feet
             .iter()
             .map(|&x| {
@@ -219,34 +279,38 @@ impl Model {
 
     /// Power delivered by the hip actuator of leg `i`, W:
     /// `tau (phi' - theta')`, the rate of work into the system.
-    pub fn hip_power(&self, q: &[f64; 6], leg: &Leg<f64>, foot: f64) -> f64 {
-        let (xh, yh) = self.hip(q);
-        let (vxh, vyh) = self.hip_velocity(q);
-        Self::power_at(q, leg, xh - foot, yh, vxh, vyh)
+    pub fn hip_power(&self, q: &Body<f64>, leg: &Leg<f64>, foot: f64) -> f64 {
+        let d = leg_vector(self.hip(q), foot);
+        Self::power_at(q, leg, d, self.hip_velocity(q))
     }
 
-    /// `tau (phi' - theta')` with `theta' = (dx y_h' - y_h x_h') / l^2`.
+    /// `tau (phi' - theta')` with `theta' = (d_x y_h' - d_y x_h') / l^2` for
+    /// the leg vector `d` and the hip velocity `v_hip`.
     #[inline]
-    fn power_at(q: &[f64; 6], leg: &Leg<f64>, dx: f64, yh: f64, vxh: f64, vyh: f64) -> f64 {
-        let dtheta = (dx * vyh - yh * vxh) / (leg.l * leg.l);
-        leg.tau * (q[idx::DPHI] - dtheta)
+    fn power_at(q: &Body<f64>, leg: &Leg<f64>, d: Vector2<f64>, v_hip: Vector2<f64>) -> f64 {
+        let dtheta = d.perp(&v_hip) / (leg.l * leg.l);
+        leg.tau * (q.dphi - dtheta)
     }
 
     /// Each leg with its foot in `feet` and its hip power ([`Model::leg`]
     /// and [`Model::hip_power`] with the trunk's sine and cosine computed
     /// once), handed to `each(k, leg, power)`.
     #[inline]
-    pub fn legs_with_power(&self, q: &[f64; 6], feet: &[f64], mut each: impl FnMut(usize, &Leg<f64>, f64)) {
-        let phi = q[idx::PHI];
-        let (s, c) = crate::scalar::sin_cos_near_upright(phi);
-        let (xh, yh) = (q[idx::X] - c * self.r_h, q[idx::Y] - s * self.r_h);
-        let w = q[idx::DPHI];
-        let (vxh, vyh) = (q[idx::VX] + s * w * self.r_h, q[idx::VY] - c * w * self.r_h);
+    pub fn legs_with_power(&self, q: &Body<f64>, feet: &[f64], mut each: impl FnMut(usize, &Leg<f64>, f64)) {
+        let (s, c) = crate::scalar::sin_cos_near_upright(q.phi);
+        let hip = self.hip_at(q, s, c);
+        let v_hip = self.hip_velocity_at(q, s, c);
         for (k, &foot) in feet.iter().enumerate() {
-            let leg = self.leg_at(xh, yh, phi, foot);
-            each(k, &leg, Self::power_at(q, &leg, xh - foot, yh, vxh, vyh));
+            let leg = self.leg_at(hip, q.phi, foot);
+            each(k, &leg, Self::power_at(q, &leg, leg_vector(hip, foot), v_hip));
         }
     }
+}
+
+/// The leg vector from the foot `(foot, 0)` to the hip, m.
+#[inline(always)]
+fn leg_vector<S: Scalar>(hip: Vector2<S>, foot: S) -> Vector2<S> {
+    Vector2::new(hip.x - foot, hip.y)
 }
 
 /// The state of one leg in contact.
@@ -262,10 +326,8 @@ pub struct Leg<S> {
     pub psi: S,
     /// Hip torque on the trunk `tau_i`, N m.
     pub tau: S,
-    /// Horizontal ground reaction force, N (eq. 5).
-    pub grf_x: S,
-    /// Vertical ground reaction force, N (eq. 5).
-    pub grf_y: S,
+    /// Ground reaction force `(GRF_x, GRF_y)` on the body, N (eq. 5).
+    pub grf: Vector2<S>,
 }
 
 impl<S: Scalar> Leg<S> {
@@ -273,7 +335,7 @@ impl<S: Scalar> Leg<S> {
     /// rule): it leaves the ground where this reaches zero.
     #[inline]
     pub fn unloading(&self) -> S {
-        if self.f < self.grf_y { self.f } else { self.grf_y }
+        if self.f < self.grf.y { self.f } else { self.grf.y }
     }
 }
 
@@ -305,13 +367,13 @@ mod tests {
         // F = K * 0.05 = 40*80*9.81*0.05 = 1569.6 N; psi = 0, so FMCH and
         // VPP (gamma = 0) give no torque and the GRF is purely vertical.
         let r_h = 0.1;
-        let q = [0.0, 0.95 + r_h, PI / 2.0, 1.0, 0.0, 0.0];
+        let q = Body::from([0.0, 0.95 + r_h, PI / 2.0, 1.0, 0.0, 0.0]);
         for hip in [HipKind::Fmch, HipKind::Vpp, HipKind::None] {
             let leg = model(hip).leg(&q, 0.0);
             assert!((leg.l - 0.95).abs() < 1e-14);
             assert!((leg.f - 1569.6).abs() < 1e-9, "{}", leg.f);
             assert!(leg.psi.abs() < 1e-15 && leg.tau.abs() < 1e-12);
-            assert!(leg.grf_x.abs() < 1e-9 && (leg.grf_y - 1569.6).abs() < 1e-9);
+            assert!(leg.grf.x.abs() < 1e-9 && (leg.grf.y - 1569.6).abs() < 1e-9);
         }
     }
 
@@ -321,7 +383,7 @@ mod tests {
         // l = sqrt(0.09 + 0.81) = sqrt(0.9); F = K (1 - l);
         // psi = atan2(0.9, 0.3) - pi/2 = -atan(1/3); tau = c F psi;
         // GRF_x = F 0.3/l + tau 0.9/l^2, GRF_y = F 0.9/l - tau 0.3/l^2.
-        let q = [0.0, 1.0, PI / 2.0, 1.0, 0.0, 0.0];
+        let q = Body::from([0.0, 1.0, PI / 2.0, 1.0, 0.0, 0.0]);
         let m = model(HipKind::Fmch);
         let leg = m.leg(&q, -0.3);
         let l = 0.9f64.sqrt();
@@ -331,11 +393,11 @@ mod tests {
         let tau = 0.26 * f * psi;
         assert!((leg.psi - psi).abs() < 1e-14);
         assert!((leg.tau - tau).abs() < 1e-10);
-        assert!((leg.grf_x - (f * 0.3 / l + tau * 0.9 / 0.9)).abs() < 1e-9);
-        assert!((leg.grf_y - (f * 0.9 / l - tau * 0.3 / 0.9)).abs() < 1e-9);
+        assert!((leg.grf.x - (f * 0.3 / l + tau * 0.9 / 0.9)).abs() < 1e-9);
+        assert!((leg.grf.y - (f * 0.9 / l - tau * 0.3 / 0.9)).abs() < 1e-9);
         // The leg is massless: the GRF's moment about the hip equals the
         // hip torque, (x_foot - x_h) GRF_y + y_h GRF_x = tau.
-        let moment = (-0.3) * leg.grf_y + 0.9 * leg.grf_x;
+        let moment = (-0.3) * leg.grf.y + 0.9 * leg.grf.x;
         assert!((moment - tau).abs() < 1e-9);
     }
 
@@ -343,7 +405,7 @@ mod tests {
     fn linear_spring_torque_without_force() {
         // At rest length (touchdown) F = 0: FMCH gives no torque, the linear
         // spring gives k_hip (psi - psi0).
-        let q = [0.0, 0.9, PI / 2.0, 1.0, 0.0, 0.0];
+        let q = Body::from([0.0, 0.9, PI / 2.0, 1.0, 0.0, 0.0]);
         let foot = 0.6; // l = sqrt(0.36 + 0.64) = 1 = l0
         let fm = model(HipKind::Fmch).leg(&q, foot);
         assert!(fm.f.abs() < 1e-9 && fm.tau.abs() < 1e-9);
@@ -355,10 +417,10 @@ mod tests {
     #[test]
     fn rhs_is_translation_invariant() {
         let m = model(HipKind::Fmch);
-        let q = [0.2, 1.05, 1.5, 1.0, -0.1, 0.05];
+        let q = Body::from([0.2, 1.05, 1.5, 1.0, -0.1, 0.05]);
         let a = m.rhs(&q, &[0.0, 0.5]);
         let mut q2 = q;
-        q2[0] += 7.3;
+        q2.x += 7.3;
         let b = m.rhs(&q2, &[7.3, 7.8]);
         for i in 0..6 {
             assert!((a[i] - b[i]).abs() < 1e-9, "{i}");

@@ -50,7 +50,7 @@ pub mod scalar;
 pub mod trajectory;
 pub mod walk;
 
-pub use dynamics::{Leg, Model, idx, wrap_angle};
+pub use dynamics::{Body, Leg, Model, wrap_angle};
 pub use integrator::{
     Direction, IntegratorError, IntegratorOptions, Method, NoSegments, Problem, Segment, SegmentObserver, Stats, Stop,
     integrate,

@@ -5,6 +5,7 @@
 //! M. A. Sharbafi and A. Seyfarth, "FMCH: a new model for human-like postural
 //! control in walking", Tables I and II; conventions of `shared/MODEL.md`.
 
+use nalgebra::Vector2;
 use serde::{Deserialize, Serialize};
 use std::f64::consts::{FRAC_PI_2, PI};
 
@@ -671,22 +672,23 @@ pub enum LegPlacement {
 }
 
 impl LegPlacement {
-    /// The unit vector from hip to swing foot for CoM velocity `(vx, vy)`.
+    /// The unit vector from hip to swing foot for the CoM velocity `v`
+    /// (m/s).
     #[inline]
-    pub fn direction<S: crate::Scalar>(&self, vx: S, vy: S) -> (S, S) {
+    pub fn direction<S: crate::Scalar>(&self, v: Vector2<S>) -> Vector2<S> {
         match *self {
             LegPlacement::Vbla { mu, g } => {
-                let ox = vx.scale(1.0 - mu);
-                let oy = vy.scale(1.0 - mu) - S::cst(mu * g);
+                let ox = v.x.scale(1.0 - mu);
+                let oy = v.y.scale(1.0 - mu) - S::cst(mu * g);
                 let n2 = ox * ox + oy * oy;
                 if n2.re() < 1e-24 {
-                    (S::cst(0.0), S::cst(-1.0))
+                    Vector2::new(S::cst(0.0), S::cst(-1.0))
                 } else {
                     let n = n2.sqrt();
-                    (ox / n, oy / n)
+                    Vector2::new(ox / n, oy / n)
                 }
             }
-            LegPlacement::FixedAngle { alpha0 } => (S::cst(alpha0.cos()), S::cst(-alpha0.sin())),
+            LegPlacement::FixedAngle { alpha0 } => Vector2::new(S::cst(alpha0.cos()), S::cst(-alpha0.sin())),
         }
     }
 }

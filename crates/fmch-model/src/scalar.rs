@@ -3,16 +3,26 @@
 //! ([`Dual`]), which the Poincaré crate uses for the variational equations
 //! and the saltation matrices.
 
-use std::ops::{Add, Div, Mul, Neg, Sub};
+use std::ops::{Add, AddAssign, Div, DivAssign, Mul, MulAssign, Neg, Sub, SubAssign};
 
-/// The operations the model's formulas need.
+/// The operations the model's formulas need. The `Debug`, `PartialEq`,
+/// `'static` and compound-assignment bounds make every `Scalar` a
+/// `nalgebra::Scalar` with nalgebra's closed arithmetic, so that the
+/// model's plane geometry can be written with `nalgebra::Vector2<S>`.
 pub trait Scalar:
     Copy
+    + std::fmt::Debug
+    + PartialEq
+    + 'static
     + Add<Output = Self>
     + Sub<Output = Self>
     + Mul<Output = Self>
     + Div<Output = Self>
     + Neg<Output = Self>
+    + AddAssign
+    + SubAssign
+    + MulAssign
+    + DivAssign
     + PartialOrd
 {
     /// A constant (zero derivative).
@@ -162,6 +172,20 @@ impl<const D: usize> Neg for Dual<D> {
         Self { v: -self.v, d }
     }
 }
+/// `a op= b` as `a = a op b` (the same arithmetic, for nalgebra's
+/// in-place vector operations).
+macro_rules! assign_via_binary {
+    ($($Assign:ident $assign:ident $op:tt),*) => {$(
+        impl<const D: usize> $Assign for Dual<D> {
+            #[inline]
+            fn $assign(&mut self, o: Self) {
+                *self = *self $op o;
+            }
+        }
+    )*};
+}
+assign_via_binary!(AddAssign add_assign +, SubAssign sub_assign -, MulAssign mul_assign *, DivAssign div_assign /);
+
 impl<const D: usize> PartialOrd for Dual<D> {
     fn partial_cmp(&self, o: &Self) -> Option<std::cmp::Ordering> {
         self.v.partial_cmp(&o.v)

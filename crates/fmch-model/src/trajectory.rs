@@ -2,9 +2,10 @@
 //! boundary), with the per-leg forces, angles and torques a plot or a
 //! table needs. No I/O here: the command-line tool writes the samples.
 
-use crate::dynamics::{Model, idx};
+use crate::dynamics::{Body, Model};
 use crate::integrator::Segment;
 use crate::walk::{Phase, StepContext, WalkObserver};
+use nalgebra::Vector2;
 
 /// One leg at one instant. Quantities of a leg in the air are `NaN` for its
 /// geometry and 0 for its forces and torque (a massless swing leg carries
@@ -54,10 +55,10 @@ pub struct TrajectoryPoint {
     pub step: usize,
     /// Phase of the step.
     pub phase: Phase,
-    /// CoM and trunk state `[x, y, phi, x', y', phi']`.
-    pub q: [f64; 6],
+    /// CoM and trunk state.
+    pub q: Body<f64>,
     /// Hip position `(x_h, y_h)`, m.
-    pub hip: (f64, f64),
+    pub hip: Vector2<f64>,
     /// Legs 1 and 2 (global labels; they alternate as stance leg).
     pub legs: [LegSample; 2],
 }
@@ -79,9 +80,9 @@ impl TrajectoryRecorder {
         Self { model, dt: dt.max(1e-5), next_t: 0.0, points: Vec::new() }
     }
 
-    fn push(&mut self, ctx: &StepContext, phase: Phase, feet: [Option<f64>; 2], t_local: f64, q_local: &[f64; 6]) {
+    fn push(&mut self, ctx: &StepContext, phase: Phase, feet: [Option<f64>; 2], t_local: f64, q_local: &Body<f64>) {
         let mut q = *q_local;
-        q[idx::X] += ctx.x_offset;
+        q.x += ctx.x_offset;
         let mut legs = [LegSample::AIR; 2];
         for (i, foot) in feet.iter().enumerate() {
             if let Some(x) = *foot {
@@ -93,8 +94,8 @@ impl TrajectoryRecorder {
                     force: leg.f,
                     psi: leg.psi,
                     torque: leg.tau,
-                    grf_x: leg.grf_x,
-                    grf_y: leg.grf_y,
+                    grf_x: leg.grf.x,
+                    grf_y: leg.grf.y,
                     hip_power: self.model.hip_power(q_local, &leg, x),
                 };
             }
@@ -105,7 +106,7 @@ impl TrajectoryRecorder {
 }
 
 impl WalkObserver for TrajectoryRecorder {
-    fn phase_start(&mut self, ctx: &StepContext, phase: Phase, feet: [Option<f64>; 2], t: f64, q: &[f64; 6]) {
+    fn phase_start(&mut self, ctx: &StepContext, phase: Phase, feet: [Option<f64>; 2], t: f64, q: &Body<f64>) {
         self.push(ctx, phase, feet, t, q);
         let tg = t + ctx.t_offset;
         if self.next_t <= tg {
@@ -116,13 +117,13 @@ impl WalkObserver for TrajectoryRecorder {
         let end = seg.t_end + ctx.t_offset;
         while self.next_t < end {
             let tl = self.next_t - ctx.t_offset;
-            let q = seg.eval(tl);
+            let q = seg.eval(tl).into();
             self.push(ctx, phase, feet, tl, &q);
             self.next_t += self.dt;
         }
         // The last segment of a phase ends at its event: record it.
         if seg.t_end < seg.t0 + seg.h {
-            let q = seg.eval(seg.t_end);
+            let q = seg.eval(seg.t_end).into();
             self.push(ctx, phase, feet, seg.t_end, &q);
         }
     }

@@ -17,14 +17,14 @@ struct EnergyProbe {
     values: Vec<f64>,
 }
 impl WalkObserver for EnergyProbe {
-    fn phase_start(&mut self, _c: &StepContext, _p: Phase, feet: [Option<f64>; 2], _t: f64, q: &[f64; 6]) {
+    fn phase_start(&mut self, _c: &StepContext, _p: Phase, feet: [Option<f64>; 2], _t: f64, q: &Body<f64>) {
         let f: Vec<f64> = feet.iter().flatten().copied().collect();
         self.values.push(self.model.energy(q, &f));
     }
     fn segment(&mut self, _c: &StepContext, _p: Phase, feet: [Option<f64>; 2], seg: &Segment<6>) {
         let f: Vec<f64> = feet.iter().flatten().copied().collect();
-        self.values.push(self.model.energy(&seg.eval(seg.t_end), &f));
-        self.values.push(self.model.energy(&seg.eval(0.5 * (seg.t0 + seg.t_end)), &f));
+        self.values.push(self.model.energy(&seg.eval(seg.t_end).into(), &f));
+        self.values.push(self.model.energy(&seg.eval(0.5 * (seg.t0 + seg.t_end)).into(), &f));
     }
 }
 
@@ -103,7 +103,7 @@ struct TouchdownTorque {
     torque: Option<f64>,
 }
 impl StepObserver for TouchdownTorque {
-    fn phase_start(&mut self, phase: Phase, feet: [Option<f64>; 2], _t: f64, q: &[f64; 6]) {
+    fn phase_start(&mut self, phase: Phase, feet: [Option<f64>; 2], _t: f64, q: &Body<f64>) {
         if phase == Phase::DoubleSupport && self.torque.is_none() {
             self.torque = Some(self.model.leg(q, feet[1].unwrap()).tau);
         }
@@ -147,9 +147,9 @@ fn torque_jump_metrics_are_zero_for_fmch_and_the_spring_law_for_linear() {
         let s = step(&model, &SimOptions::default(), &SectionState::default(), None, &mut st, &mut obs).unwrap();
         let m = obs.finish(&s);
         let e = &s.events;
-        let psi = |q: &[f64; 6], foot: f64| {
-            let (xh, yh) = model.hip(q);
-            wrap_angle(yh.atan2(xh - foot) - q[idx::PHI])
+        let psi = |q: &Body<f64>, foot: f64| {
+            let hip = model.hip(q);
+            wrap_angle(hip.y.atan2(hip.x - foot) - q.phi)
         };
         match hip {
             HipKind::Fmch => assert!(m.torque_jump_td < 1e-6 && m.torque_jump_to < 1e-6, "{m:?}"),
@@ -420,19 +420,19 @@ impl BruteForce {
         Self { model, samples: vec![vec![]; 8], best: [f64::NEG_INFINITY; 8], positive: 0.0, negative: 0.0 }
     }
     /// Peak quantities as in `peaks` (phi_min as -phi), and the power.
-    fn values(&self, feet: [Option<f64>; 2], q: &[f64; 6]) -> ([f64; 8], f64) {
+    fn values(&self, feet: [Option<f64>; 2], q: &Body<f64>) -> ([f64; 8], f64) {
         let mut v = [f64::NEG_INFINITY; 8];
         let (mut gy, mut tau, mut power) = (0.0, 0.0, 0.0);
         for (i, foot) in feet.iter().enumerate() {
             let Some(foot) = *foot else { continue };
             let leg = self.model.leg(q, foot);
             power += self.model.hip_power(q, &leg, foot);
-            gy += leg.grf_y;
+            gy += leg.grf.y;
             tau += leg.tau;
             v[i] = leg.f;
             v[3 + i] = leg.tau.abs();
         }
-        (v[2], v[5], v[6], v[7]) = (gy, tau.abs(), -q[idx::PHI], q[idx::PHI]);
+        (v[2], v[5], v[6], v[7]) = (gy, tau.abs(), -q.phi, q.phi);
         (v, power)
     }
     fn flush(&mut self) {
@@ -459,7 +459,7 @@ impl BruteForce {
 }
 
 impl StepObserver for BruteForce {
-    fn phase_start(&mut self, _: Phase, _: [Option<f64>; 2], _: f64, _: &[f64; 6]) {
+    fn phase_start(&mut self, _: Phase, _: [Option<f64>; 2], _: f64, _: &Body<f64>) {
         self.flush();
     }
     fn segment(&mut self, _: Phase, feet: [Option<f64>; 2], seg: &Segment<6>) {
@@ -467,12 +467,12 @@ impl StepObserver for BruteForce {
         let h = (seg.t_end - seg.t0) / n as f64;
         let first = usize::from(!self.samples[0].is_empty());
         for j in first..=n {
-            let v = self.values(feet, &seg.eval(seg.t0 + j as f64 * h)).0;
+            let v = self.values(feet, &seg.eval(seg.t0 + j as f64 * h).into()).0;
             for (s, x) in self.samples.iter_mut().zip(v) {
                 s.push(x);
             }
         }
-        let p = |t: f64| self.values(feet, &seg.eval(t)).1;
+        let p = |t: f64| self.values(feet, &seg.eval(t).into()).1;
         let gl3 = [(0.112_701_665_379_258_3, 5.0 / 18.0), (0.5, 8.0 / 18.0), (0.887_298_334_620_741_7, 5.0 / 18.0)];
         let rule = |a: f64, b: f64| gl3.iter().map(|(x, w)| w * p(a + x * (b - a))).sum::<f64>() * (b - a);
         let (mut pos, mut neg) = (0.0, 0.0);

@@ -29,7 +29,8 @@
 
 use fmch_model::walk::{HybridFlow, body, drive};
 use fmch_model::{
-    Dual, FailureReason, Model, Phase, PhaseProblem, Problem, Scalar, SectionState, StepFailure, integrator::Direction,
+    Body, Dual, FailureReason, Model, Phase, PhaseProblem, Problem, Scalar, SectionState, StepFailure,
+    integrator::Direction,
 };
 
 use crate::linalg::Mat5;
@@ -78,7 +79,7 @@ impl Problem<NA, 5> for VarProblem<'_> {
             *qi = Dual::new(y[i], phi_row(y, i));
         }
         let foot_b = Dual::new(y[6], phi_row(y, 6));
-        let f = self.phase.rhs_generic(&q, foot_b);
+        let f = self.phase.rhs_generic(&Body::from(q), foot_b);
         let mut dy = [0.0; NA];
         for i in 0..6 {
             dy[i] = f[i].v;
@@ -119,12 +120,13 @@ fn store_phi(y: &mut [f64; NA], phi: &Phi) {
 }
 
 /// Gradient of a scalar function of `(q, x_B)` by dual numbers.
-fn gradient<F: Fn(&[Dual<NQ>; 6], Dual<NQ>) -> Dual<NQ>>(q: &[f64; 6], foot_b: f64, f: F) -> Grad {
+fn gradient<F: Fn(&Body<Dual<NQ>>, Dual<NQ>) -> Dual<NQ>>(q: &Body<f64>, foot_b: f64, f: F) -> Grad {
+    let q = <[f64; 6]>::from(*q);
     let mut qd = [Dual::<NQ>::cst(0.0); 6];
     for (i, qi) in qd.iter_mut().enumerate() {
         *qi = Dual::var(q[i], i);
     }
-    Grad::from(f(&qd, Dual::var(foot_b, 6)).d)
+    Grad::from(f(&Body::from(qd), Dual::var(foot_b, 6)).d)
 }
 
 /// The saltation denominator `Dg F` of a guard gradient `dg` (over the six
@@ -160,11 +162,11 @@ impl HybridFlow<NA> for Variational<'_> {
     }
     /// `(q0, 0, dQ0/dz)`: `x = r_h cos phi`, `y = y_h + r_h sin phi`, the
     /// rest identity; `x_B` (and its row) is set at touchdown.
-    fn initial(&mut self, q0: &[f64; 6]) -> [f64; NA] {
+    fn initial(&mut self, q0: &Body<f64>) -> [f64; NA] {
         let r_h = self.model.r_h;
         let mut y = [0.0; NA];
-        y[..6].copy_from_slice(q0);
-        let (s, c) = q0[fmch_model::idx::PHI].sin_cos();
+        y[..6].copy_from_slice(&<[f64; 6]>::from(*q0));
+        let (s, c) = q0.phi.sin_cos();
         #[rustfmt::skip]
         let phi0 = Phi::from_row_slice(&[
             0.0, 0.0, 0.0, -r_h * s, 0.0,
@@ -233,7 +235,7 @@ impl StepMap {
         let y = d.ms.y;
         let q_end = body(&y);
         let next = SectionState::from_q(&q_end, model.r_h).to_array();
-        let (_, c_end) = q_end[2].sin_cos();
+        let (_, c_end) = q_end.phi.sin_cos();
         // z = (y - r_h sin phi, x', y', phi, phi') of Q.
         let phi = phi_of(&y);
         let mut dp = Mat5::zeros();

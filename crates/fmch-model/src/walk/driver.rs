@@ -11,7 +11,7 @@
 
 use super::phase::{EV_PRIMARY, check_entry, event_failure, fail};
 use super::{FailureReason, Phase, PhaseProblem, SectionState, SimOptions, StepFailure};
-use crate::dynamics::{Model, idx};
+use crate::dynamics::{Body, Model};
 use crate::integrator::{IntegratorError, Problem, Segment, SegmentObserver, Stats, Stop, integrate};
 
 /// Times, feet and states at the events of a completed step (foot A at
@@ -21,17 +21,17 @@ pub struct StepEvents {
     /// Touchdown time, s.
     pub t_td: f64,
     /// State at touchdown.
-    pub q_td: [f64; 6],
+    pub q_td: Body<f64>,
     /// Foot of leg B relative to foot A (the step length), m.
     pub foot_b: f64,
     /// Takeoff time of leg A, s.
     pub t_to: f64,
     /// State at takeoff.
-    pub q_to: [f64; 6],
+    pub q_to: Body<f64>,
     /// Time of the next mid-stance, s.
     pub t_end: f64,
     /// State at the next mid-stance.
-    pub q_end: [f64; 6],
+    pub q_end: Body<f64>,
     /// Step sizes to start the next step's phases with.
     pub h_next: StepSizes,
 }
@@ -72,7 +72,7 @@ pub type StepOutcome = Result<Step, StepFailure>;
 pub trait StepObserver {
     /// A phase begins at time `t` with state `q`; `feet` are the feet of legs
     /// A and B, `None` when not in contact.
-    fn phase_start(&mut self, _phase: Phase, _feet: [Option<f64>; 2], _t: f64, _q: &[f64; 6]) {}
+    fn phase_start(&mut self, _phase: Phase, _feet: [Option<f64>; 2], _t: f64, _q: &Body<f64>) {}
     /// One accepted integration step with its dense output, cut at the event
     /// time for the last one of a phase.
     fn segment(&mut self, _phase: Phase, _feet: [Option<f64>; 2], _seg: &Segment<6>) {}
@@ -93,7 +93,7 @@ impl StepObserver for NoObserver {
 }
 
 /// What the step driver integrates: an extended state of `N` components
-/// whose first six are the body state `q = [x, y, phi, x', y', phi']`, with
+/// whose first six are the body state `q` (a [`Body`] as an array), with
 /// the vector field and guards of each phase, and a reset at each event.
 pub trait HybridFlow<const N: usize> {
     /// The integrator problem of one phase (its five events are those of
@@ -103,7 +103,7 @@ pub trait HybridFlow<const N: usize> {
     /// leg B has landed).
     fn problem<'a>(p: PhaseProblem<'a>) -> Self::Phase<'a>;
     /// The extended state at the start of the step, from the body state.
-    fn initial(&mut self, q0: &[f64; 6]) -> [f64; N];
+    fn initial(&mut self, q0: &Body<f64>) -> [f64; N];
     /// Called at each event that ends a phase normally, with the extended
     /// state there: `before` is the phase that ended, `after` the next one
     /// (`None` at the final section; in it leg B's foot is already placed).
@@ -117,7 +117,7 @@ pub trait HybridFlow<const N: usize> {
         y: &mut [f64; N],
     ) -> Result<(), FailureReason>;
     /// A phase begins at `t` with body state `q`.
-    fn phase_start(&mut self, _phase: Phase, _feet: [Option<f64>; 2], _t: f64, _q: &[f64; 6]) {}
+    fn phase_start(&mut self, _phase: Phase, _feet: [Option<f64>; 2], _t: f64, _q: &Body<f64>) {}
     /// One accepted integration step (cut at the event time for the last one
     /// of a phase).
     fn segment(&mut self, _phase: Phase, _feet: [Option<f64>; 2], _seg: &Segment<N>) {}
@@ -144,10 +144,10 @@ impl<const N: usize, F: HybridFlow<N>> SegmentObserver<N> for Sink<'_, F> {
     }
 }
 
-/// The first six components of an extended state.
+/// The body state: the first six components of an extended state.
 #[inline]
-pub fn body<const N: usize>(y: &[f64; N]) -> [f64; 6] {
-    std::array::from_fn(|i| y[i])
+pub fn body<const N: usize>(y: &[f64; N]) -> Body<f64> {
+    Body { x: y[0], y: y[1], phi: y[2], vx: y[3], vy: y[4], dphi: y[5] }
 }
 
 /// Where a driven step ended each phase (extended states, foot A's frame).
@@ -179,12 +179,12 @@ pub fn drive<const N: usize, F: HybridFlow<N>>(
     flow: &mut F,
     model: &Model,
     opts: &SimOptions,
-    q0: &[f64; 6],
+    q0: &Body<f64>,
     foot_a: f64,
     h0: Option<StepSizes>,
     stats: &mut Stats,
 ) -> Result<DrivenStep<N>, StepFailure> {
-    if !q0.iter().all(|v| v.is_finite()) {
+    if !q0.is_finite() {
         return Err(fail(FailureReason::InvalidState, Phase::SingleSupportA, 0.0, *q0));
     }
     let mut p = PhaseProblem { model, limits: &opts.limits, phase: Phase::SingleSupportA, foot_a, foot_b: f64::NAN };
@@ -271,8 +271,8 @@ impl<O: StepObserver> HybridFlow<6> for Plain<'_, O> {
     fn problem<'a>(p: PhaseProblem<'a>) -> PhaseProblem<'a> {
         p
     }
-    fn initial(&mut self, q0: &[f64; 6]) -> [f64; 6] {
-        *q0
+    fn initial(&mut self, q0: &Body<f64>) -> [f64; 6] {
+        (*q0).into()
     }
     #[inline]
     fn reset(
@@ -283,7 +283,7 @@ impl<O: StepObserver> HybridFlow<6> for Plain<'_, O> {
     ) -> Result<(), FailureReason> {
         Ok(())
     }
-    fn phase_start(&mut self, phase: Phase, feet: [Option<f64>; 2], t: f64, q: &[f64; 6]) {
+    fn phase_start(&mut self, phase: Phase, feet: [Option<f64>; 2], t: f64, q: &Body<f64>) {
         self.0.phase_start(phase, feet, t, q);
     }
     fn segment(&mut self, phase: Phase, feet: [Option<f64>; 2], seg: &Segment<6>) {
@@ -325,19 +325,19 @@ pub fn step_at<O: StepObserver>(
         return Err(fail(FailureReason::InvalidState, Phase::SingleSupportA, 0.0, q0));
     }
     let d = drive(&mut Plain(obs), model, opts, &q0, foot_a, h0, stats)?;
-    let mut q_rel = d.ms.y;
-    q_rel[idx::X] -= d.foot_b;
+    let mut q_rel = body(&d.ms.y);
+    q_rel.x -= d.foot_b;
     Ok(Step {
         start: *z,
         next: SectionState::from_q(&q_rel, model.r_h),
         events: StepEvents {
             t_td: d.td.t,
-            q_td: d.td.y,
+            q_td: body(&d.td.y),
             foot_b: d.foot_b - foot_a,
             t_to: d.to.t,
-            q_to: d.to.y,
+            q_to: body(&d.to.y),
             t_end: d.ms.t,
-            q_end: d.ms.y,
+            q_end: body(&d.ms.y),
             h_next: StepSizes { single: d.ms.h_next, double: d.to.h_first },
         },
     })

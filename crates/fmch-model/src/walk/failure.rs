@@ -1,5 +1,6 @@
 //! The phases of a step and the named ways a step can fail.
 
+use crate::dynamics::Body;
 use crate::integrator::IntegratorError;
 use serde::{Deserialize, Serialize};
 
@@ -126,7 +127,7 @@ pub struct StepFailure {
     /// Time since the section, s.
     pub t: f64,
     /// State at that time (foot A at x = 0).
-    pub q: [f64; 6],
+    pub q: Body<f64>,
     /// The integrator's error, for [`FailureReason::IntegratorFailure`] and
     /// [`FailureReason::NonFinite`].
     pub integrator_error: Option<IntegratorError>,

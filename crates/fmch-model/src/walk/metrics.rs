@@ -1,7 +1,7 @@
 //! Gait descriptors of one step, integrated on the dense output.
 
 use super::{Phase, Step, StepObserver};
-use crate::dynamics::{Model, idx};
+use crate::dynamics::{Body, Model};
 use crate::integrator::Segment;
 use serde::{Deserialize, Serialize};
 
@@ -214,12 +214,12 @@ impl MetricsObserver {
 
     /// The peak quantities and the total hip power at `q`, W.
     #[inline]
-    fn values(&self, feet: [Option<f64>; 2], q: &[f64; 6]) -> ([f64; NQ], f64) {
+    fn values(&self, feet: [Option<f64>; 2], q: &Body<f64>) -> ([f64; NQ], f64) {
         let mut v = [f64::NEG_INFINITY; NQ];
         let (mut gy, mut tau, mut power) = (0.0, 0.0, 0.0);
         let (contact, n, which) = contact(feet);
         self.model.legs_with_power(q, &contact[..n], |k, leg, p| {
-            gy += leg.grf_y;
+            gy += leg.grf.y;
             tau += leg.tau;
             power += p;
             let (f, t) = if which[k] == 0 { (Q_FORCE_A, Q_TORQUE_A) } else { (Q_FORCE_B, Q_TORQUE_B) };
@@ -228,13 +228,13 @@ impl MetricsObserver {
         });
         v[Q_GRF_Y] = gy;
         v[Q_TORQUE_TOTAL] = tau.abs();
-        v[Q_PHI] = q[idx::PHI];
-        v[Q_NEG_PHI] = -q[idx::PHI];
+        v[Q_PHI] = q.phi;
+        v[Q_NEG_PHI] = -q.phi;
         (v, power)
     }
 
     /// The total hip power at `q`, W.
-    fn power(&self, feet: [Option<f64>; 2], q: &[f64; 6]) -> f64 {
+    fn power(&self, feet: [Option<f64>; 2], q: &Body<f64>) -> f64 {
         let (contact, n, _) = contact(feet);
         let mut total = 0.0;
         self.model.legs_with_power(q, &contact[..n], |_, _, p| total += p);
@@ -244,7 +244,7 @@ impl MetricsObserver {
     /// Samples the peak quantities at `t` (on segment `seg`, `usize::MAX`
     /// at a phase start) and notes the local maxima it completes; returns
     /// the hip power there.
-    fn sample(&mut self, feet: [Option<f64>; 2], t: f64, q: &[f64; 6], seg: usize) -> f64 {
+    fn sample(&mut self, feet: [Option<f64>; 2], t: f64, q: &Body<f64>, seg: usize) -> f64 {
         let (v, power) = self.values(feet, q);
         for (b, x) in self.best.iter_mut().zip(v) {
             *b = b.max(x);
@@ -282,7 +282,7 @@ impl MetricsObserver {
     ) -> f64 {
         let (t0, dt) = (ts[0], ts[NODES + 1] - ts[0]);
         let poly = Newton::new(&ts.map(|t| (t - t0) / dt), ps);
-        let p_at = |t: f64| self.power(feet, &seg.eval(t));
+        let p_at = |t: f64| self.power(feet, &seg.eval(t).into());
         let integral =
             |a: f64, b: f64| RULE.iter().map(|(node, weight)| weight * p_at(a + node * (b - a))).sum::<f64>() * (b - a);
         let (mut from, mut total, mut signed) = (t0, 0.0, 0.0);
@@ -307,10 +307,10 @@ impl MetricsObserver {
     /// needs).
     fn value_at(&self, q: usize, k: usize, t: f64) -> f64 {
         let (seg, feet) = &self.segs[k];
-        let y = seg.eval(t);
+        let y: Body<f64> = seg.eval(t).into();
         let feet = match q {
-            Q_PHI => return y[idx::PHI],
-            Q_NEG_PHI => return -y[idx::PHI],
+            Q_PHI => return y.phi,
+            Q_NEG_PHI => return -y.phi,
             Q_FORCE_A | Q_TORQUE_A => [feet[0], None],
             Q_FORCE_B | Q_TORQUE_B => [None, feet[1]],
             _ => *feet,
@@ -359,10 +359,10 @@ impl MetricsObserver {
         m.t_touchdown = e.t_td;
         m.ds_time = e.t_to - e.t_td;
         m.ds_fraction = m.ds_time / e.t_end;
-        let x0 = step.start.to_q(self.model.r_h, 0.0)[idx::X];
-        m.mean_speed = (e.q_end[idx::X] - x0) / e.t_end;
-        let (xh, yh) = self.model.hip(&e.q_td);
-        m.touchdown_angle = yh.atan2(e.foot_b - xh);
+        let x0 = step.start.to_q(self.model.r_h, 0.0).x;
+        m.mean_speed = (e.q_end.x - x0) / e.t_end;
+        let hip = self.model.hip(&e.q_td);
+        m.touchdown_angle = hip.y.atan2(e.foot_b - hip.x);
         // Step frame: foot A at x = 0, foot B at `foot_b`.
         m.torque_jump_td = self.model.leg(&e.q_td, e.foot_b).tau.abs();
         m.torque_jump_to = self.model.leg(&e.q_to, 0.0).tau.abs();
@@ -477,7 +477,7 @@ fn locate_max(mut f: impl FnMut(f64) -> f64, a: (f64, f64), m: (f64, f64), b: (f
 }
 
 impl StepObserver for MetricsObserver {
-    fn phase_start(&mut self, _phase: Phase, feet: [Option<f64>; 2], t: f64, q: &[f64; 6]) {
+    fn phase_start(&mut self, _phase: Phase, feet: [Option<f64>; 2], t: f64, q: &Body<f64>) {
         self.hist = [None; 2];
         self.last_power = Some(self.sample(feet, t, q, usize::MAX));
     }
@@ -490,18 +490,18 @@ impl StepObserver for MetricsObserver {
         self.segs.push((*seg, feet));
         let p0 = match self.last_power {
             Some(p) => p,
-            None => self.power(feet, &seg.eval(seg.t0)),
+            None => self.power(feet, &seg.eval(seg.t0).into()),
         };
         let (mut ts, mut ps) = ([seg.t0; NODES + 2], [p0; NODES + 2]);
         let mut w = 0.0;
         for (i, (node, weight)) in RULE.iter().enumerate() {
             let t = seg.t0 + node * dt;
-            let p = self.sample(feet, t, &seg.eval(t), k);
+            let p = self.sample(feet, t, &seg.eval(t).into(), k);
             (ts[i + 1], ps[i + 1]) = (t, p);
             w += weight * p;
         }
         ts[NODES + 1] = seg.t_end;
-        ps[NODES + 1] = self.sample(feet, seg.t_end, &seg.eval(seg.t_end), k);
+        ps[NODES + 1] = self.sample(feet, seg.t_end, &seg.eval(seg.t_end).into(), k);
         let one_signed = ps.iter().all(|&p| p >= 0.0) || ps.iter().all(|&p| p <= 0.0);
         let w_abs = if one_signed { w.abs() * dt } else { self.abs_work(feet, seg, &ts, &ps, w * dt) };
         self.m.hip_work += w * dt;
@@ -514,7 +514,7 @@ impl StepObserver for MetricsObserver {
 /// A step observer that forwards to two observers.
 pub struct Both<'a, A, B>(pub &'a mut A, pub &'a mut B);
 impl<A: StepObserver, B: StepObserver> StepObserver for Both<'_, A, B> {
-    fn phase_start(&mut self, phase: Phase, feet: [Option<f64>; 2], t: f64, q: &[f64; 6]) {
+    fn phase_start(&mut self, phase: Phase, feet: [Option<f64>; 2], t: f64, q: &Body<f64>) {
         self.0.phase_start(phase, feet, t, q);
         self.1.phase_start(phase, feet, t, q);
     }

@@ -29,7 +29,7 @@ pub use options::*;
 pub use phase::*;
 pub use section::*;
 
-use crate::dynamics::Model;
+use crate::dynamics::{Body, Model};
 use crate::integrator::{Segment, Stats};
 use crate::params::{ParamError, Params};
 
@@ -71,7 +71,7 @@ pub trait WalkObserver {
     /// As [`StepObserver::phase_start`], with the step number, global time
     /// offset and foot offset of the step, and which global leg (0 or 1) is
     /// leg A.
-    fn phase_start(&mut self, _ctx: &StepContext, _phase: Phase, _feet: [Option<f64>; 2], _t: f64, _q: &[f64; 6]) {}
+    fn phase_start(&mut self, _ctx: &StepContext, _phase: Phase, _feet: [Option<f64>; 2], _t: f64, _q: &Body<f64>) {}
     /// As [`StepObserver::segment`].
     fn segment(&mut self, _ctx: &StepContext, _phase: Phase, _feet: [Option<f64>; 2], _seg: &Segment<6>) {}
     /// Whether [`WalkObserver::segment`] wants every integration step.
@@ -104,7 +104,7 @@ struct Adapter<'a, W> {
     inner: &'a mut W,
 }
 impl<W: WalkObserver> StepObserver for Adapter<'_, W> {
-    fn phase_start(&mut self, phase: Phase, feet: [Option<f64>; 2], t: f64, q: &[f64; 6]) {
+    fn phase_start(&mut self, phase: Phase, feet: [Option<f64>; 2], t: f64, q: &Body<f64>) {
         self.inner.phase_start(&self.ctx, phase, feet, t, q);
     }
     fn segment(&mut self, phase: Phase, feet: [Option<f64>; 2], seg: &Segment<6>) {

@@ -2,8 +2,9 @@
 //! guards, and the checks a phase must pass when it starts.
 
 use super::{FailureReason, Limits, Phase, StepFailure};
-use crate::dynamics::{Model, idx};
+use crate::dynamics::{Body, Model};
 use crate::integrator::{Direction, Problem};
+use nalgebra::Vector2;
 use std::f64::consts::FRAC_PI_2;
 
 /// The vector field and event functions of one phase of a step, as an
@@ -27,7 +28,7 @@ impl PhaseProblem<'_> {
     /// The vector field of this phase on any scalar, with the foot of leg B
     /// given as a scalar too (it depends on the touchdown state).
     #[inline]
-    pub fn rhs_generic<S: crate::Scalar>(&self, q: &[S; 6], foot_b: S) -> [S; 6] {
+    pub fn rhs_generic<S: crate::Scalar>(&self, q: &Body<S>, foot_b: S) -> [S; 6] {
         let a = S::cst(self.foot_a);
         match self.phase {
             Phase::SingleSupportA => self.model.rhs(q, &[a]),
@@ -39,25 +40,25 @@ impl PhaseProblem<'_> {
     /// The guard whose zero ends this phase normally (touchdown, takeoff,
     /// mid-stance), on any scalar.
     #[inline]
-    pub fn primary_guard<S: crate::Scalar>(&self, q: &[S; 6], foot_b: S) -> S {
+    pub fn primary_guard<S: crate::Scalar>(&self, q: &Body<S>, foot_b: S) -> S {
         match self.phase {
             Phase::SingleSupportA => self.model.swing_foot_height(q),
             Phase::DoubleSupport => self.model.unloading(q, S::cst(self.foot_a)),
-            Phase::SingleSupportB => self.model.hip(q).0 - foot_b,
+            Phase::SingleSupportB => self.model.hip(q).x - foot_b,
         }
     }
 
     /// Trunk-range guard: `trunk_max - |phi - pi/2|`.
     #[inline]
-    fn trunk_guard(&self, q: &[f64; 6]) -> f64 {
-        self.limits.trunk_max - (q[idx::PHI] - FRAC_PI_2).abs()
+    fn trunk_guard(&self, q: &Body<f64>) -> f64 {
+        self.limits.trunk_max - (q.phi - FRAC_PI_2).abs()
     }
 
     /// The five event values from the phase's primary and unloading guards
     /// and the hip height (fall, trunk range, stall follow from the state).
     #[inline]
-    fn guards(&self, primary: f64, unloading: f64, yh: f64, q: &[f64; 6]) -> [f64; 5] {
-        [primary, unloading, yh - self.limits.y_h_min, self.trunk_guard(q), q[idx::VX]]
+    fn guards(&self, primary: f64, unloading: f64, yh: f64, q: &Body<f64>) -> [f64; 5] {
+        [primary, unloading, yh - self.limits.y_h_min, self.trunk_guard(q), q.vx]
     }
 
     /// The feet in contact, `[A, B]`.
@@ -81,6 +82,7 @@ const EV_STALL: usize = 4;
 impl Problem<6, 5> for PhaseProblem<'_> {
     #[inline]
     fn rhs(&self, _t: f64, q: &[f64; 6]) -> [f64; 6] {
+        let q = &Body::from(*q);
         match self.phase {
             Phase::SingleSupportA => self.model.rhs(q, &[self.foot_a]),
             Phase::DoubleSupport => self.model.rhs(q, &[self.foot_a, self.foot_b]),
@@ -89,8 +91,9 @@ impl Problem<6, 5> for PhaseProblem<'_> {
     }
     #[inline]
     fn events(&self, _t: f64, q: &[f64; 6]) -> [f64; 5] {
+        let q = &Body::from(*q);
         let m = self.model;
-        let (_, yh) = m.hip(q);
+        let yh = m.hip(q).y;
         let primary = self.primary_guard(q, self.foot_b);
         let unload = match self.phase {
             Phase::SingleSupportA => m.unloading(q, self.foot_a),
@@ -100,28 +103,31 @@ impl Problem<6, 5> for PhaseProblem<'_> {
     }
     #[inline]
     fn event(&self, k: usize, t: f64, q: &[f64; 6]) -> f64 {
+        // The state is converted in each arm, not once before the match,
+        // so that an arm loads only what it uses.
         match k {
-            EV_PRIMARY => self.primary_guard(q, self.foot_b),
-            EV_FELL => self.model.hip(q).1 - self.limits.y_h_min,
-            EV_TRUNK => self.trunk_guard(q),
-            EV_STALL => q[idx::VX],
+            EV_PRIMARY => self.primary_guard(&Body::from(*q), self.foot_b),
+            EV_FELL => self.model.hip(&Body::from(*q)).y - self.limits.y_h_min,
+            EV_TRUNK => self.trunk_guard(&Body::from(*q)),
+            EV_STALL => Body::from(*q).vx,
             _ => self.events(t, q)[k],
         }
     }
     #[inline]
     fn rhs_and_events(&self, _t: f64, q: &[f64; 6]) -> ([f64; 6], [f64; 5]) {
+        let q = &Body::from(*q);
         let m = self.model;
-        let (f, legs, (xh, yh)) = match self.phase {
+        let (f, legs, hip) = match self.phase {
             Phase::SingleSupportA => m.rhs_with_legs(q, &[self.foot_a]),
             Phase::DoubleSupport => m.rhs_with_legs(q, &[self.foot_a, self.foot_b]),
             Phase::SingleSupportB => m.rhs_with_legs(q, &[self.foot_b]),
         };
         let (primary, unloading) = match self.phase {
-            Phase::SingleSupportA => (m.swing_foot_height_at(q, yh), legs[0].unloading()),
+            Phase::SingleSupportA => (m.swing_foot_height_at(q, hip.y), legs[0].unloading()),
             Phase::DoubleSupport => (legs[0].unloading(), legs[1].unloading()),
-            Phase::SingleSupportB => (xh - self.foot_b, legs[0].unloading()),
+            Phase::SingleSupportB => (hip.x - self.foot_b, legs[0].unloading()),
         };
-        (f, self.guards(primary, unloading, yh, q))
+        (f, self.guards(primary, unloading, hip.y, q))
     }
     fn directions(&self) -> [Direction; 5] {
         let primary = match self.phase {
@@ -132,7 +138,7 @@ impl Problem<6, 5> for PhaseProblem<'_> {
     }
 }
 
-pub(crate) fn fail(reason: FailureReason, phase: Phase, t: f64, q: [f64; 6]) -> StepFailure {
+pub(crate) fn fail(reason: FailureReason, phase: Phase, t: f64, q: Body<f64>) -> StepFailure {
     StepFailure { reason, phase, t, q, integrator_error: None }
 }
 
@@ -151,8 +157,8 @@ pub(crate) fn event_failure(phase: Phase, k: usize) -> FailureReason {
 /// Guards that must hold when a phase starts; the events can only see a
 /// crossing from the allowed side, so a guard already violated at the
 /// start is reported here.
-pub(crate) fn check_entry(p: &PhaseProblem<'_>, t: f64, q: &[f64; 6]) -> Result<(), StepFailure> {
-    let g = p.events(t, q);
+pub(crate) fn check_entry(p: &PhaseProblem<'_>, t: f64, q: &Body<f64>) -> Result<(), StepFailure> {
+    let g = p.events(t, &(*q).into());
     let f = |r| Err(fail(r, p.phase, t, *q));
     if g[EV_FELL] <= 0.0 {
         return f(FailureReason::Fell);
@@ -177,12 +183,12 @@ pub(crate) fn check_entry(p: &PhaseProblem<'_>, t: f64, q: &[f64; 6]) -> Result<
             // compressing, and its vertical GRF (from the hip torque alone)
             // must not pull on the ground.
             let m = p.model;
-            let (xh, yh) = m.hip(q);
-            let (vxh, vyh) = m.hip_velocity(q);
-            let dx = xh - p.foot_b;
-            let ldot = dx * vxh + yh * vyh;
+            let hip = m.hip(q);
+            // l l' = d . v_hip for the leg vector d = hip - (foot, 0).
+            let d = Vector2::new(hip.x - p.foot_b, hip.y);
+            let ldot = d.dot(&m.hip_velocity(q));
             let lead = m.leg(q, p.foot_b);
-            if ldot >= 0.0 || lead.grf_y < -1e-9 * m.m * m.g {
+            if ldot >= 0.0 || lead.grf.y < -1e-9 * m.m * m.g {
                 return f(FailureReason::LeadingLegLiftoff);
             }
         }
@@ -228,6 +234,7 @@ mod tests {
                         dphi: 0.3 * (3.0 * s).sin(),
                     };
                     let q = z.to_q(params.r_h, -0.2 + 0.9 * s);
+                    let q = q.into();
                     let all = p.events(0.0, &q);
                     let (f, fused) = p.rhs_and_events(0.0, &q);
                     let plain = p.rhs(0.0, &q);

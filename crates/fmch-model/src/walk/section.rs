@@ -1,6 +1,6 @@
 //! The mid-stance Poincaré section's coordinates.
 
-use crate::dynamics::idx;
+use crate::dynamics::Body;
 use serde::{Deserialize, Serialize};
 use std::f64::consts::FRAC_PI_2;
 
@@ -42,17 +42,18 @@ impl SectionState {
     }
     /// The full state with the stance foot at `foot` and the hip above it:
     /// `x = foot + r_h cos phi`, `y = y_h + r_h sin phi` (eq. 1).
-    pub fn to_q(&self, r_h: f64, foot: f64) -> [f64; 6] {
-        [foot + r_h * self.phi.cos(), self.y_h + r_h * self.phi.sin(), self.phi, self.vx, self.vy, self.dphi]
+    pub fn to_q(&self, r_h: f64, foot: f64) -> Body<f64> {
+        Body {
+            x: foot + r_h * self.phi.cos(),
+            y: self.y_h + r_h * self.phi.sin(),
+            phi: self.phi,
+            vx: self.vx,
+            vy: self.vy,
+            dphi: self.dphi,
+        }
     }
     /// The section state of a full state `q` (hip height from eq. 1).
-    pub fn from_q(q: &[f64; 6], r_h: f64) -> Self {
-        Self {
-            y_h: q[idx::Y] - r_h * q[idx::PHI].sin(),
-            vx: q[idx::VX],
-            vy: q[idx::VY],
-            phi: q[idx::PHI],
-            dphi: q[idx::DPHI],
-        }
+    pub fn from_q(q: &Body<f64>, r_h: f64) -> Self {
+        Self { y_h: q.y - r_h * q.phi.sin(), vx: q.vx, vy: q.vy, phi: q.phi, dphi: q.dphi }
     }
 }
