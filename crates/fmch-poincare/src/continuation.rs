@@ -612,7 +612,7 @@ fn failure_text(f: &StepFailure) -> String {
 }
 
 fn work_of(map: &StepMap) -> (usize, u64) {
-    (map.evaluations + map.variational_evaluations, map.stats.rhs_evals)
+    (map.all_evaluations(), map.stats.rhs_evals)
 }
 
 impl Ctx<'_> {

@@ -481,10 +481,7 @@ impl Solver {
         params.validate()?;
         opts.validate(params.l0)?;
         let map = StepMap::new(params, &opts.sim)?;
-        let mut walk_sim = opts.sim;
-        walk_sim.integrator.rtol = opts.walk_rtol.max(opts.sim.integrator.rtol);
-        walk_sim.integrator.atol = opts.walk_rtol.max(opts.sim.integrator.atol);
-        let walker = StepMap::new(params, &walk_sim)?;
+        let walker = StepMap::new(params, &opts.sim.loosened(opts.walk_rtol))?;
         Ok(Self {
             params: *params,
             opts: *opts,
@@ -499,7 +496,7 @@ impl Solver {
 
     /// Step-map evaluations so far (plain, augmented and walks).
     pub fn map_evaluations(&self) -> usize {
-        self.map.evaluations + self.map.variational_evaluations + self.walker.evaluations
+        self.map.all_evaluations() + self.walker.evaluations
     }
 
     /// Right-hand-side evaluations so far.
@@ -558,10 +555,10 @@ impl Solver {
             let rtol = map.opts.integrator.rtol.max(self.opts.walk_rtol);
             loose.tol = self.opts.tol.max(100.0 * rtol);
             let abandon_at = abandon.is_finite().then_some(abandon.max(loose.tol));
-            let (m0, q0) = (map.evaluations + map.variational_evaluations, map.stats.rhs_evals);
+            let (m0, q0) = (map.all_evaluations(), map.stats.rhs_evals);
             let run = newton_abandoning(map, z.to_array(), self.formulation, &loose, abandon_at, known);
             if external {
-                extra = (map.evaluations + map.variational_evaluations - m0, map.stats.rhs_evals - q0);
+                extra = (map.all_evaluations() - m0, map.stats.rhs_evals - q0);
             }
             run
         };

@@ -40,6 +40,11 @@ impl StepMap {
         })
     }
 
+    /// All evaluations so far (plain and augmented).
+    pub fn all_evaluations(&self) -> usize {
+        self.evaluations + self.variational_evaluations
+    }
+
     /// One step from `z`: the full step record or the failure.
     pub fn step(&mut self, z: &SectionState) -> Result<Step, StepFailure> {
         self.evaluations += 1;

@@ -333,13 +333,13 @@ pub struct StageWork {
 impl StageWork {
     fn of(s: &Solver, screener: &[&StepMap], grid: Option<&StepMap>) -> Self {
         let extra: Vec<&StepMap> = screener.iter().copied().chain(grid).collect();
-        let evals: usize = extra.iter().map(|m| m.evaluations + m.variational_evaluations).sum();
+        let evals: usize = extra.iter().map(|m| m.all_evaluations()).sum();
         let rhs: u64 = extra.iter().map(|m| m.stats.rhs_evals).sum();
         Self {
             plain: s.map.evaluations as u64,
             variational: s.map.variational_evaluations as u64,
             multiplier_jacobians: s.multiplier_jacobians as u64,
-            walker: (s.walker.evaluations + s.walker.variational_evaluations + evals) as u64,
+            walker: (s.walker.all_evaluations() + evals) as u64,
             descriptor_steps: s.descriptor_steps as u64,
             rhs: s.map.stats.rhs_evals + s.walker.stats.rhs_evals + rhs + s.descriptor_stats.rhs_evals,
         }
@@ -519,6 +519,12 @@ impl Search {
         self.record_start(source, fp);
     }
 
+    /// The section states of the gaits found so far (a solve heading for
+    /// one of them stops).
+    fn known_gaits(&self) -> Vec<[f64; 5]> {
+        self.out.gaits.iter().map(|g| g.fixed_point.z.to_array()).collect()
+    }
+
     /// The state a Newton start from `z` begins at (its speed replaced by
     /// the requested one in the family formulation).
     fn start_of(&self, z: SectionState) -> [f64; 5] {
@@ -537,7 +543,7 @@ impl Search {
     fn solve_walk(&mut self, z: SectionState) {
         self.out.effort.newton_starts += 1;
         self.tried.push(self.start_of(z));
-        let known: Vec<[f64; 5]> = self.out.gaits.iter().map(|g| g.fixed_point.z.to_array()).collect();
+        let known = self.known_gaits();
         let fp = self.solver.solve_screened(z, self.speed, f64::INFINITY, &known);
         self.record_start(SeedSource::Walk, fp);
     }
@@ -556,7 +562,7 @@ impl Search {
     fn solve_multistart(&mut self, source: SeedSource, z: SectionState, opts: &SearchOptions) {
         self.out.effort.newton_starts += 1;
         self.tried.push(self.start_of(z));
-        let known: Vec<[f64; 5]> = self.out.gaits.iter().map(|g| g.fixed_point.z.to_array()).collect();
+        let known = self.known_gaits();
         let mut gopts = self.solver.opts;
         // Flood seeds are gaits (of a neighbouring point): they get the
         // solve's full iterations, never abandoned.
@@ -593,15 +599,9 @@ pub fn search_gaits(
     }
     let fopts = &opts.fixed_point;
     let solver = Solver::new(params, fopts)?;
-    let mut screen_sim = solver.walker.opts;
-    screen_sim.integrator.rtol = opts.screen_rtol.max(screen_sim.integrator.rtol);
-    screen_sim.integrator.atol = opts.screen_rtol.max(screen_sim.integrator.atol);
-    let screener = StepMap::new(params, &screen_sim)?;
+    let screener = StepMap::new(params, &solver.walker.opts.loosened(opts.screen_rtol))?;
     let grid_map = if opts.grid_rtol > fopts.walk_rtol {
-        let mut sim = solver.walker.opts;
-        sim.integrator.rtol = opts.grid_rtol.max(sim.integrator.rtol);
-        sim.integrator.atol = opts.grid_rtol.max(sim.integrator.atol);
-        Some(StepMap::new(params, &sim)?)
+        Some(StepMap::new(params, &solver.walker.opts.loosened(opts.grid_rtol))?)
     } else {
         None
     };
@@ -702,9 +702,8 @@ pub fn search_gaits(
     // The verdict.
     let e = &mut s.out.effort;
     let g = s.grid_map.as_ref();
-    e.map_evaluations = s.solver.map_evaluations()
-        + s.screener.evaluations
-        + g.map_or(0, |m| m.evaluations + m.variational_evaluations);
+    e.map_evaluations =
+        s.solver.map_evaluations() + s.screener.all_evaluations() + g.map_or(0, StepMap::all_evaluations);
     e.rhs_evaluations = s.solver.rhs_evaluations() + s.screener.stats.rhs_evals + g.map_or(0, |m| m.stats.rhs_evals);
     s.out.outcome = if !s.out.gaits.is_empty() {
         s.out.best_attempt = None;

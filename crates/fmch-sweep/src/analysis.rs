@@ -176,10 +176,7 @@ fn followed(search: &GaitSearch) -> Option<&FoundGait> {
 /// labelled by where they go, to a convergence tolerance of 1e-6 or
 /// looser, not solved to Newton accuracy.
 pub fn walk_sim(options: &fmch_poincare::FixedPointOptions) -> SimOptions {
-    let mut sim = options.sim;
-    sim.integrator.rtol = options.walk_rtol.max(sim.integrator.rtol);
-    sim.integrator.atol = options.walk_rtol.max(sim.integrator.atol);
-    sim
+    options.sim.loosened(options.walk_rtol)
 }
 
 /// Computes the rows of chunk `c` into `t`; `on_point` is called after

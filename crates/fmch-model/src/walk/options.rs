@@ -50,6 +50,15 @@ impl SimOptions {
         o.integrator.atol = atol;
         o
     }
+    /// These options with `rtol` and `atol` each raised to at least `tol`
+    /// (never tightened): the looser integration of walks, screening and
+    /// loose Newton solves.
+    pub fn loosened(&self, tol: f64) -> Self {
+        let mut o = *self;
+        o.integrator.rtol = tol.max(o.integrator.rtol);
+        o.integrator.atol = tol.max(o.integrator.atol);
+        o
+    }
     /// Checks the limits and the integrator options.
     pub fn validate(&self, l0: f64) -> Result<(), ParamError> {
         let lim = &self.limits;
