@@ -150,21 +150,30 @@ impl Model {
     /// [`Model::leg`] with the hip position already known.
     #[inline(always)]
     fn leg_at<S: Scalar>(&self, hip: Vector2<S>, phi: S, foot: S) -> Leg<S> {
-        let d = leg_vector(hip, foot);
+        self.leg_terms(leg_vector(hip, foot), phi).leg
+    }
+
+    /// The leg with the leg vector `d` (foot to hip) and the terms of the
+    /// vector field that do not wait for its hip torque (see
+    /// [`Model::field`]).
+    #[inline(always)]
+    fn leg_terms<S: Scalar>(&self, d: Vector2<S>, phi: S) -> LegTerms<S> {
         let l2 = d.x * d.x + d.y * d.y;
+        // 1 / l^2 by its own division, which runs beside the square root
+        // instead of after it; 1 / l = l (1 / l^2).
+        let inv_l2 = S::cst(1.0) / l2;
         let l = l2.sqrt();
+        let inv_l = l * inv_l2;
         let f = (S::cst(self.l0) - l).scale(self.k);
-        let theta = d.y.atan2(d.x);
-        let psi = wrap_angle(theta - phi);
+        let psi = d.y.hip_angle(d.x, phi, inv_l2);
         let tau = self.hip.torque(f, l, psi);
-        // One division: a = F / l, b = tau / l^2. The GRF (eq. 5) is the
-        // spring force along the leg, a d, plus the force of the hip
-        // torque across it, b (d_y, -d_x).
-        let inv_l = S::cst(1.0) / l;
+        // The GRF (eq. 5) is the spring force along the leg, a d with a =
+        // F / l, plus the force of the hip torque across it, b (d_y, -d_x)
+        // with b = tau / l^2.
         let a = f * inv_l;
-        let b = tau * inv_l * inv_l;
+        let b = tau * inv_l2;
         let grf = Vector2::new(a * d.x + b * d.y, a * d.y - b * d.x);
-        Leg { l, f, theta, psi, tau, grf }
+        LegTerms { leg: Leg { l, f, theta: psi + phi, psi, tau, grf }, d, a, inv_l2 }
     }
 
     /// The vector field `q' = f(q)` with the legs whose feet are given in
@@ -178,7 +187,7 @@ impl Model {
     /// ```
     #[inline]
     pub fn rhs<S: Scalar>(&self, q: &Body<S>, feet: &[S]) -> [S; 6] {
-        self.field(q, feet, |_, _| {}).0
+        self.field(q, feet, S::SHORT_CHAIN, |_, _| {}).0
     }
 
     /// [`Model::rhs`], the legs it computed (up to two; unused entries are
@@ -187,7 +196,7 @@ impl Model {
     pub fn rhs_with_legs<S: Scalar>(&self, q: &Body<S>, feet: &[S]) -> ([S; 6], [Leg<S>; 2], Vector2<S>) {
         let z = S::cst(0.0);
         let mut legs = [Leg { l: z, f: z, theta: z, psi: z, tau: z, grf: Vector2::new(z, z) }; 2];
-        let (f, hip) = self.field(q, feet, |k, leg| {
+        let (f, hip) = self.field(q, feet, S::SHORT_CHAIN, |k, leg| {
             if k < 2 {
                 legs[k] = *leg;
             }
@@ -200,27 +209,71 @@ impl Model {
 
     /// The vector field, handing each leg to `on_leg`; always inlined so
     /// that the plain field keeps nothing of the legs.
+    ///
+    /// With `short_chain` (on `f64`, [`Scalar::SHORT_CHAIN`]) the sums of
+    /// eq. 3–4 are regrouped so that each leg's hip torque, the last of its
+    /// terms to be ready (it waits for the hip angle's polynomial), enters
+    /// each acceleration through one multiplication and one addition. With
+    /// the GRF `a d + b (d_y, -d_x)`, `a = F / l`, `b = tau / l^2`, and `(sin
+    /// phi, cos phi) = (s, c)`:
+    ///
+    /// ```text
+    /// m x''   = sum a d_x + tau (d_y / l^2)
+    /// m y''   = sum a d_y - tau (d_x / l^2) - m g
+    /// J phi'' = sum tau (1 + r_h (d_x c + d_y s) / l^2) + r_h a (d_x s - d_y c)
+    /// ```
+    ///
+    /// (the last from `tau + r_h (GRF_x s - GRF_y c)`). The field is
+    /// evaluated once per Runge–Kutta stage and each stage waits for the one
+    /// before, so the length of this chain, not the number of operations,
+    /// sets the cost of a step (Table II step 10.9 -> 10.0 us with the hip
+    /// angle's own shortening). Without it (dual numbers) the GRFs are
+    /// summed first, in fewer operations: the variational field has 5
+    /// derivative parts per value and is throughput-bound (the regrouped
+    /// form made a variational Jacobian 23 % more instructions and 4 %
+    /// slower). The two agree to rounding (test).
     #[inline(always)]
     fn field<S: Scalar, F: FnMut(usize, &Leg<S>)>(
         &self,
         q: &Body<S>,
         feet: &[S],
+        short_chain: bool,
         mut on_leg: F,
     ) -> ([S; 6], Vector2<S>) {
         let z = S::cst(0.0);
-        let mut grf = Vector2::new(z, z);
-        let mut tau = z;
         let (s, c) = q.phi.sin_cos();
         let hip = self.hip_at(q, s, c);
+        // Short chain: the accelerations, summed leg by leg.
+        let (mut ddx, mut ddy, mut ddphi) = (z, -S::cst(self.g), z);
+        // Few operations: the total GRF and hip torque.
+        let (mut grf, mut tau) = (Vector2::new(z, z), z);
         for (k, &foot) in feet.iter().enumerate() {
-            let leg = self.leg_at(hip, q.phi, foot);
-            grf += leg.grf;
-            tau += leg.tau;
+            // The leg vector as (x - foot) - r_h cos phi: the foot's part
+            // does not wait for the cosine.
+            let d = Vector2::new((q.x - foot) - c.scale(self.r_h), hip.y);
+            let LegTerms { leg, d, a, inv_l2 } = self.leg_terms(d, q.phi);
+            if short_chain {
+                let along = (d.x * c + d.y * s).scale(self.r_h);
+                let across = (d.x * s - d.y * c).scale(self.r_h);
+                let kx = (d.y * inv_l2).scale(self.inv_m);
+                let ky = (d.x * inv_l2).scale(self.inv_m);
+                let kphi = (S::cst(1.0) + along * inv_l2).scale(self.inv_j);
+                // The torque-free part first, so that the torque is added
+                // last.
+                ddx = (ddx + (a * d.x).scale(self.inv_m)) + leg.tau * kx;
+                ddy = (ddy + (a * d.y).scale(self.inv_m)) - leg.tau * ky;
+                ddphi = (ddphi + (a * across).scale(self.inv_j)) + leg.tau * kphi;
+            } else {
+                grf += leg.grf;
+                tau += leg.tau;
+            }
             on_leg(k, &leg);
         }
-        let ddx = grf.x.scale(self.inv_m);
-        let ddy = grf.y.scale(self.inv_m) - S::cst(self.g);
-        let ddphi = (tau + (grf.x * s - grf.y * c).scale(self.r_h)).scale(self.inv_j);
+        if !short_chain {
+            ddx = grf.x.scale(self.inv_m);
+            ddy = grf.y.scale(self.inv_m) - S::cst(self.g);
+            ddphi = (tau + (grf.x * s - grf.y * c).scale(self.r_h)).scale(self.inv_j);
+        }
         ([q.vx, q.vy, q.dphi, ddx, ddy, ddphi], hip)
     }
 
@@ -313,6 +366,19 @@ fn leg_vector<S: Scalar>(hip: Vector2<S>, foot: S) -> Vector2<S> {
     Vector2::new(hip.x - foot, hip.y)
 }
 
+/// A leg and the parts of the vector field's terms that do not depend on
+/// its hip torque.
+#[derive(Debug, Clone, Copy)]
+struct LegTerms<S> {
+    leg: Leg<S>,
+    /// Leg vector from foot to hip, m.
+    d: Vector2<S>,
+    /// `F / l`, N/m.
+    a: S,
+    /// `1 / l^2`, 1/m^2.
+    inv_l2: S,
+}
+
 /// The state of one leg in contact.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Leg<S> {
@@ -320,7 +386,8 @@ pub struct Leg<S> {
     pub l: S,
     /// Spring force `F_i = K (l0 - l_i)`, N, compression positive.
     pub f: S,
-    /// Leg angle from the horizontal `theta_i`, rad.
+    /// Leg angle from the horizontal `theta_i = psi_i + phi`, rad (not
+    /// wrapped).
     pub theta: S,
     /// Hip angle `psi_i = theta_i - phi`, rad, in (-pi, pi].
     pub psi: S,
@@ -412,6 +479,30 @@ mod tests {
         let lin = model(HipKind::Linear).leg(&q, foot);
         let psi = 0.8f64.atan2(-0.6) - PI / 2.0;
         assert!((lin.tau - 200.0 * psi).abs() < 1e-9);
+    }
+
+    #[test]
+    fn both_groupings_of_the_field_agree() {
+        // The short-chain grouping (values) and the few-operations grouping
+        // (dual numbers) are the same sums of eq. 3-4 in another order:
+        // equal to rounding, for each controller, one and two legs, legs
+        // within and beyond the fast hip angle's range.
+        for hip in [HipKind::Fmch, HipKind::Linear, HipKind::Vpp, HipKind::None] {
+            let m = model(hip);
+            for k in 0..50 {
+                let s = k as f64 / 49.0;
+                let q = Body::from([0.1 * s, 0.95 + 0.1 * s, 1.45 + 0.25 * s, 1.1, -0.2 + 0.3 * s, 0.4 - s]);
+                for feet in [vec![-0.4 + 0.6 * s], vec![-0.3 + 0.2 * s, 0.2 + 0.5 * s]] {
+                    let (a, ha) = m.field(&q, &feet, true, |_, _| {});
+                    let (b, hb) = m.field(&q, &feet, false, |_, _| {});
+                    assert_eq!(ha, hb);
+                    for i in 0..6 {
+                        let tol = 1e-13 * (1.0 + a[i].abs().max(b[i].abs()));
+                        assert!((a[i] - b[i]).abs() <= tol, "{hip:?} {feet:?} [{i}]: {} vs {}", a[i], b[i]);
+                    }
+                }
+            }
+        }
     }
 
     #[test]

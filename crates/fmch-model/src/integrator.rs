@@ -412,7 +412,9 @@ fn fast_log2(x: f64) -> f64 {
 #[inline]
 fn fast_exp2(y: f64) -> f64 {
     let y = y.clamp(-1000.0, 1000.0);
-    let k = y.floor();
+    // floor(y) by truncation (`f64::floor` is a libm call without SSE4.1).
+    let tr = y as i64 as f64;
+    let k = if tr > y { tr - 1.0 } else { tr };
     let f = y - k; // in [0, 1)
     // Least-squares degree-5 fit of 2^f on [0, 1), p(0) = 1 exactly; max
     // relative error 2e-7.

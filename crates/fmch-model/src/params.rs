@@ -641,7 +641,8 @@ impl HipController {
     #[inline(always)]
     pub fn torque<S: crate::Scalar>(&self, f: S, l: S, psi: S) -> S {
         match *self {
-            HipController::Fmch { c, psi0 } => (f * (psi - S::cst(psi0))).scale(c),
+            // c F first: the force is ready before the hip angle.
+            HipController::Fmch { c, psi0 } => f.scale(c) * (psi - S::cst(psi0)),
             HipController::Linear { k_hip, psi0 } => (psi - S::cst(psi0)).scale(k_hip),
             HipController::Vpp { r_h, r_vpp, gamma } => {
                 let pg = psi - S::cst(gamma);

@@ -25,6 +25,12 @@ pub trait Scalar:
     + DivAssign
     + PartialOrd
 {
+    /// How the vector field groups its sums (`Model::field`): for a short
+    /// chain of dependent operations (`f64`: each Runge–Kutta stage waits
+    /// for the previous one, so latency sets the cost) or for few
+    /// operations (dual numbers: each multiplication is `D + 1` of them and
+    /// the work is throughput-bound).
+    const SHORT_CHAIN: bool;
     /// A constant (zero derivative).
     fn cst(v: f64) -> Self;
     /// The value, without derivative parts.
@@ -42,6 +48,12 @@ pub trait Scalar:
     fn sqrt(self) -> Self;
     /// `atan2(self, x)`, the angle of the vector `(x, self)`.
     fn atan2(self, x: Self) -> Self;
+    /// The hip angle `psi = atan2(self, x) - phi`, wrapped to `(-pi, pi]`,
+    /// of the leg vector `(x, self)` (foot to hip) against the trunk angle
+    /// `phi`, given `inv_r2 = 1 / (x^2 + self^2)` (which the vector field
+    /// has computed already; derivative parts use it). See
+    /// [`hip_angle_near_vertical`].
+    fn hip_angle(self, x: Self, phi: Self, inv_r2: Self) -> Self;
     /// Multiplication by a constant.
     #[inline]
     fn scale(self, k: f64) -> Self {
@@ -50,6 +62,7 @@ pub trait Scalar:
 }
 
 impl Scalar for f64 {
+    const SHORT_CHAIN: bool = true;
     #[inline]
     fn cst(v: f64) -> Self {
         v
@@ -77,6 +90,10 @@ impl Scalar for f64 {
     #[inline]
     fn atan2(self, x: Self) -> Self {
         atan2_near_vertical(self, x)
+    }
+    #[inline]
+    fn hip_angle(self, x: Self, phi: Self, _inv_r2: Self) -> Self {
+        hip_angle_near_vertical(self, x, phi)
     }
     #[inline]
     fn scale(self, k: f64) -> Self {
@@ -193,6 +210,7 @@ impl<const D: usize> PartialOrd for Dual<D> {
 }
 
 impl<const D: usize> Scalar for Dual<D> {
+    const SHORT_CHAIN: bool = false;
     #[inline]
     fn cst(v: f64) -> Self {
         Self { v, d: [0.0; D] }
@@ -230,6 +248,15 @@ impl<const D: usize> Scalar for Dual<D> {
             d[k] = (x.v * self.d[k] - self.v * x.d[k]) * inv_r2;
         }
         Self { v: atan2_near_vertical(self.v, x.v), d }
+    }
+    #[inline]
+    fn hip_angle(self, x: Self, phi: Self, inv_r2: Self) -> Self {
+        // d psi = (x dy - y dx) / (x^2 + y^2) - d phi
+        let mut d = [0.0; D];
+        for k in 0..D {
+            d[k] = (x.v * self.d[k] - self.v * x.d[k]) * inv_r2.v - phi.d[k];
+        }
+        Self { v: hip_angle_near_vertical(self.v, x.v, phi.v), d }
     }
     #[inline]
     fn scale(self, k: f64) -> Self {
@@ -272,9 +299,10 @@ pub fn sin_cos_near_upright(phi: f64) -> (f64, f64) {
 /// Coefficients of `g(u)` in `atan t = t + t u g(u)`, `u = t^2`, `|t| <=
 /// 1/2`: the degree-11 polynomial interpolating `g` at the 12 Chebyshev
 /// nodes of `[0, 1/4]`, computed in 50-digit arithmetic (mpmath) and
-/// rounded to f64. The resulting `atan` is within 0.75 ulp of the correctly
-/// rounded value on `[-1/2, 1/2]` (checked at 22,000 points in 50-digit
-/// arithmetic; libm's is within 0.55 ulp there).
+/// rounded to f64. The resulting `atan` (as `atan_correction` evaluates
+/// it) is within 0.84 ulp of the exact value on `[-1/2, 1/2]` (checked at
+/// 22,001 evenly spaced points against mpmath's 50-digit `atan`; libm's is
+/// within 0.55 ulp there).
 const ATAN_G: [f64; 12] = [
     -0.33333333333333326,
     0.199999999999916,
@@ -304,19 +332,62 @@ pub fn atan2_near_vertical(y: f64, x: f64) -> f64 {
         return y.atan2(x);
     }
     let t = x / y;
+    std::f64::consts::FRAC_PI_2 - (t + atan_correction(t))
+}
+
+/// `atan t - t = t u g(u)`, `u = t^2`, for `|t| <= 1/2` by the polynomial
+/// `ATAN_G`.
+#[inline(always)]
+fn atan_correction(t: f64) -> f64 {
     let u = t * t;
-    // Estrin's scheme: four dependent multiply-adds instead of Horner's
-    // eleven. The vector field's evaluations depend on each other through
-    // the Runge–Kutta stages, so its latency, not its throughput, is what a
-    // step waits for.
+    // Estrin's scheme: three dependent multiply-adds after `u^4` instead of
+    // Horner's eleven. The vector field's evaluations depend on each other
+    // through the Runge–Kutta stages, so its latency, not its throughput, is
+    // what a step waits for.
     let g = ATAN_G;
-    let (u2, u4) = (u * u, (u * u) * (u * u));
+    let u2 = u * u;
+    let u4 = u2 * u2;
+    let u8 = u4 * u4;
     let pair = |k: usize| g[k] + u * g[k + 1];
     let q0 = pair(0) + u2 * pair(2);
     let q1 = pair(4) + u2 * pair(6);
     let q2 = pair(8) + u2 * pair(10);
-    let p = q0 + u4 * (q1 + u4 * q2);
-    std::f64::consts::FRAC_PI_2 - (t + t * (u * p))
+    let p = (q0 + u4 * q1) + u8 * q2;
+    (t * u) * p
+}
+
+/// The hip angle `psi = theta - phi`, `theta = atan2(y, x)`, wrapped to
+/// `(-pi, pi]`, for the leg vector `(x, y)` from foot to hip and the trunk
+/// angle `phi` (eq. 2).
+///
+/// For a leg near vertical (`y > 0`, `|x| <= y / 2`, as in
+/// [`atan2_near_vertical`]) and a trunk within 2 rad of upright, `theta =
+/// pi/2 - atan t` with `t = x / y`, so `psi = -(atan t + w)` with `w = phi -
+/// pi/2` (`pi/2` in two parts, as in [`sin_cos_near_upright`]): `pi/2`
+/// cancels exactly instead of being rounded twice, the result needs no
+/// wrapping, and its absolute error is about an ulp of `t`, smaller than
+/// `theta - phi`'s (an ulp of `pi/2`). The sum `t + w`, which does not wait
+/// for the polynomial, is formed first, which takes two dependent
+/// additions off the vector field's critical path. Elsewhere (and for NaN)
+/// it is `atan2(y, x) - phi` by libm, wrapped.
+#[inline]
+pub fn hip_angle_near_vertical(y: f64, x: f64, phi: f64) -> f64 {
+    const PI_2_HI: f64 = std::f64::consts::FRAC_PI_2;
+    const PI_2_LO: f64 = 6.123_233_995_736_766e-17;
+    let w = (phi - PI_2_HI) - PI_2_LO;
+    if !(y > 0.0 && x.abs() <= 0.5 * y && w.abs() < 2.0) {
+        let a = y.atan2(x) - phi;
+        let two_pi = 2.0 * std::f64::consts::PI;
+        return if a > std::f64::consts::PI {
+            a - two_pi
+        } else if a <= -std::f64::consts::PI {
+            a + two_pi
+        } else {
+            a
+        };
+    }
+    let t = x / y;
+    -((t + w) + atan_correction(t))
 }
 
 #[cfg(test)]
@@ -367,6 +438,52 @@ mod tests {
         }
         assert!(atan2_near_vertical(f64::NAN, 0.1).is_nan() && atan2_near_vertical(0.9, f64::NAN).is_nan());
         assert_eq!(atan2_near_vertical(-1.0, -0.1), f64::atan2(-1.0, -0.1));
+    }
+
+    #[test]
+    fn hip_angle_matches_libm() {
+        // Against wrap(atan2(y, x) - phi) by libm, whose own absolute error
+        // is about 3.3e-16 here (an ulp of pi/2 and of phi; the fast path's
+        // is 1.4e-16, both measured against mpmath at 20,000 random states
+        // of this box): leg vectors within and beyond the polynomial's 26.6
+        // degrees from vertical, trunks from 0.6 rad ahead to 2.5 rad
+        // behind upright.
+        let wrap = |a: f64| {
+            if a > PI {
+                a - 2.0 * PI
+            } else if a <= -PI {
+                a + 2.0 * PI
+            } else {
+                a
+            }
+        };
+        use std::f64::consts::{FRAC_PI_2, PI};
+        let mut worst: f64 = 0.0;
+        for i in 0..=400 {
+            let theta = PI * i as f64 / 400.0;
+            for j in 0..=60 {
+                let phi = FRAC_PI_2 - 0.6 + 3.1 * j as f64 / 60.0;
+                for r in [1.0, 0.02] {
+                    let (y, x) = (r * theta.sin(), r * theta.cos());
+                    let (a, b) = (hip_angle_near_vertical(y, x, phi), wrap(y.atan2(x) - phi));
+                    assert!(a > -PI && a <= PI, "{a} out of range");
+                    worst = worst.max((a - b).abs());
+                    assert!((a - b).abs() <= 6e-16, "theta {theta} phi {phi}: {a} vs {b}");
+                }
+            }
+        }
+        eprintln!("hip angle: at most {worst:e} rad from libm's");
+        assert!(hip_angle_near_vertical(f64::NAN, 0.1, 1.5).is_nan());
+        assert!(hip_angle_near_vertical(0.9, 0.1, f64::NAN).is_nan());
+        // Derivatives: d psi = d theta - d phi, d theta from atan2's rule.
+        let (x, y, phi) = (Dual::<3>::var(0.2, 0), Dual::<3>::var(0.9, 1), Dual::<3>::var(1.5, 2));
+        let r2 = 0.2f64 * 0.2 + 0.9 * 0.9;
+        let psi = y.hip_angle(x, phi, Dual::cst(1.0 / r2));
+        let want = [-0.9 / r2, 0.2 / r2, -1.0];
+        for k in 0..3 {
+            assert!((psi.d[k] - want[k]).abs() < 1e-15, "{k}: {} vs {}", psi.d[k], want[k]);
+        }
+        assert_eq!(psi.v, hip_angle_near_vertical(0.9, 0.2, 1.5));
     }
 
     #[test]

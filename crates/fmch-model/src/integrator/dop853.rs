@@ -15,6 +15,34 @@
 
 use super::{IntegratorOptions, Pair, Problem, Stats};
 
+/// `y + h sum_m w_m k_m`, the state at which a stage (or the new point)
+/// evaluates the field, with the stages `k_m` in the order they were
+/// computed. Formed as `(y + sum_{m < K-1} (h w_m) k_m) + (h w_{K-1})
+/// k_{K-1}`: the newest stage, which the previous field evaluation has just
+/// produced, enters through one multiplication and one addition, so the
+/// next evaluation waits for two operations instead of four.
+#[inline(always)]
+fn stage<const N: usize, const K: usize>(y: &[f64; N], h: f64, w: [f64; K], k: [&[f64; N]; K]) -> [f64; N] {
+    let mut hw = [0.0; K];
+    for m in 0..K {
+        hw[m] = h * w[m];
+    }
+    let mut out = [0.0; N];
+    for i in 0..N {
+        let newest = hw[K - 1] * k[K - 1][i];
+        if K == 1 {
+            out[i] = y[i] + newest;
+        } else {
+            let mut old = hw[0] * k[0][i];
+            for m in 1..K - 1 {
+                old += hw[m] * k[m][i];
+            }
+            out[i] = (y[i] + old) + newest;
+        }
+    }
+    out
+}
+
 /// Dormand–Prince 8(5,3) ([`super::Method::Dop853`]).
 pub(super) struct Dop853;
 
@@ -415,95 +443,58 @@ impl<const N: usize> Pair<N> for Dop853 {
         t_new: f64,
         k: &mut [[f64; N]; 11],
     ) -> [f64; N] {
-        let mut yt = [0.0; N];
-        for i in 0..N {
-            yt[i] = y[i] + h * (A[1][0] * k1[i]);
-        }
-        k[0] = p.rhs(t + C[1] * h, &yt);
-        for i in 0..N {
-            yt[i] = y[i] + h * (A[2][0] * k1[i] + A[2][1] * k[0][i]);
-        }
-        k[1] = p.rhs(t + C[2] * h, &yt);
-        for i in 0..N {
-            yt[i] = y[i] + h * (A[3][0] * k1[i] + A[3][2] * k[1][i]);
-        }
-        k[2] = p.rhs(t + C[3] * h, &yt);
-        for i in 0..N {
-            yt[i] = y[i] + h * (A[4][0] * k1[i] + A[4][2] * k[1][i] + A[4][3] * k[2][i]);
-        }
-        k[3] = p.rhs(t + C[4] * h, &yt);
-        for i in 0..N {
-            yt[i] = y[i] + h * (A[5][0] * k1[i] + A[5][3] * k[2][i] + A[5][4] * k[3][i]);
-        }
-        k[4] = p.rhs(t + C[5] * h, &yt);
-        for i in 0..N {
-            yt[i] = y[i] + h * (A[6][0] * k1[i] + A[6][3] * k[2][i] + A[6][4] * k[3][i] + A[6][5] * k[4][i]);
-        }
-        k[5] = p.rhs(t + C[6] * h, &yt);
-        for i in 0..N {
-            yt[i] = y[i]
-                + h * (A[7][0] * k1[i] + A[7][3] * k[2][i] + A[7][4] * k[3][i] + A[7][5] * k[4][i] + A[7][6] * k[5][i]);
-        }
-        k[6] = p.rhs(t + C[7] * h, &yt);
-        for i in 0..N {
-            yt[i] = y[i]
-                + h * (A[8][0] * k1[i]
-                    + A[8][3] * k[2][i]
-                    + A[8][4] * k[3][i]
-                    + A[8][5] * k[4][i]
-                    + A[8][6] * k[5][i]
-                    + A[8][7] * k[6][i]);
-        }
-        k[7] = p.rhs(t + C[8] * h, &yt);
-        for i in 0..N {
-            yt[i] = y[i]
-                + h * (A[9][0] * k1[i]
-                    + A[9][3] * k[2][i]
-                    + A[9][4] * k[3][i]
-                    + A[9][5] * k[4][i]
-                    + A[9][6] * k[5][i]
-                    + A[9][7] * k[6][i]
-                    + A[9][8] * k[7][i]);
-        }
-        k[8] = p.rhs(t + C[9] * h, &yt);
-        for i in 0..N {
-            yt[i] = y[i]
-                + h * (A[10][0] * k1[i]
-                    + A[10][3] * k[2][i]
-                    + A[10][4] * k[3][i]
-                    + A[10][5] * k[4][i]
-                    + A[10][6] * k[5][i]
-                    + A[10][7] * k[6][i]
-                    + A[10][8] * k[7][i]
-                    + A[10][9] * k[8][i]);
-        }
-        k[9] = p.rhs(t + C[10] * h, &yt);
-        for i in 0..N {
-            yt[i] = y[i]
-                + h * (A[11][0] * k1[i]
-                    + A[11][3] * k[2][i]
-                    + A[11][4] * k[3][i]
-                    + A[11][5] * k[4][i]
-                    + A[11][6] * k[5][i]
-                    + A[11][7] * k[6][i]
-                    + A[11][8] * k[7][i]
-                    + A[11][9] * k[8][i]
-                    + A[11][10] * k[9][i]);
-        }
-        k[10] = p.rhs(t_new, &yt);
-        let mut y_new = [0.0; N];
-        for i in 0..N {
-            y_new[i] = y[i]
-                + h * (B[0] * k1[i]
-                    + B[5] * k[4][i]
-                    + B[6] * k[5][i]
-                    + B[7] * k[6][i]
-                    + B[8] * k[7][i]
-                    + B[9] * k[8][i]
-                    + B[10] * k[9][i]
-                    + B[11] * k[10][i]);
-        }
-        y_new
+        k[0] = p.rhs(t + C[1] * h, &stage(y, h, [A[1][0]], [k1]));
+        k[1] = p.rhs(t + C[2] * h, &stage(y, h, [A[2][0], A[2][1]], [k1, &k[0]]));
+        k[2] = p.rhs(t + C[3] * h, &stage(y, h, [A[3][0], A[3][2]], [k1, &k[1]]));
+        k[3] = p.rhs(t + C[4] * h, &stage(y, h, [A[4][0], A[4][2], A[4][3]], [k1, &k[1], &k[2]]));
+        k[4] = p.rhs(t + C[5] * h, &stage(y, h, [A[5][0], A[5][3], A[5][4]], [k1, &k[2], &k[3]]));
+        k[5] = p.rhs(t + C[6] * h, &stage(y, h, [A[6][0], A[6][3], A[6][4], A[6][5]], [k1, &k[2], &k[3], &k[4]]));
+        k[6] = p.rhs(
+            t + C[7] * h,
+            &stage(y, h, [A[7][0], A[7][3], A[7][4], A[7][5], A[7][6]], [k1, &k[2], &k[3], &k[4], &k[5]]),
+        );
+        k[7] = p.rhs(
+            t + C[8] * h,
+            &stage(
+                y,
+                h,
+                [A[8][0], A[8][3], A[8][4], A[8][5], A[8][6], A[8][7]],
+                [k1, &k[2], &k[3], &k[4], &k[5], &k[6]],
+            ),
+        );
+        k[8] = p.rhs(
+            t + C[9] * h,
+            &stage(
+                y,
+                h,
+                [A[9][0], A[9][3], A[9][4], A[9][5], A[9][6], A[9][7], A[9][8]],
+                [k1, &k[2], &k[3], &k[4], &k[5], &k[6], &k[7]],
+            ),
+        );
+        k[9] = p.rhs(
+            t + C[10] * h,
+            &stage(
+                y,
+                h,
+                [A[10][0], A[10][3], A[10][4], A[10][5], A[10][6], A[10][7], A[10][8], A[10][9]],
+                [k1, &k[2], &k[3], &k[4], &k[5], &k[6], &k[7], &k[8]],
+            ),
+        );
+        k[10] = p.rhs(
+            t_new,
+            &stage(
+                y,
+                h,
+                [A[11][0], A[11][3], A[11][4], A[11][5], A[11][6], A[11][7], A[11][8], A[11][9], A[11][10]],
+                [k1, &k[2], &k[3], &k[4], &k[5], &k[6], &k[7], &k[8], &k[9]],
+            ),
+        );
+        stage(
+            y,
+            h,
+            [B[0], B[5], B[6], B[7], B[8], B[9], B[10], B[11]],
+            [k1, &k[4], &k[5], &k[6], &k[7], &k[8], &k[9], &k[10]],
+        )
     }
     #[inline]
     fn error(

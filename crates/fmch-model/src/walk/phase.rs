@@ -80,7 +80,14 @@ const EV_TRUNK: usize = 3;
 const EV_STALL: usize = 4;
 
 impl Problem<6, 5> for PhaseProblem<'_> {
-    #[inline]
+    // Always inlined into the Runge–Kutta stages: called, it received each
+    // stage state through memory, stored in pairs (x, y), (phi, x'), (y',
+    // phi') and read back as (x', y'), a load across two stores that the
+    // processor cannot forward, and that stall was the most sampled
+    // instruction of a step (perf). Inlined, the state stays in registers:
+    // the Table II step went from 10.9 to 9.0 us (user time of
+    // `examples/step_loop 40000`, alternated).
+    #[inline(always)]
     fn rhs(&self, _t: f64, q: &[f64; 6]) -> [f64; 6] {
         let q = &Body::from(*q);
         match self.phase {
