@@ -135,7 +135,9 @@ pub struct NewtonRun {
     pub iterations: usize,
     /// Max-norm of the residual at each iterate, starting with the seed.
     pub history: Vec<f64>,
-    /// `DP` at the last iterate, when computed there.
+    /// `DP` at the last iterate, when computed there (isolated formulation
+    /// only: the family formulation's Newton computes only the columns of
+    /// its unknowns).
     pub jacobian: Option<Mat5>,
 }
 
@@ -146,6 +148,27 @@ fn jacobian(map: &mut StepMap, z: &[f64; 5], opts: &FixedPointOptions) -> Result
             let p = map.eval(z)?;
             Ok((p, map.jacobian_fd(z, opts.fd_step)?))
         }
+    }
+}
+
+/// The family formulation's Newton matrix `(DP - I)[:, u]` (5 x 4, `u =
+/// (y_h, y', phi, phi')`) at `z`: with the variational method from the
+/// four sensitivity columns alone ([`StepMap::sensitivities`], the same
+/// columns as the full `DP` bit for bit, at four fifths of the derivative
+/// work; the `x'` column is not an unknown), else from the full `DP`.
+fn family_newton_matrix(
+    map: &mut StepMap,
+    z: &[f64; 5],
+    opts: &FixedPointOptions,
+) -> Result<SMatrix<f64, 5, 4>, StepFailure> {
+    let idx = unknowns(Formulation::Family);
+    match opts.jacobian {
+        JacobianMethod::Variational => {
+            let (_, cols) = map.sensitivities::<4, 35>(z, [idx[0], idx[1], idx[2], idx[3]])?;
+            // `DP - I` column by column, as `family_matrix` forms it.
+            Ok(SMatrix::from_fn(|i, k| cols[(i, k)] - if i == idx[k] { 1.0 } else { 0.0 }))
+        }
+        JacobianMethod::FiniteDifference => jacobian(map, z, opts).map(|(_, dp)| family_matrix(&dp)),
     }
 }
 
@@ -206,19 +229,24 @@ pub fn newton_abandoning(
         if heading_to_known || abandon.is_some_and(|a| iter >= opts.max_iter.div_ceil(2) && max_abs(&r) > a) {
             return run(NewtonStatus::Abandoned, z, Some(r), iter, history, None);
         }
-        let (_, dp) = match jacobian(map, &z, opts) {
-            Ok(j) => j,
+        let neg_r = -SVector::from(r);
+        // The family formulation needs only the columns of its unknowns
+        // ([`family_newton_matrix`]).
+        let step = match formulation {
+            Formulation::Family => family_newton_matrix(map, &z, opts)
+                .map(|a| (solve_least_squares(&a, &neg_r).map(|d| d.as_slice().to_vec()), None)),
+            Formulation::Isolated => jacobian(map, &z, opts).map(|(_, dp)| {
+                (solve_square(&(dp - Mat5::identity()), &neg_r).map(|d| d.as_slice().to_vec()), Some(dp))
+            }),
+        };
+        let (delta, dp) = match step {
+            Ok(s) => s,
             Err(f) => {
                 return run(NewtonStatus::StepFailed(f.reason), z, Some(r), iter, history, None);
             }
         };
-        let neg_r = -SVector::from(r);
-        let delta: Option<Vec<f64>> = match formulation {
-            Formulation::Family => solve_least_squares(&family_matrix(&dp), &neg_r).map(|d| d.as_slice().to_vec()),
-            Formulation::Isolated => solve_square(&(dp - Mat5::identity()), &neg_r).map(|d| d.as_slice().to_vec()),
-        };
         let Some(delta) = delta else {
-            return run(NewtonStatus::Singular, z, Some(r), iter + 1, history, Some(dp));
+            return run(NewtonStatus::Singular, z, Some(r), iter + 1, history, dp);
         };
         // Backtracking line search on |r|_2.
         let n0 = norm2(&r);
@@ -253,7 +281,7 @@ pub fn newton_abandoning(
                     Some(reason) => NewtonStatus::StepFailed(reason),
                     None => NewtonStatus::LineSearchFailed,
                 };
-                return run(status, z, Some(r), iter + 1, history, Some(dp));
+                return run(status, z, Some(r), iter + 1, history, dp);
             }
         }
     }

@@ -54,15 +54,19 @@ use nalgebra::{SMatrix, SMatrixView, SMatrixViewMut, SVector};
 pub const GRAZING_COS: f64 = 1e-6;
 
 const NQ: usize = 7;
-const NZ: usize = 5;
-const NA: usize = NQ + NQ * NZ;
+/// The augmented state's length for `nz` sensitivity columns.
+const fn augmented(nz: usize) -> usize {
+    NQ + NQ * nz
+}
 
-struct VarProblem<'a> {
+/// One phase of the augmented flow with `NZ` sensitivity columns (`NA =
+/// 7 + 7 NZ` states).
+struct VarProblem<'a, const NZ: usize, const NA: usize> {
     phase: PhaseProblem<'a>,
 }
 
 #[inline]
-fn phi_row(y: &[f64; NA], i: usize) -> [f64; NZ] {
+fn phi_row<const NZ: usize, const NA: usize>(y: &[f64; NA], i: usize) -> [f64; NZ] {
     // Element by element: a fixed-size copy the compiler keeps in
     // registers (a slice copy is a call to memcpy, twelve per evaluation).
     let mut r = [0.0; NZ];
@@ -72,7 +76,7 @@ fn phi_row(y: &[f64; NA], i: usize) -> [f64; NZ] {
     r
 }
 
-impl Problem<NA, 5> for VarProblem<'_> {
+impl<const NZ: usize, const NA: usize> Problem<NA, 5> for VarProblem<'_, NZ, NA> {
     fn rhs(&self, _t: f64, y: &[f64; NA]) -> [f64; NA] {
         let mut q = [Dual::<NZ>::cst(0.0); 6];
         for (i, qi) in q.iter_mut().enumerate() {
@@ -101,8 +105,9 @@ impl Problem<NA, 5> for VarProblem<'_> {
     }
 }
 
-/// The sensitivity block `Phi = dQ/dz` (7 x 5).
-type Phi = SMatrix<f64, NQ, NZ>;
+/// The sensitivity block `Phi = dQ/dz` (7 x NZ: the columns of the
+/// requested section coordinates).
+type Phi<const NZ: usize> = SMatrix<f64, NQ, NZ>;
 /// A gradient over the extended state `Q = (q, x_B)`.
 type Grad = SVector<f64, NQ>;
 
@@ -110,12 +115,12 @@ type Grad = SVector<f64, NQ>;
 /// (so that row `i`, the sensitivity of `Q_i`, is contiguous for the dual
 /// numbers of the vector field); nalgebra, column-major, sees that memory as
 /// `Phi^T`.
-fn phi_of(y: &[f64; NA]) -> Phi {
+fn phi_of<const NZ: usize, const NA: usize>(y: &[f64; NA]) -> Phi<NZ> {
     SMatrixView::<f64, NZ, NQ>::from_slice(&y[NQ..]).transpose()
 }
 
 /// Stores `phi` into the augmented state (the layout of [`phi_of`]).
-fn store_phi(y: &mut [f64; NA], phi: &Phi) {
+fn store_phi<const NZ: usize, const NA: usize>(y: &mut [f64; NA], phi: &Phi<NZ>) {
     SMatrixViewMut::<f64, NZ, NQ>::from_slice(&mut y[NQ..]).copy_from(&phi.transpose());
 }
 
@@ -148,13 +153,15 @@ pub fn saltation_denominator(dg: &[f64; 6], f: &[f64; 6]) -> Result<f64, Failure
 /// The step's flow with its sensitivities: the state `(q, x_B, Phi)` and
 /// the saltation matrices at touchdown, takeoff and the section, for
 /// [`fmch_model::walk::drive`].
-struct Variational<'m> {
+struct Variational<'m, const NZ: usize> {
     model: &'m Model,
+    /// The section coordinates (indices into `z`) of the columns.
+    cols: [usize; NZ],
 }
 
-impl HybridFlow<NA> for Variational<'_> {
-    type Phase<'a> = VarProblem<'a>;
-    fn problem<'a>(phase: PhaseProblem<'a>) -> VarProblem<'a> {
+impl<const NZ: usize, const NA: usize> HybridFlow<NA> for Variational<'_, NZ> {
+    type Phase<'a> = VarProblem<'a, NZ, NA>;
+    fn problem<'a>(phase: PhaseProblem<'a>) -> VarProblem<'a, NZ, NA> {
         VarProblem { phase }
     }
     fn observes(&self) -> bool {
@@ -168,7 +175,7 @@ impl HybridFlow<NA> for Variational<'_> {
         y[..6].copy_from_slice(&<[f64; 6]>::from(*q0));
         let (s, c) = q0.phi.sin_cos();
         #[rustfmt::skip]
-        let phi0 = Phi::from_row_slice(&[
+        let all = Phi::<5>::from_row_slice(&[
             0.0, 0.0, 0.0, -r_h * s, 0.0,
             1.0, 0.0, 0.0, r_h * c, 0.0,
             0.0, 0.0, 0.0, 1.0, 0.0,
@@ -177,6 +184,7 @@ impl HybridFlow<NA> for Variational<'_> {
             0.0, 0.0, 0.0, 0.0, 1.0,
             0.0, 0.0, 0.0, 0.0, 0.0,
         ]);
+        let phi0 = Phi::<NZ>::from_fn(|i, k| all[(i, self.cols[k])]);
         store_phi(&mut y, &phi0);
         y
     }
@@ -190,7 +198,7 @@ impl HybridFlow<NA> for Variational<'_> {
     ) -> Result<(), FailureReason> {
         let qv = body(y);
         let fb = y[6];
-        let mut phi = phi_of(y);
+        let mut phi = phi_of::<NZ, NA>(y);
         let f_minus = SVector::from(before.rhs_generic(&qv, fb));
         let g = gradient(&qv, fb, |q, b| before.primary_guard(q, b));
         let dg_f = saltation_denominator(&g.fixed_rows::<6>(0).into(), &f_minus.into())?;
@@ -227,18 +235,36 @@ impl StepMap {
     /// initial-step rule at `z`, as in the plain map: the result depends on
     /// `z` alone.
     pub fn jacobian_variational(&mut self, z: &[f64; 5]) -> Result<([f64; 5], Mat5), StepFailure> {
+        self.sensitivities::<5, { augmented(5) }>(z, [0, 1, 2, 3, 4])
+    }
+
+    /// `P(z)` and the columns `cols` of `DP(z)` (5 x NZ, column `k` is
+    /// `dP/dz_{cols[k]}`), from the integration of
+    /// [`StepMap::jacobian_variational`] with only those sensitivities
+    /// (`NA = 7 + 7 NZ` states): forward-mode derivatives are computed
+    /// column by column, so each column is the full Jacobian's bit for bit
+    /// (test `the_family_columns_are_those_of_the_full_jacobian`), at
+    /// `NZ / 5` of the derivative work. Newton in the family formulation
+    /// needs only the four columns of its unknowns.
+    pub fn sensitivities<const NZ: usize, const NA: usize>(
+        &mut self,
+        z: &[f64; 5],
+        cols: [usize; NZ],
+    ) -> Result<([f64; 5], SMatrix<f64, 5, NZ>), StepFailure> {
+        const { assert!(NA == augmented(NZ), "NA must be 7 + 7 NZ") };
         self.variational_evaluations += 1;
         let model = self.model;
         let opts = self.opts;
         let q0 = SectionState::from_array(*z).to_q(model.r_h, 0.0);
-        let d = drive(&mut Variational { model: &model }, &model, &opts, &q0, 0.0, None, &mut self.stats)?;
+        let mut flow = Variational::<NZ> { model: &model, cols };
+        let d = drive::<NA, _>(&mut flow, &model, &opts, &q0, 0.0, None, &mut self.stats)?;
         let y = d.ms.y;
         let q_end = body(&y);
         let next = SectionState::from_q(&q_end, model.r_h).to_array();
         let (_, c_end) = q_end.phi.sin_cos();
         // z = (y - r_h sin phi, x', y', phi, phi') of Q.
-        let phi = phi_of(&y);
-        let mut dp = Mat5::zeros();
+        let phi = phi_of::<NZ, NA>(&y);
+        let mut dp = SMatrix::<f64, 5, NZ>::zeros();
         dp.set_row(0, &(phi.row(1) - phi.row(2) * (model.r_h * c_end)));
         for (k, i) in [(1, 3), (2, 4), (3, 2), (4, 5)] {
             dp.set_row(k, &phi.row(i));
@@ -300,6 +326,73 @@ mod tests {
         }
         // The grid must exercise both outcomes and several failure kinds.
         assert!(steps >= 3 && failures.len() >= 2, "{steps} steps, failures {failures:?}");
+    }
+
+    /// Newton evaluates its full steps with the variational map and reuses
+    /// the Jacobian (`fixed_point::eval_trial`), which is only a change of
+    /// work if the augmented integration's `P(z)` is the plain map's bit
+    /// for bit. Expected values: the plain map at the same state, from a
+    /// separate `StepMap` (f64 arithmetic, no dual numbers).
+    #[test]
+    fn a_variational_trial_is_the_plain_map() {
+        let mut steps = 0;
+        for (k_n, mu, c) in [(10.0, 0.2, 0.1), (20.0, 0.3, 0.26), (40.0, 0.4, 0.5)] {
+            let params = Params { k_n, mu, c, ..Params::default() };
+            for rtol in [1e-6, 1e-8, 1e-10] {
+                let opts = SimOptions::with_rtol(rtol);
+                let mut plain = StepMap::new(&params, &opts).unwrap();
+                let mut var = StepMap::new(&params, &opts).unwrap();
+                // The sweep's seed grid (hip height 0.9-0.99 l0, trunk rate
+                // +-1 rad/s) at three speeds.
+                for i in 0..4 {
+                    for j in 0..5 {
+                        for v in [0.5, 0.9, 1.3] {
+                            let z = [0.9 + 0.03 * i as f64, v, 0.0, std::f64::consts::FRAC_PI_2, -1.0 + 0.5 * j as f64];
+                            match (plain.eval(&z), var.jacobian_variational(&z)) {
+                                (Ok(a), Ok((b, _))) => {
+                                    steps += 1;
+                                    assert_eq!(a.map(f64::to_bits), b.map(f64::to_bits), "{z:?} at {rtol}");
+                                }
+                                (Err(a), Err(b)) => assert_eq!(a.reason, b.reason, "{z:?} at {rtol}"),
+                                (a, b) => panic!("{z:?} at {rtol}: plain {a:?}, variational {b:?}"),
+                            }
+                        }
+                    }
+                }
+            }
+        }
+        assert!(steps >= 50, "only {steps} states took a step");
+    }
+
+    /// Expected values: the full five-column Jacobian of the same state
+    /// and options (one more derivative direction in the same integration).
+    #[test]
+    fn the_family_columns_are_those_of_the_full_jacobian() {
+        let params = Params::default();
+        let mut compared = 0;
+        for rtol in [1e-6, 1e-10] {
+            let opts = SimOptions::with_rtol(rtol);
+            let mut map = StepMap::new(&params, &opts).unwrap();
+            for (dy, dphi) in [(0.0, 0.0), (-0.02, 0.3), (-0.05, -0.5)] {
+                let z = [0.99 + dy, 1.0, 0.01, std::f64::consts::FRAC_PI_2, dphi];
+                let full = map.jacobian_variational(&z);
+                let four = map.sensitivities::<4, { augmented(4) }>(&z, [0, 2, 3, 4]);
+                match (full, four) {
+                    (Ok((p5, j5)), Ok((p4, j4))) => {
+                        compared += 1;
+                        assert_eq!(p5.map(f64::to_bits), p4.map(f64::to_bits));
+                        for (k, c) in [0, 2, 3, 4].into_iter().enumerate() {
+                            for i in 0..5 {
+                                assert_eq!(j5[(i, c)].to_bits(), j4[(i, k)].to_bits(), "{z:?} ({i}, {c}) at {rtol}");
+                            }
+                        }
+                    }
+                    (Err(a), Err(b)) => assert_eq!(a.reason, b.reason),
+                    (a, b) => panic!("{z:?}: five columns {a:?}, four {b:?}"),
+                }
+            }
+        }
+        assert!(compared >= 3, "only {compared} states took a step");
     }
 
     #[test]
