@@ -27,15 +27,20 @@
 //!   near-grazing touchdown) has the same sign at both step ends. A guard
 //!   whose smaller end value `|g|` is within [`DIP_SAFETY`] times the dip a
 //!   parabola through its last three accepted values allows inside the step
-//!   (`|g''| h^2 / 8`, from their second divided difference) is also
-//!   sampled at the step's midpoint on the dense output; when the parabola
+//!   (`|g''| h^2 / 8`, from their second divided difference) is first
+//!   sampled at the midpoint of the cubic Hermite interpolant through the
+//!   step's ends, which needs no evaluation of the field; unless the parabola
+//!   through these three samples, its midpoint lowered by a margin, stays
+//!   clearly above zero (`hermite_clears`), the guard is sampled at the
+//!   step's midpoint on the dense output; when the parabola
 //!   through start, midpoint and end has its extremum inside the step on the
 //!   crossing side (or near it), the extremum is searched for on the dense
 //!   output and, when it lies past zero, the first crossing is located in
 //!   the bracket from the step start (see `find_dip`). The first step of a
-//!   call, which has no history, is always sampled. Far from zero this costs
-//!   a few multiplications per event and step; a sampled step costs one
-//!   evaluation of the event functions;
+//!   call, which has no history, is always sampled at the Hermite midpoint.
+//!   Far from zero this costs a few multiplications per event and step; a
+//!   sampled step costs one evaluation of the event functions, two when the
+//!   dense output is needed;
 //! * a right-hand side that is NaN or infinite makes the step fail; the step
 //!   is retried smaller (the NaN may come from a trial step that left the
 //!   field's domain), and if it is still non-finite when the step falls
@@ -105,6 +110,13 @@ pub trait Problem<const N: usize, const M: usize> {
     /// How many leading components enter the error norm (default all).
     /// Quadrature states that only accumulate an integral can be left out.
     fn error_dims(&self) -> usize {
+        N
+    }
+    /// How many leading components the event functions read (default all).
+    /// While locating an event the integrator interpolates only these: the
+    /// variational flow's events read the 6 states, not their 36
+    /// sensitivities.
+    fn event_dims(&self) -> usize {
         N
     }
     /// Event function `k` alone (used while locating a crossing); problems
@@ -272,6 +284,28 @@ impl<const N: usize> Segment<N> {
             for i in 0..N {
                 y[i] = r[0][i] + th * (r[1][i] + th1 * (r[2][i] + th * (r[3][i] + th1 * r[4][i])));
             }
+        }
+        y
+    }
+
+    /// The leading `dims` components of [`Segment::eval`] (the rest are
+    /// zero), for event functions that read only those.
+    #[inline]
+    fn eval_leading(&self, t: f64, dims: usize) -> [f64; N] {
+        if dims >= N {
+            return self.eval(t);
+        }
+        let th = (t - self.t0) / self.h;
+        let th1 = 1.0 - th;
+        let r = &self.rcont;
+        let mut y = [0.0; N];
+        for i in 0..dims {
+            y[i] = if self.high {
+                let tail = r[4][i] + th * (r[5][i] + th1 * (r[6][i] + th * r[7][i]));
+                r[0][i] + th * (r[1][i] + th1 * (r[2][i] + th * (r[3][i] + th1 * tail)))
+            } else {
+                r[0][i] + th * (r[1][i] + th1 * (r[2][i] + th * (r[3][i] + th1 * r[4][i])))
+            };
         }
         y
     }
@@ -785,6 +819,9 @@ where
             // step ends, or a dip across zero and back inside the step.
             let mut first: Option<(usize, f64)> = None;
             let mut g_mid: Option<[f64; M]> = None;
+            // The guards at the midpoint of the cubic Hermite interpolant
+            // through the step's ends (free: no evaluation of the field).
+            let mut g_mid_cheap: Option<[f64; M]> = None;
             for k in 0..M {
                 let tk = if dirs[k].crossed(g_prev[k], g_new[k]) {
                     let sg = seg.get_or_insert_with(|| make(stats));
@@ -793,12 +830,20 @@ where
                     let s = dirs[k].orientation(g_prev[k]);
                     if s != 0.0
                         && may_dip(s, hist.as_ref().map(|(ta, ga)| (*ta, ga[k])), (t, g_prev[k]), (t_new, g_new[k]))
+                        && !{
+                            let gc = g_mid_cheap.get_or_insert_with(|| {
+                                let tm = 0.5 * (t + t_new);
+                                stats.event_evals += 1;
+                                p.events(tm, &hermite_midpoint(h, &y, &k1, &y_new, &k_new))
+                            });
+                            hermite_clears(s, [g_prev[k], gc[k], g_new[k]])
+                        }
                     {
                         let sg = seg.get_or_insert_with(|| make(stats));
                         let gm = *g_mid.get_or_insert_with(|| {
                             let tm = 0.5 * (t + t_new);
                             stats.event_evals += 1;
-                            p.events(tm, &sg.eval(tm))
+                            p.events(tm, &sg.eval_leading(tm, p.event_dims()))
                         });
                         find_dip(p, sg, k, s, [g_prev[k], gm[k], g_new[k]], opts.event_tol, stats)
                     } else {
@@ -888,7 +933,7 @@ fn locate<const N: usize, const M: usize, P: Problem<N, M>>(
 ) -> f64 {
     let g = |c: f64| {
         stats.event_evals += 1;
-        p.event(k, c, &seg.eval(c))
+        p.event(k, c, &seg.eval_leading(c, p.event_dims()))
     };
     illinois(g, a, b, before, tol).1
 }
@@ -959,6 +1004,47 @@ fn may_dip(s: f64, prev: Option<(f64, f64)>, (t0, g0): (f64, f64), (t1, g1): (f6
     4.0 * u0.min(u1) * h0 * (h0 + h1) <= DIP_SAFETY * h1 * ((u1 - u0) * h0 - (u0 - ua) * h1).abs()
 }
 
+/// The midpoint `(y0 + y1)/2 + h (f0 - f1)/8` of the cubic Hermite
+/// interpolant through the ends of a step of length `h` (values `y0`, `y1`,
+/// derivatives `f0`, `f1`); its error is `h^4 y''''/384`.
+#[inline]
+fn hermite_midpoint<const N: usize>(h: f64, y0: &[f64; N], f0: &[f64; N], y1: &[f64; N], f1: &[f64; N]) -> [f64; N] {
+    let q = 0.125 * h;
+    std::array::from_fn(|i| 0.5 * (y0[i] + y1[i]) + q * (f0[i] - f1[i]))
+}
+
+/// The screen between [`may_dip`] and the dense output: does the oriented
+/// guard `u = s g`, sampled at the step's ends and at the Hermite midpoint
+/// (`g3`), clearly stay away from zero inside the step? The midpoint is
+/// lowered by a margin `delta` (a thousandth of the largest sample plus a
+/// tenth of the second difference, against a Hermite error that is
+/// `O(h^2)` smaller than the second difference itself), which can only
+/// lower the parabola through the three samples on the whole step; the step
+/// is cleared when that parabola's minimum over the step stays above half
+/// the smallest sample (the criterion [`find_dip`] stops on). `false` sends
+/// the step to `find_dip` on the dense output, as before.
+#[inline]
+fn hermite_clears(s: f64, g3: [f64; 3]) -> bool {
+    let [u0, um, u1] = g3.map(|g| s * g);
+    let second = (u0 + u1 - 2.0 * um).abs();
+    let um = um - (1e-3 * u0.max(um).max(u1) + 0.1 * second);
+    if !(um > 0.0 && u0 > 0.0 && u1 > 0.0) {
+        return false;
+    }
+    // On tau = (t - t0)/h in [0, 1]: u = u0 + beta tau + gamma tau^2.
+    let gamma = 2.0 * (u0 + u1 - 2.0 * um);
+    let beta = u1 - u0 - gamma;
+    let floor = 0.5 * u0.min(um).min(u1);
+    if gamma <= 0.0 {
+        return true;
+    }
+    let tv = -0.5 * beta / gamma;
+    if !(tv > 0.0 && tv < 1.0) {
+        return true;
+    }
+    u0 - 0.25 * beta * beta / gamma > floor
+}
+
 /// The in-step dip test proper, on the dense output of `seg` (from `t0` to
 /// `t_end`): `g3` holds event `k` at the start, midpoint and end, all on the
 /// near side (oriented by `s`, `s g > 0`) except possibly the midpoint.
@@ -1015,7 +1101,7 @@ fn find_dip<const N: usize, const M: usize, P: Problem<N, M>>(
         if (c.0 - a.0) <= tol || (tv - b.0).abs() <= 0.5 * tol {
             return None;
         }
-        let gv = p.event(k, tv, &seg.eval(tv));
+        let gv = p.event(k, tv, &seg.eval_leading(tv, p.event_dims()));
         stats.event_evals += 1;
         let uv = s * gv;
         if !uv.is_finite() {

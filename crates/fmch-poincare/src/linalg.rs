@@ -119,7 +119,8 @@ pub fn solve_least_squares<const R: usize, const C: usize>(
             norm2 += q[k][i] * q[k][i];
         }
         let norm = norm2.sqrt();
-        if !(norm > 0.0) {
+        // Zero or NaN: a rank-deficient or non-finite column.
+        if norm.is_nan() || norm <= 0.0 {
             return None;
         }
         // H = I - v v^T / (v^T v / 2) with v = x - alpha e_k, alpha of the
