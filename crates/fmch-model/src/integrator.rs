@@ -961,25 +961,36 @@ pub fn illinois(
         }
         let fc = f(c);
         if Direction::is_past(before, fc) {
-            b = c;
-            fb = fc;
             if fc == 0.0 {
+                b = c;
                 break;
             }
             if side == 1 {
-                fa *= 0.5;
+                fa *= anderson_bjorck(fc, fb);
             }
+            b = c;
+            fb = fc;
             side = 1;
         } else {
+            if side == -1 {
+                fb *= anderson_bjorck(fc, fa);
+            }
             a = c;
             fa = fc;
-            if side == -1 {
-                fb *= 0.5;
-            }
             side = -1;
         }
     }
     (a, b)
+}
+
+/// Anderson & Björck's (1973) scaling of the retained end's value when
+/// the new iterate `fc` replaces the end with value `f_old` on the same
+/// side twice in a row: `1 - fc / f_old`, or Illinois' `1/2` when that is
+/// not positive.
+#[inline]
+fn anderson_bjorck(fc: f64, f_old: f64) -> f64 {
+    let m = 1.0 - fc / f_old;
+    if m > 0.0 { m } else { 0.5 }
 }
 
 /// The cheap screen of the in-step dip test: may the oriented guard
