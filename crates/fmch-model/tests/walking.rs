@@ -532,3 +532,66 @@ fn located_peaks_and_works_match_a_brute_force_reference() {
         assert!((m.hip_work_negative - negative).abs() <= 5e-9 * -negative, "{} vs {negative}", m.hip_work_negative);
     }
 }
+
+/// [`BruteForce`] per step of a walk, on the walk's own integration steps.
+struct BruteForceWalk {
+    model: Model,
+    step: usize,
+    current: BruteForce,
+    done: Vec<([f64; 8], f64, f64)>,
+}
+
+impl BruteForceWalk {
+    fn end_step(&mut self) {
+        let done = std::mem::replace(&mut self.current, BruteForce::new(self.model));
+        self.done.push(done.metrics());
+    }
+}
+
+impl WalkObserver for BruteForceWalk {
+    fn phase_start(&mut self, ctx: &StepContext, phase: Phase, feet: [Option<f64>; 2], t: f64, q: &Body<f64>) {
+        if ctx.index != self.step {
+            self.end_step();
+            self.step = ctx.index;
+        }
+        self.current.phase_start(phase, feet, t, q);
+    }
+    fn segment(&mut self, _: &StepContext, phase: Phase, feet: [Option<f64>; 2], seg: &Segment<6>) {
+        self.current.segment(phase, feet, seg);
+    }
+}
+
+/// The metrics' own error, without the integrator's: walks of 20 steps at
+/// `fmch simulate`'s rtol = atol = 1e-8, against the brute-force reference
+/// (`BruteForce`) sampled on the very same dense output. Peaks to 1e-9
+/// relative (at most 5.3e-11 seen; the trunk range was up to 3.3e-7 off
+/// before maxima next to a phase boundary were looked for, e.g. step 14 of
+/// the c = 0.5 case), works to 1e-8 J (at most 6.6e-9 J seen on the net
+/// work of the c = 0.5 case, whose power changes sign several times a
+/// step).
+#[test]
+fn step_metrics_match_a_brute_force_reference_on_the_same_trajectory() {
+    let cases = [
+        Params::default(),
+        Params { c: 0.5, mu: 0.35, ..Params::default() },
+        Params { hip: HipKind::Linear, k_hip: 150.0, ..Params::default() },
+        Params { hip: HipKind::Vpp, ..Params::default() },
+    ];
+    let opts = SimOptions::with_tolerances(1e-8, 1e-8);
+    for params in cases {
+        let model = Model::new(&params);
+        let mut reference = BruteForceWalk { model, step: 0, current: BruteForce::new(model), done: vec![] };
+        let w = walk(&params, &opts, &SectionState::default(), 20, &mut reference).unwrap();
+        reference.end_step();
+        assert_eq!(w.steps.len(), 20, "{:?}", w.failure);
+        for (r, (expected, positive, negative)) in w.steps.iter().zip(&reference.done) {
+            let m = &r.metrics;
+            for ((name, x), y) in peaks(m).into_iter().zip(expected) {
+                assert!((x - y).abs() <= 1e-9 * y.abs(), "{:?} step {} {name}: {x} vs {y}", params.hip, r.index);
+            }
+            assert!((m.hip_work_positive - positive).abs() <= 1e-8, "{} vs {positive}", m.hip_work_positive);
+            assert!((m.hip_work_negative - negative).abs() <= 1e-8, "{} vs {negative}", m.hip_work_negative);
+            assert!((m.hip_work - (positive + negative)).abs() <= 1e-8, "{} vs {}", m.hip_work, positive + negative);
+        }
+    }
+}

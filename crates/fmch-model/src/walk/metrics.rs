@@ -10,7 +10,7 @@ use serde::{Deserialize, Serialize};
 /// Leg A is the trailing leg (stance at the starting section), leg B the
 /// leading one. Peaks and the trunk range are the maxima and minima of
 /// the curves on the integrator's dense output, located (not sampled);
-/// works are integrated with the 4-point Gauss–Legendre rule on the dense
+/// works are integrated with the 5-point Gauss–Lobatto rule on the dense
 /// output per integration step ([`MetricsObserver`] says how).
 #[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
 pub struct StepMetrics {
@@ -86,11 +86,21 @@ const GL4: [(f64, f64); 4] = gauss_legendre([
     (0.8611363115940526, 0.34785484513745385),
 ]);
 
-/// The rule of the works: one per one-signed piece of each integration
-/// step (the steps are cut only at the sign changes of the hip power).
-const RULE: [(f64, f64); 4] = GL4;
-/// Number of nodes of [`RULE`].
-const NODES: usize = RULE.len();
+/// The 5-point Gauss–Lobatto rule on `[0, 1]` (nodes `0, (1 ± sqrt(3/7)) / 2,
+/// 1/2, 1`, weights `1/20, 49/180, 16/45`; Abramowitz & Stegun 25.4.32),
+/// exact for polynomials of degree 7 like [`GL4`], with an error constant
+/// 1.25 times GL4's (`7.0e-10 h^9 f^(8)` against `5.6e-10 h^9 f^(8)`). Its
+/// end nodes are the ends of the integration step, shared with the
+/// neighbouring steps: the works and peaks need 4 new samples per step
+/// instead of GL4's 4 nodes and the end. These are its interior nodes and
+/// weights.
+const LOBATTO5: [(f64, f64); 3] =
+    [(0.172_673_164_646_011_43, 49.0 / 180.0), (0.5, 16.0 / 45.0), (0.827_326_835_353_988_6, 49.0 / 180.0)];
+/// The weight of each end node of [`LOBATTO5`].
+const LOBATTO5_END: f64 = 1.0 / 20.0;
+/// Samples of one integration step: its two ends and the interior nodes
+/// of [`LOBATTO5`].
+const SAMPLES: usize = LOBATTO5.len() + 2;
 
 /// The quantities whose largest value over the step is a peak metric, as
 /// indices into [`Sample::v`]: leg forces, vertical GRF, |hip torques|,
@@ -126,10 +136,24 @@ struct Sample {
     seg: usize,
 }
 
-/// A local maximum of the samples of quantity `q`: the middle of three
-/// consecutive samples of one phase (time, value), no lower than either
-/// neighbour. `left` and `right` are the segments holding `[a, m]` and
-/// `[m, b]`.
+/// Where a candidate's maximum may lie.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Edge {
+    /// Around the middle sample `m`, in `[a, b]` (a local maximum of the
+    /// samples).
+    Interior,
+    /// In `(a, m)`, `a` being the phase's first sample and its largest of
+    /// `a`, `m` (the curve may rise from the phase start before it falls).
+    Start,
+    /// In `(m, b)`, `b` being the phase's last sample and larger than `m`.
+    End,
+}
+
+/// A place where quantity `q` may have a maximum the samples miss: three
+/// consecutive samples of one phase (time, value) that are a local maximum
+/// (the middle no lower than either neighbour) or the first or last three
+/// of a phase with the boundary sample above its neighbour ([`Edge`]).
+/// `left` and `right` are the segments holding `[a, m]` and `[m, b]`.
 #[derive(Debug, Clone, Copy)]
 struct Candidate {
     q: usize,
@@ -138,6 +162,9 @@ struct Candidate {
     b: (f64, f64),
     left: usize,
     right: usize,
+    edge: Edge,
+    /// The estimate of the maximum ([`Candidate::estimate`]).
+    est: f64,
 }
 
 impl Candidate {
@@ -157,31 +184,73 @@ impl Candidate {
         let peak = fm - 0.25 * s * s / c2;
         if peak.is_finite() { peak.max(fm) } else { fm }
     }
+
+    /// For an edge candidate, the vertex `(time, value)` of the parabola
+    /// through the three samples when it is a maximum strictly inside the
+    /// edge interval and above the boundary sample.
+    fn edge_vertex(&self) -> Option<(f64, f64)> {
+        let (lo, hi, boundary) = match self.edge {
+            Edge::Interior => return None,
+            Edge::Start => (self.a.0, self.m.0, self.a.1),
+            Edge::End => (self.m.0, self.b.0, self.b.1),
+        };
+        let (d, peak) = vertex(self.m, self.a, self.b)?;
+        let t = self.m.0 + d;
+        (t > lo && t < hi && peak > boundary).then_some((t, peak))
+    }
+
+    /// The sample the estimate is a gain over: the middle one, or the
+    /// boundary sample of an edge.
+    fn base(&self) -> f64 {
+        match self.edge {
+            Edge::Interior => self.m.1,
+            Edge::Start => self.a.1,
+            Edge::End => self.b.1,
+        }
+    }
+
+    /// The estimate of the maximum the candidate may hold, by which the
+    /// candidates are located in order (`-inf`: nothing to locate).
+    fn estimate(&self) -> f64 {
+        match self.edge {
+            Edge::Interior => self.vertex(),
+            _ => self.edge_vertex().map_or(f64::NEG_INFINITY, |(_, peak)| peak),
+        }
+    }
 }
 
 /// Accumulates [`StepMetrics`] from the integration segments.
 ///
 /// Works: the hip power `p` is integrated over each integration step with
-/// the 4-point Gauss–Legendre rule (`RULE`) on the dense output, and so
-/// is `|p|` where `p` keeps its sign at the rule's nodes and the step's
-/// ends. Where it does not, the step is cut at the sign changes and each
-/// one-signed part gets its own rule (`MetricsObserver::abs_work`), so
-/// the kink of `|p|` never sits inside a rule. The step sizes do not
-/// matter: DOP853 at rtol 1e-8 and DOPRI5 at 1e-11, with ten times as many
-/// steps, agree to 1e-7 (test `step_metrics_do_not_depend_on_the_integrator_steps`).
+/// the 5-point Gauss–Lobatto rule (`LOBATTO5`, exact for degree 7) on the
+/// dense output, and so is `|p|` where `p` keeps its sign at the rule's
+/// nodes (the step's ends among them). Where it does not, the step is cut
+/// at the sign changes and each one-signed part gets its own 4-point
+/// Gauss–Legendre rule (`MetricsObserver::abs_work`), so the kink of `|p|`
+/// never sits inside a rule. The step sizes do not matter: DOP853 at rtol
+/// 1e-8 and DOPRI5 at 1e-11, with ten times as many steps, agree to 1e-7
+/// (test `step_metrics_do_not_depend_on_the_integrator_steps`). On the same
+/// dense output as a brute-force reference (10 us pieces) the works agree
+/// to 5e-9 J (`examples/metrics_accuracy`).
 ///
-/// Peaks: the quantities are sampled at those nodes and ends; every local
-/// maximum of the samples inside a phase that may hold the step's largest
-/// value is then located on the dense output (`locate_max`), so a peak
-/// is the curve's maximum to about 1e-10 of its value, not the largest
-/// sample (which was up to 1.5e-4 low with samples every 1.25 ms). Every
-/// local maximum is a candidate, so both humps of a two-humped curve (the
+/// Peaks: the quantities are sampled at those nodes; every local maximum
+/// of the samples inside a phase that may hold the step's largest value is
+/// then located on the dense output (`locate_max`), so a peak is the
+/// curve's maximum to about 1e-10 of its value, not the largest sample
+/// (which was up to 1.5e-4 low with samples every 1.25 ms). Every local
+/// maximum is a candidate, so both humps of a two-humped curve (the
 /// vertical GRF in walking) are looked at. Values at phase boundaries
-/// (where the torques of a linear hip spring jump) are exact samples.
+/// (where the torques of a linear hip spring jump) are exact samples, and
+/// a maximum between a phase's boundary sample and its neighbour (the trunk
+/// angle turning just after touchdown) is found from the parabola through
+/// the first or last three samples ([`Edge`]); without this the trunk
+/// range was up to 3e-7 rad off. Against the brute-force reference on the
+/// same dense output every peak agrees to 1e-10 relative.
 ///
-/// Cost per step of the Table II gait at rtol 1e-8 (9 integration steps):
-/// 48 samples, about 17 evaluations to locate the peaks and 5 for each
-/// sign change of the power (about 3).
+/// Cost per step of the Table II gait at rtol 1e-8 (10 integration steps):
+/// 43 samples (4 per integration step and one per phase start; GL4 with
+/// the step's end took 53), a few evaluations per located peak and 4 for
+/// each sign change of the power (about 3).
 #[derive(Debug, Clone)]
 pub struct MetricsObserver {
     model: Model,
@@ -190,11 +259,13 @@ pub struct MetricsObserver {
     best: [f64; NQ],
     /// Hip power at the end of the last segment (or the phase start), W.
     last_power: Option<f64>,
-    /// The last two samples of the current phase, older first.
-    hist: [Option<Sample>; 2],
+    /// The step's samples in time order.
+    samples: Vec<Sample>,
+    /// Index in `samples` of each phase's first sample.
+    phase_starts: Vec<usize>,
     /// The step's segments with the feet in contact, in time order.
     segs: Vec<(Segment<6>, [Option<f64>; 2])>,
-    /// Local maxima of the samples, located at [`MetricsObserver::finish`].
+    /// Candidate maxima, located at [`MetricsObserver::finish`].
     cands: Vec<Candidate>,
 }
 
@@ -206,10 +277,22 @@ impl MetricsObserver {
             m: StepMetrics::default(),
             best: [f64::NEG_INFINITY; NQ],
             last_power: None,
-            hist: [None; 2],
+            samples: Vec::with_capacity(64),
+            phase_starts: Vec::with_capacity(4),
             segs: Vec::with_capacity(16),
-            cands: Vec::new(),
+            cands: Vec::with_capacity(32),
         }
+    }
+
+    /// Forgets the step (keeping the buffers) for the next one.
+    fn reset(&mut self) {
+        self.m = StepMetrics::default();
+        self.best = [f64::NEG_INFINITY; NQ];
+        self.last_power = None;
+        self.samples.clear();
+        self.phase_starts.clear();
+        self.segs.clear();
+        self.cands.clear();
     }
 
     /// The peak quantities and the total hip power at `q`, W.
@@ -242,51 +325,105 @@ impl MetricsObserver {
     }
 
     /// Samples the peak quantities at `t` (on segment `seg`, `usize::MAX`
-    /// at a phase start) and notes the local maxima it completes; returns
-    /// the hip power there.
+    /// at a phase start); returns the hip power there.
+    #[inline]
     fn sample(&mut self, feet: [Option<f64>; 2], t: f64, q: &Body<f64>, seg: usize) -> f64 {
         let (v, power) = self.values(feet, q);
-        for (b, x) in self.best.iter_mut().zip(v) {
-            *b = b.max(x);
-        }
-        let s = Sample { t, v, seg };
-        if let [Some(a), Some(m)] = self.hist {
-            for q in 0..NQ {
-                let (fa, fm, fb) = (a.v[q], m.v[q], v[q]);
-                if fm >= fa && fm >= fb && (fm > fa || fm > fb) {
-                    self.cands.push(Candidate { q, a: (a.t, fa), m: (m.t, fm), b: (t, fb), left: m.seg, right: seg });
-                }
-            }
-        }
-        self.hist = [self.hist[1], Some(s)];
+        self.samples.push(Sample { t, v, seg });
         power
     }
 
+    /// The largest sample of each quantity and the candidate maxima
+    /// ([`Candidate`]) of each phase's samples.
+    fn scan(&mut self) {
+        let n = self.samples.len();
+        for s in &self.samples {
+            for (b, x) in self.best.iter_mut().zip(s.v) {
+                *b = b.max(x);
+            }
+        }
+        for (i, &lo) in self.phase_starts.iter().enumerate() {
+            let hi = self.phase_starts.get(i + 1).copied().unwrap_or(n);
+            let phase = &self.samples[lo..hi];
+            if phase.len() < 3 {
+                continue;
+            }
+            let cand = |q: usize, w: &[Sample], edge: Edge| {
+                let mut c = Candidate {
+                    q,
+                    a: (w[0].t, w[0].v[q]),
+                    m: (w[1].t, w[1].v[q]),
+                    b: (w[2].t, w[2].v[q]),
+                    left: w[1].seg,
+                    right: w[2].seg,
+                    edge,
+                    est: 0.0,
+                };
+                c.est = c.estimate();
+                c
+            };
+            // Only candidates that may beat the largest sample are kept (the
+            // test of `locate_peaks`, against the samples alone).
+            let best = self.best;
+            let worth = |c: &Candidate| {
+                let base = c.base();
+                c.est.is_finite() && c.est + (c.est - base) >= best[c.q]
+            };
+            for w in phase.windows(3) {
+                let (a, m, b) = (&w[0].v, &w[1].v, &w[2].v);
+                for q in 0..NQ {
+                    let (fa, fm, fb) = (a[q], m[q], b[q]);
+                    if fm >= fa && fm >= fb && (fm > fa || fm > fb) {
+                        let c = cand(q, w, Edge::Interior);
+                        if worth(&c) {
+                            self.cands.push(c);
+                        }
+                    }
+                }
+            }
+            let (first, last) = (&phase[..3], &phase[phase.len() - 3..]);
+            for q in 0..NQ {
+                if first[0].v[q] > first[1].v[q] {
+                    let c = cand(q, first, Edge::Start);
+                    if worth(&c) {
+                        self.cands.push(c);
+                    }
+                }
+                if last[2].v[q] > last[1].v[q] {
+                    let c = cand(q, last, Edge::End);
+                    if worth(&c) {
+                        self.cands.push(c);
+                    }
+                }
+            }
+        }
+    }
+
     /// `int |p| dt` over a segment where the power `p`, sampled at `ts`
-    /// (the segment's ends and the rule's nodes), changes sign between
+    /// (the segment's ends and the rule's interior nodes), changes sign between
     /// samples; `net` is the rule's `int p dt` over the whole segment. The
     /// segment is cut at the sign changes, each one-signed part but the last
     /// gets its own rule on the dense output, and the last part is `net`
     /// less the others (`p` is smooth across a cut: only `|p|` has a kink),
     /// so the kink of `|p|` never sits inside a rule. The cuts are the roots
-    /// of the polynomial through the samples (degree `NODES + 1`; Illinois
+    /// of the polynomial through the samples (degree `SAMPLES - 1`; Illinois
     /// method), which costs no evaluations of the model: a cut off by
     /// `delta` changes the integral by about `|p'| delta^2`.
     fn abs_work(
         &self,
         feet: [Option<f64>; 2],
         seg: &Segment<6>,
-        ts: &[f64; NODES + 2],
-        ps: &[f64; NODES + 2],
+        ts: &[f64; SAMPLES],
+        ps: &[f64; SAMPLES],
         net: f64,
     ) -> f64 {
-        let (t0, dt) = (ts[0], ts[NODES + 1] - ts[0]);
+        let (t0, dt) = (ts[0], ts[SAMPLES - 1] - ts[0]);
         let poly = Newton::new(&ts.map(|t| (t - t0) / dt), ps);
         let p_at = |t: f64| self.power(feet, &seg.eval(t).into());
         let integral =
-            |a: f64, b: f64| RULE.iter().map(|(node, weight)| weight * p_at(a + node * (b - a))).sum::<f64>() * (b - a);
+            |a: f64, b: f64| GL4.iter().map(|(node, weight)| weight * p_at(a + node * (b - a))).sum::<f64>() * (b - a);
         let (mut from, mut total, mut signed) = (t0, 0.0, 0.0);
-        for k in 0..NODES + 1 {
+        for k in 0..SAMPLES - 1 {
             let (fa, fb) = (ps[k], ps[k + 1]);
             // A sign change (NaN and zero ends are not brackets).
             if fa * fb >= 0.0 || (fa * fb).is_nan() {
@@ -318,22 +455,30 @@ impl MetricsObserver {
         self.values(feet, &y).0[q]
     }
 
-    /// Locates the local maxima that may beat the largest sample: in order
-    /// of their parabolic estimate, each whose estimate (with its gain over
-    /// the middle sample as margin) reaches the best value so far.
+    /// Locates the candidate maxima that may beat the largest sample: in
+    /// order of their estimate, each whose estimate (with its gain over the
+    /// middle or boundary sample as margin) reaches the best value so far.
+    /// An edge candidate is first evaluated at its parabola's vertex; when
+    /// that is above both samples of the edge interval, the maximum is
+    /// located in between.
     fn locate_peaks(&mut self) {
         let mut cands = std::mem::take(&mut self.cands);
-        let est: Vec<f64> = cands.iter().map(Candidate::vertex).collect();
-        let mut order: Vec<usize> = (0..cands.len()).collect();
-        order.sort_by(|&i, &j| est[j].total_cmp(&est[i]));
-        for i in order {
-            let c = cands[i];
-            let gain = est[i] - c.m.1;
-            if est[i].is_nan() || est[i] + gain < self.best[c.q] {
+        cands.sort_unstable_by(|x, y| y.est.total_cmp(&x.est));
+        for c in &cands {
+            let gain = c.est - c.base();
+            if !c.est.is_finite() || c.est + gain < self.best[c.q] {
                 continue;
             }
             let f = |t: f64| self.value_at(c.q, if t <= c.m.0 { c.left } else { c.right }, t);
-            let peak = locate_max(f, c.a, c.m, c.b, PEAK_REL);
+            let peak = match c.edge {
+                Edge::Interior => locate_max(f, c.a, c.m, c.b, PEAK_REL),
+                Edge::Start | Edge::End => {
+                    let Some((t, _)) = c.edge_vertex() else { continue };
+                    let u = (t, f(t));
+                    let (lo, hi) = if c.edge == Edge::Start { (c.a, c.m) } else { (c.m, c.b) };
+                    if u.1 >= lo.1 && u.1 >= hi.1 { locate_max(f, lo, u, hi, PEAK_REL) } else { u.1 }
+                }
+            };
             self.best[c.q] = self.best[c.q].max(peak);
         }
         cands.clear();
@@ -342,6 +487,13 @@ impl MetricsObserver {
 
     /// The metrics of a completed step.
     pub fn finish(mut self, step: &Step) -> StepMetrics {
+        self.take(step)
+    }
+
+    /// [`MetricsObserver::finish`], leaving the observer ready for the
+    /// next step (its buffers kept).
+    pub fn take(&mut self, step: &Step) -> StepMetrics {
+        self.scan();
         self.locate_peaks();
         let b = &self.best;
         let e = &step.events;
@@ -366,7 +518,9 @@ impl MetricsObserver {
         // Step frame: foot A at x = 0, foot B at `foot_b`.
         m.torque_jump_td = self.model.leg(&e.q_td, e.foot_b).tau.abs();
         m.torque_jump_to = self.model.leg(&e.q_to, 0.0).tau.abs();
-        self.m
+        let out = self.m;
+        self.reset();
+        out
     }
 }
 
@@ -478,7 +632,7 @@ fn locate_max(mut f: impl FnMut(f64) -> f64, a: (f64, f64), m: (f64, f64), b: (f
 
 impl StepObserver for MetricsObserver {
     fn phase_start(&mut self, _phase: Phase, feet: [Option<f64>; 2], t: f64, q: &Body<f64>) {
-        self.hist = [None; 2];
+        self.phase_starts.push(self.samples.len());
         self.last_power = Some(self.sample(feet, t, q, usize::MAX));
     }
     fn segment(&mut self, _phase: Phase, feet: [Option<f64>; 2], seg: &Segment<6>) {
@@ -492,22 +646,23 @@ impl StepObserver for MetricsObserver {
             Some(p) => p,
             None => self.power(feet, &seg.eval(seg.t0).into()),
         };
-        let (mut ts, mut ps) = ([seg.t0; NODES + 2], [p0; NODES + 2]);
-        let mut w = 0.0;
-        for (i, (node, weight)) in RULE.iter().enumerate() {
+        let (mut ts, mut ps) = ([seg.t0; SAMPLES], [p0; SAMPLES]);
+        let mut w = LOBATTO5_END * p0;
+        for (i, (node, weight)) in LOBATTO5.iter().enumerate() {
             let t = seg.t0 + node * dt;
             let p = self.sample(feet, t, &seg.eval(t).into(), k);
             (ts[i + 1], ps[i + 1]) = (t, p);
             w += weight * p;
         }
-        ts[NODES + 1] = seg.t_end;
-        ps[NODES + 1] = self.sample(feet, seg.t_end, &seg.eval(seg.t_end).into(), k);
+        ts[SAMPLES - 1] = seg.t_end;
+        ps[SAMPLES - 1] = self.sample(feet, seg.t_end, &seg.eval(seg.t_end).into(), k);
+        w += LOBATTO5_END * ps[SAMPLES - 1];
         let one_signed = ps.iter().all(|&p| p >= 0.0) || ps.iter().all(|&p| p <= 0.0);
         let w_abs = if one_signed { w.abs() * dt } else { self.abs_work(feet, seg, &ts, &ps, w * dt) };
         self.m.hip_work += w * dt;
         self.m.hip_work_positive += 0.5 * (w_abs + w * dt);
         self.m.hip_work_negative += 0.5 * (w * dt - w_abs);
-        self.last_power = Some(ps[NODES + 1]);
+        self.last_power = Some(ps[SAMPLES - 1]);
     }
 }
 

@@ -131,14 +131,16 @@ pub fn walk<W: WalkObserver>(
     let model = Model::new(params);
     let mut out = Walk { steps: Vec::with_capacity(n_steps.min(100_000)), failure: None, stats: Stats::default() };
     let (mut z, mut t_off, mut x_off, mut h) = (*z0, 0.0, 0.0, None);
+    // One observer for the walk: `take` hands out a step's metrics and keeps
+    // its buffers for the next step.
+    let mut metrics = MetricsObserver::new(model);
     for index in 0..n_steps {
         let ctx = StepContext { index, t_offset: t_off, x_offset: x_off, leg_a: index % 2 };
-        let mut metrics = MetricsObserver::new(model);
         let mut adapter = Adapter { ctx, inner: obs };
         let res = step(&model, opts, &z, h, &mut out.stats, &mut Both(&mut metrics, &mut adapter));
         match res {
             Ok(s) => {
-                let m = metrics.finish(&s);
+                let m = metrics.take(&s);
                 out.steps.push(StepRecord { index, t_start: t_off, foot_start: x_off, step: s, metrics: m });
                 t_off += s.events.t_end;
                 x_off += s.events.foot_b;
