@@ -4,8 +4,6 @@
 //! the common case. A table of 20,000 steps spent about a tenth of
 //! `fmch simulate`'s time there.
 
-use std::fmt::Write as _;
-
 /// `10^k` for `k` in `0..=MAX_PREC`, exact in `f64`.
 const POW10: [f64; MAX_PREC + 1] = [1.0, 1e1, 1e2, 1e3, 1e4, 1e5, 1e6, 1e7, 1e8, 1e9];
 /// Largest precision of the fast path.
@@ -13,7 +11,8 @@ const MAX_PREC: usize = 9;
 
 /// Appends `x` with `prec` decimals, right-aligned in `width` characters,
 /// exactly as `write!(s, "{x:>width$.prec$}")` does (the test checks this
-/// against the standard library).
+/// against the standard library), as bytes: a table is built in a byte
+/// buffer and checked as UTF-8 once, not once per number.
 ///
 /// Fast path: `x 10^prec = y + e` exactly (`y` rounded, `e` its error by a
 /// fused multiply-add, as `10^prec` is exact); the digits are the integer
@@ -22,36 +21,44 @@ const MAX_PREC: usize = 9;
 /// library: non-finite, zero or negative values rounding to zero (the sign
 /// of `-0.0`), magnitudes from `2^52 / 10^prec` on, and those within
 /// `1e-6` of a rounding tie.
-pub fn push_fixed(s: &mut String, x: f64, width: usize, prec: usize) {
-    if let Some((neg, n)) = digits(x, prec) {
-        let mut buf = [0u8; 40];
-        let mut i = buf.len();
-        let mut n = n;
-        let mut written = 0;
-        // At least one digit before the point.
-        while n > 0 || written <= prec {
-            i -= 1;
-            buf[i] = b'0' + (n % 10) as u8;
-            n /= 10;
-            written += 1;
-            if written == prec && prec > 0 {
-                i -= 1;
-                buf[i] = b'.';
-            }
-        }
-        if neg {
-            i -= 1;
-            buf[i] = b'-';
-        }
-        let len = buf.len() - i;
-        for _ in len..width {
-            s.push(' ');
-        }
-        // Only ASCII digits, '.' and '-' were written.
-        s.push_str(std::str::from_utf8(&buf[i..]).unwrap_or_default());
-    } else {
-        let _ = write!(s, "{x:>width$.prec$}");
+pub fn push_fixed(buf: &mut Vec<u8>, x: f64, width: usize, prec: usize) {
+    match digits(x, prec) {
+        Some((neg, n)) => push_digits(buf, neg, n, width, prec),
+        None => buf.extend_from_slice(format!("{x:>width$.prec$}").as_bytes()),
     }
+}
+
+/// Appends `n`, right-aligned in `width` characters, as `write!(s,
+/// "{n:>width$}")` does.
+pub fn push_uint(buf: &mut Vec<u8>, n: u64, width: usize) {
+    push_digits(buf, false, n, width, 0);
+}
+
+/// Appends the decimal digits of `n` with a point before the last `prec`
+/// (at least one digit before it), a leading `-` when `neg`, right-aligned
+/// in `width` characters.
+fn push_digits(buf: &mut Vec<u8>, neg: bool, mut n: u64, width: usize, prec: usize) {
+    let mut tmp = [0u8; 40];
+    let mut i = tmp.len();
+    let mut written = 0;
+    // At least one digit before the point.
+    while n > 0 || written <= prec {
+        i -= 1;
+        tmp[i] = b'0' + (n % 10) as u8;
+        n /= 10;
+        written += 1;
+        if written == prec && prec > 0 {
+            i -= 1;
+            tmp[i] = b'.';
+        }
+    }
+    if neg {
+        i -= 1;
+        tmp[i] = b'-';
+    }
+    let len = tmp.len() - i;
+    buf.resize(buf.len() + width.saturating_sub(len), b' ');
+    buf.extend_from_slice(&tmp[i..]);
 }
 
 /// The sign and the decimal digits (as an integer) of `x` rounded to `prec`
@@ -118,8 +125,9 @@ mod tests {
         for &x in &values {
             for prec in 0..=4 {
                 for width in [0, 7, 12] {
-                    let mut s = String::new();
-                    push_fixed(&mut s, x, width, prec);
+                    let mut b = Vec::new();
+                    push_fixed(&mut b, x, width, prec);
+                    let s = String::from_utf8(b).expect("ASCII");
                     assert_eq!(s, format!("{x:>width$.prec$}"), "x = {x:e}, width {width}, prec {prec}");
                     fast += usize::from(digits(x, prec).is_some());
                 }
@@ -129,5 +137,17 @@ mod tests {
         // negative ones below 10^-prec / 2 and the ties go to the standard
         // library: about a fifth).
         assert!(fast > values.len() * 15 * 3 / 4, "fast path taken {fast} times of {}", values.len() * 15);
+    }
+
+    /// The step numbers against the standard library's integer formatter.
+    #[test]
+    fn uint_matches_the_standard_formatter() {
+        for n in [0u64, 1, 9, 10, 99, 100, 12_345, 99_999, 100_000, 1 << 40] {
+            for width in [0, 5, 9] {
+                let mut b = Vec::new();
+                push_uint(&mut b, n, width);
+                assert_eq!(String::from_utf8(b).expect("ASCII"), format!("{n:>width$}"));
+            }
+        }
     }
 }

@@ -410,10 +410,11 @@ pub fn report(setup: &RunSetup, w: &Walk) -> String {
         "trunk max [deg]",
         "hip work [J]"
     );
-    s.reserve(w.steps.len() * 130);
+    // The rows as bytes, checked as UTF-8 once (they are ASCII).
+    let mut rows = Vec::with_capacity(w.steps.len() * 130);
     for r in &w.steps {
         let m = &r.metrics;
-        let _ = write!(s, "{:>5}", r.index);
+        fixed::push_uint(&mut rows, r.index as u64, 5);
         // (value, width, decimals) of each column after the step number.
         let columns = [
             (r.t_start, 9, 4),
@@ -428,11 +429,12 @@ pub fn report(setup: &RunSetup, w: &Walk) -> String {
             (m.hip_work, 12, 4),
         ];
         for (x, width, prec) in columns {
-            s.push(' ');
-            fixed::push_fixed(&mut s, x, width, prec);
+            rows.push(b' ');
+            fixed::push_fixed(&mut rows, x, width, prec);
         }
-        s.push('\n');
+        rows.push(b'\n');
     }
+    s.push_str(&String::from_utf8_lossy(&rows));
     let _ = writeln!(s);
     match &w.failure {
         Some((index, f)) => {

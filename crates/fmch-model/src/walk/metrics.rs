@@ -369,28 +369,30 @@ impl MetricsObserver {
                 let base = c.base();
                 c.est.is_finite() && c.est + (c.est - base) >= best[c.q]
             };
-            for w in phase.windows(3) {
-                let (a, m, b) = (&w[0].v, &w[1].v, &w[2].v);
-                for q in 0..NQ {
-                    let (fa, fm, fb) = (a[q], m[q], b[q]);
-                    if fm >= fa && fm >= fb && (fm > fa || fm > fb) {
-                        let c = cand(q, w, Edge::Interior);
-                        if worth(&c) {
-                            self.cands.push(c);
-                        }
-                    }
-                }
-            }
-            let (first, last) = (&phase[..3], &phase[phase.len() - 3..]);
             for q in 0..NQ {
-                if first[0].v[q] > first[1].v[q] {
-                    let c = cand(q, first, Edge::Start);
+                // A leg not in contact is `-inf` over the whole phase.
+                if phase[0].v[q] == f64::NEG_INFINITY {
+                    continue;
+                }
+                let (mut fa, mut fm) = (phase[0].v[q], phase[1].v[q]);
+                if fa > fm {
+                    let c = cand(q, &phase[..3], Edge::Start);
                     if worth(&c) {
                         self.cands.push(c);
                     }
                 }
-                if last[2].v[q] > last[1].v[q] {
-                    let c = cand(q, last, Edge::End);
+                for j in 2..phase.len() {
+                    let fb = phase[j].v[q];
+                    if fm >= fa && fm >= fb && (fm > fa || fm > fb) {
+                        let c = cand(q, &phase[j - 2..=j], Edge::Interior);
+                        if worth(&c) {
+                            self.cands.push(c);
+                        }
+                    }
+                    (fa, fm) = (fm, fb);
+                }
+                if fm > fa {
+                    let c = cand(q, &phase[phase.len() - 3..], Edge::End);
                     if worth(&c) {
                         self.cands.push(c);
                     }
@@ -448,8 +450,16 @@ impl MetricsObserver {
         let feet = match q {
             Q_PHI => return y.phi,
             Q_NEG_PHI => return -y.phi,
-            Q_FORCE_A | Q_TORQUE_A => [feet[0], None],
-            Q_FORCE_B | Q_TORQUE_B => [None, feet[1]],
+            // The spring force alone needs neither the hip angle nor the
+            // torque: `K (l0 - l)` as in `Model::leg`.
+            Q_FORCE_A | Q_FORCE_B => {
+                let Some(foot) = feet[q - Q_FORCE_A] else { return f64::NEG_INFINITY };
+                let hip = self.model.hip(&y);
+                let (dx, dy) = (hip.x - foot, hip.y);
+                return (self.model.l0 - (dx * dx + dy * dy).sqrt()) * self.model.k;
+            }
+            Q_TORQUE_A => [feet[0], None],
+            Q_TORQUE_B => [None, feet[1]],
             _ => *feet,
         };
         self.values(feet, &y).0[q]
