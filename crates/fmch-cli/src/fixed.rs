@@ -8,6 +8,9 @@
 const POW10: [f64; MAX_PREC + 1] = [1.0, 1e1, 1e2, 1e3, 1e4, 1e5, 1e6, 1e7, 1e8, 1e9];
 /// Largest precision of the fast path.
 const MAX_PREC: usize = 9;
+/// `10^k` for `k` in `0..=MAX_PREC` as integers.
+const POW10_INT: [u64; MAX_PREC + 1] =
+    [1, 10, 100, 1000, 10_000, 100_000, 1_000_000, 10_000_000, 100_000_000, 1_000_000_000];
 
 /// Appends `x` with `prec` decimals, right-aligned in `width` characters,
 /// exactly as `write!(s, "{x:>width$.prec$}")` does (the test checks this
@@ -34,24 +37,53 @@ pub fn push_uint(buf: &mut Vec<u8>, n: u64, width: usize) {
     push_digits(buf, false, n, width, 0);
 }
 
-/// Appends the decimal digits of `n` with a point before the last `prec`
-/// (at least one digit before it), a leading `-` when `neg`, right-aligned
-/// in `width` characters.
-fn push_digits(buf: &mut Vec<u8>, neg: bool, mut n: u64, width: usize, prec: usize) {
-    let mut tmp = [0u8; 40];
-    let mut i = tmp.len();
-    let mut written = 0;
-    // At least one digit before the point.
-    while n > 0 || written <= prec {
+/// The two-digit strings `00` to `99`, for writing two digits per division.
+const PAIRS: &[u8; 200] = b"0001020304050607080910111213141516171819\
+2021222324252627282930313233343536373839\
+4041424344454647484950515253545556575859\
+6061626364656667686970717273747576777879\
+8081828384858687888990919293949596979899";
+
+/// Writes the last `count` decimal digits of `n` (with leading zeros)
+/// before position `i` of `tmp`; returns the new start.
+#[inline]
+fn write_digits(tmp: &mut [u8; 40], mut i: usize, mut n: u64, mut count: usize) -> usize {
+    while count >= 2 {
+        let d = 2 * (n % 100) as usize;
+        n /= 100;
+        i -= 2;
+        tmp[i..i + 2].copy_from_slice(&PAIRS[d..d + 2]);
+        count -= 2;
+    }
+    if count == 1 {
         i -= 1;
         tmp[i] = b'0' + (n % 10) as u8;
-        n /= 10;
-        written += 1;
-        if written == prec && prec > 0 {
-            i -= 1;
-            tmp[i] = b'.';
-        }
     }
+    i
+}
+
+/// Appends the decimal digits of `n` with a point before the last `prec`
+/// (at least one digit before it), a leading `-` when `neg`, right-aligned
+/// in `width` characters. `prec` is at most [`MAX_PREC`]. Two digits per
+/// division by 100 (a tenth of `fmch simulate --steps 2000`'s table
+/// formatting went to the digit loop).
+fn push_digits(buf: &mut Vec<u8>, neg: bool, n: u64, width: usize, prec: usize) {
+    let mut tmp = [0u8; 40];
+    let mut i = tmp.len();
+    let mut int = n;
+    if prec > 0 {
+        let p = POW10_INT[prec];
+        i = write_digits(&mut tmp, i, n % p, prec);
+        i -= 1;
+        tmp[i] = b'.';
+        int = n / p;
+    }
+    // The integer part, at least one digit.
+    while int >= 100 {
+        i = write_digits(&mut tmp, i, int % 100, 2);
+        int /= 100;
+    }
+    i = write_digits(&mut tmp, i, int, if int >= 10 { 2 } else { 1 });
     if neg {
         i -= 1;
         tmp[i] = b'-';

@@ -434,7 +434,12 @@ pub fn report(setup: &RunSetup, w: &Walk) -> String {
         }
         rows.push(b'\n');
     }
-    s.push_str(&String::from_utf8_lossy(&rows));
+    // `str::from_utf8` checks ASCII a word at a time (`from_utf8_lossy`
+    // went byte by byte).
+    match std::str::from_utf8(&rows) {
+        Ok(t) => s.push_str(t),
+        Err(_) => s.push_str(&String::from_utf8_lossy(&rows)),
+    }
     let _ = writeln!(s);
     match &w.failure {
         Some((index, f)) => {

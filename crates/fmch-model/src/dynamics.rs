@@ -360,6 +360,20 @@ impl Model {
     }
 }
 
+impl Model {
+    /// Each leg with its foot in `feet`, handed to `each(k, leg)`: the legs
+    /// of [`Model::legs_with_power`] (bit for bit) without the hip velocity
+    /// and power.
+    #[inline]
+    pub fn legs_each(&self, q: &Body<f64>, feet: &[f64], mut each: impl FnMut(usize, &Leg<f64>)) {
+        let (s, c) = crate::scalar::sin_cos_near_upright(q.phi);
+        let hip = self.hip_at(q, s, c);
+        for (k, &foot) in feet.iter().enumerate() {
+            each(k, &self.leg_at(hip, q.phi, foot));
+        }
+    }
+}
+
 /// The leg vector from the foot `(foot, 0)` to the hip, m.
 #[inline(always)]
 fn leg_vector<S: Scalar>(hip: Vector2<S>, foot: S) -> Vector2<S> {

@@ -316,6 +316,26 @@ impl MetricsObserver {
         (v, power)
     }
 
+    /// The peak quantities at `q` ([`MetricsObserver::values`] without the
+    /// power, for locating a peak).
+    fn peak_values(&self, feet: [Option<f64>; 2], q: &Body<f64>) -> [f64; NQ] {
+        let mut v = [f64::NEG_INFINITY; NQ];
+        let (mut gy, mut tau) = (0.0, 0.0);
+        let (contact, n, which) = contact(feet);
+        self.model.legs_each(q, &contact[..n], |k, leg| {
+            gy += leg.grf.y;
+            tau += leg.tau;
+            let (f, t) = if which[k] == 0 { (Q_FORCE_A, Q_TORQUE_A) } else { (Q_FORCE_B, Q_TORQUE_B) };
+            v[f] = leg.f;
+            v[t] = leg.tau.abs();
+        });
+        v[Q_GRF_Y] = gy;
+        v[Q_TORQUE_TOTAL] = tau.abs();
+        v[Q_PHI] = q.phi;
+        v[Q_NEG_PHI] = -q.phi;
+        v
+    }
+
     /// The total hip power at `q`, W.
     fn power(&self, feet: [Option<f64>; 2], q: &Body<f64>) -> f64 {
         let (contact, n, _) = contact(feet);
@@ -462,7 +482,7 @@ impl MetricsObserver {
             Q_TORQUE_B => [None, feet[1]],
             _ => *feet,
         };
-        self.values(feet, &y).0[q]
+        self.peak_values(feet, &y)[q]
     }
 
     /// Locates the candidate maxima that may beat the largest sample: in
