@@ -590,7 +590,17 @@ impl Solver {
             }
             run
         };
-        let mut out = if run.status == NewtonStatus::Converged {
+        // A loose solve that converged next to a known gait (the iterates
+        // before it were checked by `newton_abandoning`, the converged one
+        // was not) would only find that gait again: abandoned without the
+        // full solve, its multipliers and descriptors.
+        let known_again =
+            run.status == NewtonStatus::Converged && known.iter().any(|g| near(&run.z, g, KNOWN_GAIT_TOL));
+        let mut out = if known_again {
+            let mut fp = FixedPoint::from_run(&run, self.formulation);
+            fp.status = NewtonStatus::Abandoned;
+            fp
+        } else if run.status == NewtonStatus::Converged {
             let mut full = self.opts;
             full.max_iter = self.opts.max_iter.max(6);
             let saved = std::mem::replace(&mut self.opts, full);
