@@ -42,6 +42,19 @@ pub enum Seed {
 /// (smallest step 1/256 of the full one).
 pub const LINE_SEARCH_HALVINGS: usize = 8;
 
+/// Line-search trials per iteration of a multi-start Newton (one given an
+/// `abandon` threshold, [`newton_abandoning`]: the grid starts' loose
+/// Newton): the full step and five halvings (smallest step 1/32 of the full
+/// one). A start whose line search finds no acceptable step among them is
+/// given up: near a gait the full Newton step is accepted. On the sweep
+/// bench's box, 3731 of the 4424 iterations of the grid starts that
+/// converged took the full step and one needed more than five halvings,
+/// while the starts that did not converge spent 134k plain evaluations
+/// (95 % of the grid starts' plain evaluations), mostly on long runs of
+/// halvings that went nowhere. Four trials lost a gait on paper-table2 (a chunk of 17 points
+/// found from one grid start); six lose none there.
+pub const MULTISTART_LINE_SEARCH_TRIALS: usize = 6;
+
 /// Whether the parameters make the model reversible, so that gaits come in a
 /// family parametrised by speed.
 pub fn has_gait_family(params: &Params) -> bool {
@@ -193,7 +206,11 @@ pub const KNOWN_GAIT_TOL: f64 = 1e-4;
 /// start that is not converging quadratically near a gait is not worth the
 /// remaining iterations of a multi-start search), or when an iterate after
 /// the first comes within [`KNOWN_GAIT_TOL`] of one of the `known` gaits (it
-/// would find that gait again).
+/// would find that gait again). A multi-start run (`abandon` given) also has
+/// at most [`MULTISTART_LINE_SEARCH_TRIALS`] line-search trials per
+/// iteration instead of [`LINE_SEARCH_HALVINGS`]: when none is accepted it
+/// ends [`NewtonStatus::StepFailed`] if a trial's step failed, else
+/// [`NewtonStatus::Abandoned`].
 pub fn newton_abandoning(
     map: &mut StepMap,
     z0: [f64; 5],
@@ -253,7 +270,8 @@ pub fn newton_abandoning(
         let mut alpha = 1.0;
         let mut accepted = None;
         let mut last_failure: Option<FailureReason> = None;
-        for _ in 0..LINE_SEARCH_HALVINGS {
+        let trials = if abandon.is_some() { MULTISTART_LINE_SEARCH_TRIALS } else { LINE_SEARCH_HALVINGS };
+        for _ in 0..trials {
             let mut zt = z;
             for (k, &i) in idx.iter().enumerate() {
                 zt[i] += alpha * delta[k];
@@ -279,6 +297,7 @@ pub fn newton_abandoning(
             None => {
                 let status = match last_failure {
                     Some(reason) => NewtonStatus::StepFailed(reason),
+                    None if trials < LINE_SEARCH_HALVINGS => NewtonStatus::Abandoned,
                     None => NewtonStatus::LineSearchFailed,
                 };
                 return run(status, z, Some(r), iter + 1, history, dp);
