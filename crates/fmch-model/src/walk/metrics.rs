@@ -243,7 +243,7 @@ impl Candidate {
 /// (where the torques of a linear hip spring jump) are exact samples, and
 /// a maximum between a phase's boundary sample and its neighbour (the trunk
 /// angle turning just after touchdown) is found from the parabola through
-/// the first or last three samples ([`Edge`]); without this the trunk
+/// the first or last three samples (`Edge`); without this the trunk
 /// range was up to 3e-7 rad off. Against the brute-force reference on the
 /// same dense output every peak agrees to 1e-10 relative.
 ///
