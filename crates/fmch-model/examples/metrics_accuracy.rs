@@ -205,27 +205,6 @@ fn main() {
 
 /// Every metric to full precision, space separated.
 fn serde_json_like(m: &StepMetrics) -> String {
-    let v = [
-        m.step_length,
-        m.step_time,
-        m.t_touchdown,
-        m.ds_time,
-        m.ds_fraction,
-        m.mean_speed,
-        m.touchdown_angle,
-        m.peak_force_a,
-        m.peak_force_b,
-        m.peak_grf_y,
-        m.peak_torque_a,
-        m.peak_torque_b,
-        m.peak_torque_total,
-        m.phi_min,
-        m.phi_max,
-        m.hip_work,
-        m.hip_work_positive,
-        m.hip_work_negative,
-        m.torque_jump_td,
-        m.torque_jump_to,
-    ];
+    let v = m.values();
     v.iter().map(|x| format!("{x:.17e}")).collect::<Vec<_>>().join(" ")
 }

@@ -271,41 +271,26 @@ impl<const N: usize> Segment<N> {
     /// h`, `r0 + s (r1 + (1 - s) (r2 + s (r3 + (1 - s) (r4 + ...))))`.
     #[inline]
     pub fn eval(&self, t: f64) -> [f64; N] {
-        let th = (t - self.t0) / self.h;
-        let th1 = 1.0 - th;
-        let r = &self.rcont;
-        let mut y = [0.0; N];
-        if self.high {
-            for i in 0..N {
-                let tail = r[4][i] + th * (r[5][i] + th1 * (r[6][i] + th * r[7][i]));
-                y[i] = r[0][i] + th * (r[1][i] + th1 * (r[2][i] + th * (r[3][i] + th1 * tail)));
-            }
-        } else {
-            for i in 0..N {
-                y[i] = r[0][i] + th * (r[1][i] + th1 * (r[2][i] + th * (r[3][i] + th1 * r[4][i])));
-            }
-        }
-        y
+        self.eval_leading(t, N)
     }
 
     /// The leading `dims` components of [`Segment::eval`] (the rest are
     /// zero), for event functions that read only those.
     #[inline]
     fn eval_leading(&self, t: f64, dims: usize) -> [f64; N] {
-        if dims >= N {
-            return self.eval(t);
-        }
         let th = (t - self.t0) / self.h;
         let th1 = 1.0 - th;
         let r = &self.rcont;
         let mut y = [0.0; N];
-        for i in 0..dims {
-            y[i] = if self.high {
+        if self.high {
+            for i in 0..dims.min(N) {
                 let tail = r[4][i] + th * (r[5][i] + th1 * (r[6][i] + th * r[7][i]));
-                r[0][i] + th * (r[1][i] + th1 * (r[2][i] + th * (r[3][i] + th1 * tail)))
-            } else {
-                r[0][i] + th * (r[1][i] + th1 * (r[2][i] + th * (r[3][i] + th1 * r[4][i])))
-            };
+                y[i] = r[0][i] + th * (r[1][i] + th1 * (r[2][i] + th * (r[3][i] + th1 * tail)));
+            }
+        } else {
+            for i in 0..dims.min(N) {
+                y[i] = r[0][i] + th * (r[1][i] + th1 * (r[2][i] + th * (r[3][i] + th1 * r[4][i])));
+            }
         }
         y
     }

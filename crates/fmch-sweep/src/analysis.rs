@@ -383,31 +383,7 @@ fn fixed_point_row(t: &mut TableBuilder, pt: &Point, r: &Row<'_>) {
     t.bool("stable", fp.map(|f| f.stable));
     match fp.and_then(|f| f.metrics.as_ref()) {
         Some(m) => {
-            for (v, name) in [
-                m.step_length,
-                m.step_time,
-                m.t_touchdown,
-                m.ds_time,
-                m.ds_fraction,
-                m.mean_speed,
-                m.touchdown_angle,
-                m.peak_force_a,
-                m.peak_force_b,
-                m.peak_grf_y,
-                m.peak_torque_a,
-                m.peak_torque_b,
-                m.peak_torque_total,
-                m.phi_min,
-                m.phi_max,
-                m.hip_work,
-                m.hip_work_positive,
-                m.hip_work_negative,
-                m.torque_jump_td,
-                m.torque_jump_to,
-            ]
-            .into_iter()
-            .zip(table::METRICS)
-            {
+            for (v, name) in m.values().into_iter().zip(table::METRICS) {
                 t.f64(name.0, v);
             }
         }

@@ -1,7 +1,7 @@
 //! Gait descriptors of one step, integrated on the dense output.
 
 use super::{Phase, Step, StepObserver};
-use crate::dynamics::{Body, Model};
+use crate::dynamics::{Body, Leg, Model};
 use crate::integrator::Segment;
 use serde::{Deserialize, Serialize};
 
@@ -64,6 +64,35 @@ pub struct StepMetrics {
     pub torque_jump_to: f64,
 }
 
+impl StepMetrics {
+    /// Every metric in the order of the fields (the sweep's metric columns
+    /// follow it).
+    pub fn values(&self) -> [f64; 20] {
+        [
+            self.step_length,
+            self.step_time,
+            self.t_touchdown,
+            self.ds_time,
+            self.ds_fraction,
+            self.mean_speed,
+            self.touchdown_angle,
+            self.peak_force_a,
+            self.peak_force_b,
+            self.peak_grf_y,
+            self.peak_torque_a,
+            self.peak_torque_b,
+            self.peak_torque_total,
+            self.phi_min,
+            self.phi_max,
+            self.hip_work,
+            self.hip_work_positive,
+            self.hip_work_negative,
+            self.torque_jump_td,
+            self.torque_jump_to,
+        ]
+    }
+}
+
 /// A Gauss–Legendre rule on `[0, 1]`: nodes `(1 ± x) / 2` and weights
 /// `w / 2` from the tabulated rule on `[-1, 1]` (Abramowitz & Stegun,
 /// table 25.4).
@@ -123,6 +152,39 @@ fn contact(feet: [Option<f64>; 2]) -> ([f64; 2], usize, [usize; 2]) {
         [Some(a), None] => ([a, 0.0], 1, [0, 0]),
         [None, Some(b)] => ([b, 0.0], 1, [1, 1]),
         [None, None] => ([0.0; 2], 0, [0, 0]),
+    }
+}
+
+/// The peak quantities of one state, leg by leg: the legs' forces and
+/// torques, and the sums for the vertical GRF and the total torque.
+struct Peaks {
+    v: [f64; NQ],
+    gy: f64,
+    tau: f64,
+}
+
+impl Peaks {
+    #[inline]
+    fn new() -> Self {
+        Self { v: [f64::NEG_INFINITY; NQ], gy: 0.0, tau: 0.0 }
+    }
+    /// Leg `which` (0 = A, 1 = B).
+    #[inline]
+    fn add(&mut self, which: usize, leg: &Leg<f64>) {
+        self.gy += leg.grf.y;
+        self.tau += leg.tau;
+        let (f, t) = if which == 0 { (Q_FORCE_A, Q_TORQUE_A) } else { (Q_FORCE_B, Q_TORQUE_B) };
+        self.v[f] = leg.f;
+        self.v[t] = leg.tau.abs();
+    }
+    /// The quantities, with the sums and the trunk angle of `q`.
+    #[inline]
+    fn finish(mut self, q: &Body<f64>) -> [f64; NQ] {
+        self.v[Q_GRF_Y] = self.gy;
+        self.v[Q_TORQUE_TOTAL] = self.tau.abs();
+        self.v[Q_PHI] = q.phi;
+        self.v[Q_NEG_PHI] = -q.phi;
+        self.v
     }
 }
 
@@ -298,42 +360,22 @@ impl MetricsObserver {
     /// The peak quantities and the total hip power at `q`, W.
     #[inline]
     fn values(&self, feet: [Option<f64>; 2], q: &Body<f64>) -> ([f64; NQ], f64) {
-        let mut v = [f64::NEG_INFINITY; NQ];
-        let (mut gy, mut tau, mut power) = (0.0, 0.0, 0.0);
         let (contact, n, which) = contact(feet);
+        let (mut peaks, mut power) = (Peaks::new(), 0.0);
         self.model.legs_with_power(q, &contact[..n], |k, leg, p| {
-            gy += leg.grf.y;
-            tau += leg.tau;
+            peaks.add(which[k], leg);
             power += p;
-            let (f, t) = if which[k] == 0 { (Q_FORCE_A, Q_TORQUE_A) } else { (Q_FORCE_B, Q_TORQUE_B) };
-            v[f] = leg.f;
-            v[t] = leg.tau.abs();
         });
-        v[Q_GRF_Y] = gy;
-        v[Q_TORQUE_TOTAL] = tau.abs();
-        v[Q_PHI] = q.phi;
-        v[Q_NEG_PHI] = -q.phi;
-        (v, power)
+        (peaks.finish(q), power)
     }
 
     /// The peak quantities at `q` ([`MetricsObserver::values`] without the
     /// power, for locating a peak).
     fn peak_values(&self, feet: [Option<f64>; 2], q: &Body<f64>) -> [f64; NQ] {
-        let mut v = [f64::NEG_INFINITY; NQ];
-        let (mut gy, mut tau) = (0.0, 0.0);
         let (contact, n, which) = contact(feet);
-        self.model.legs_each(q, &contact[..n], |k, leg| {
-            gy += leg.grf.y;
-            tau += leg.tau;
-            let (f, t) = if which[k] == 0 { (Q_FORCE_A, Q_TORQUE_A) } else { (Q_FORCE_B, Q_TORQUE_B) };
-            v[f] = leg.f;
-            v[t] = leg.tau.abs();
-        });
-        v[Q_GRF_Y] = gy;
-        v[Q_TORQUE_TOTAL] = tau.abs();
-        v[Q_PHI] = q.phi;
-        v[Q_NEG_PHI] = -q.phi;
-        v
+        let mut peaks = Peaks::new();
+        self.model.legs_each(q, &contact[..n], |k, leg| peaks.add(which[k], leg));
+        peaks.finish(q)
     }
 
     /// The total hip power at `q`, W.
