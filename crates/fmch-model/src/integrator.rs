@@ -102,6 +102,15 @@ pub const DIP_SAFETY: f64 = 4.0;
 pub trait Problem<const N: usize, const M: usize> {
     /// The vector field `y' = f(t, y)`.
     fn rhs(&self, t: f64, y: &[f64; N]) -> [f64; N];
+    /// The vector field written into `out` (every component). The default
+    /// copies [`Problem::rhs`]; a problem with many states overrides it so
+    /// that the Runge–Kutta stages are written in place, without a
+    /// temporary array per stage (for the 42-state variational flow the
+    /// copies were 16% of a Jacobian's time).
+    #[inline]
+    fn rhs_into(&self, t: f64, y: &[f64; N], out: &mut [f64; N]) {
+        *out = self.rhs(t, y);
+    }
     /// The event functions `g_k(t, y)`; event `k` fires where `g_k`
     /// crosses zero in direction `directions()[k]`.
     fn events(&self, t: f64, y: &[f64; N]) -> [f64; M];
@@ -131,6 +140,14 @@ pub trait Problem<const N: usize, const M: usize> {
     #[inline]
     fn rhs_and_events(&self, t: f64, y: &[f64; N]) -> ([f64; N], [f64; M]) {
         (self.rhs(t, y), self.events(t, y))
+    }
+    /// [`Problem::rhs_and_events`] with the field written into `out` (as
+    /// [`Problem::rhs_into`]).
+    #[inline]
+    fn rhs_and_events_into(&self, t: f64, y: &[f64; N], out: &mut [f64; N]) -> [f64; M] {
+        let (f, g) = self.rhs_and_events(t, y);
+        *out = f;
+        g
     }
 }
 
@@ -729,6 +746,8 @@ where
     let mut t = t0;
     let mut y = y0;
     let mut k1 = p.rhs(t, &y);
+    // The field at the end of the trial step (FSAL), reused across steps.
+    let mut k_new = [0.0; N];
     stats.rhs_evals += 1;
     if !all_finite(&k1) {
         return Err(IntegratorError::NonFinite { t });
@@ -772,7 +791,7 @@ where
         steps += 1;
         let t_new = if last { t_end } else { t + h };
         let y_new = A::trial(p, t, &y, &k1, h, t_new, &mut stages);
-        let (k_new, g_new) = p.rhs_and_events(t_new, &y_new);
+        let g_new = p.rhs_and_events_into(t_new, &y_new, &mut k_new);
         stats.rhs_evals += A::EVALS;
 
         let finite = all_finite(&y_new) && all_finite(&k_new);

@@ -77,25 +77,41 @@ fn phi_row<const NZ: usize, const NA: usize>(y: &[f64; NA], i: usize) -> [f64; N
 }
 
 impl<const NZ: usize, const NA: usize> Problem<NA, 5> for VarProblem<'_, NZ, NA> {
-    fn rhs(&self, _t: f64, y: &[f64; NA]) -> [f64; NA] {
+    fn rhs(&self, t: f64, y: &[f64; NA]) -> [f64; NA] {
+        let mut dy = [0.0; NA];
+        self.rhs_into(t, y, &mut dy);
+        dy
+    }
+    /// `(q', 0, DF Phi)`: every component written, so the integrator's
+    /// stages need neither zeroing nor a copy.
+    #[inline]
+    fn rhs_into(&self, _t: f64, y: &[f64; NA], dy: &mut [f64; NA]) {
         let mut q = [Dual::<NZ>::cst(0.0); 6];
         for (i, qi) in q.iter_mut().enumerate() {
             *qi = Dual::new(y[i], phi_row(y, i));
         }
         let foot_b = Dual::new(y[6], phi_row(y, 6));
         let f = self.phase.rhs_generic(&Body::from(q), foot_b);
-        let mut dy = [0.0; NA];
         for i in 0..6 {
             dy[i] = f[i].v;
             for j in 0..NZ {
                 dy[NQ + NZ * i + j] = f[i].d[j];
             }
         }
-        dy
+        // The foot of leg B and its sensitivity row are constant in time.
+        dy[6] = 0.0;
+        for j in 0..NZ {
+            dy[NQ + NZ * 6 + j] = 0.0;
+        }
     }
     fn events(&self, t: f64, y: &[f64; NA]) -> [f64; 5] {
         let q: [f64; 6] = y[..6].try_into().expect("6 states");
         self.phase.events(t, &q)
+    }
+    #[inline]
+    fn rhs_and_events_into(&self, t: f64, y: &[f64; NA], dy: &mut [f64; NA]) -> [f64; 5] {
+        self.rhs_into(t, y, dy);
+        self.events(t, y)
     }
     fn event(&self, k: usize, t: f64, y: &[f64; NA]) -> f64 {
         let q: [f64; 6] = y[..6].try_into().expect("6 states");

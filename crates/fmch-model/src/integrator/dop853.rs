@@ -23,11 +23,28 @@ use super::{IntegratorOptions, Pair, Problem, Stats};
 /// next evaluation waits for two operations instead of four.
 #[inline(always)]
 fn stage<const N: usize, const K: usize>(y: &[f64; N], h: f64, w: [f64; K], k: [&[f64; N]; K]) -> [f64; N] {
+    let mut out = [0.0; N];
+    stage_into(&mut out, y, h, w, k);
+    out
+}
+
+/// States up to this length are passed by value between the stages
+/// ([`Dop853`]'s trial step).
+const SMALL_N: usize = 8;
+
+/// [`stage`] written into `out`.
+#[inline(always)]
+fn stage_into<const N: usize, const K: usize>(
+    out: &mut [f64; N],
+    y: &[f64; N],
+    h: f64,
+    w: [f64; K],
+    k: [&[f64; N]; K],
+) {
     let mut hw = [0.0; K];
     for m in 0..K {
         hw[m] = h * w[m];
     }
-    let mut out = [0.0; N];
     for i in 0..N {
         let newest = hw[K - 1] * k[K - 1][i];
         if K == 1 {
@@ -40,7 +57,6 @@ fn stage<const N: usize, const K: usize>(y: &[f64; N], h: f64, w: [f64; K], k: [
             out[i] = (y[i] + old) + newest;
         }
     }
-    out
 }
 
 /// Dormand–Prince 8(5,3) ([`super::Method::Dop853`]).
@@ -443,51 +459,51 @@ impl<const N: usize> Pair<N> for Dop853 {
         t_new: f64,
         k: &mut [[f64; N]; 11],
     ) -> [f64; N] {
-        k[0] = p.rhs(t + C[1] * h, &stage(y, h, [A[1][0]], [k1]));
-        k[1] = p.rhs(t + C[2] * h, &stage(y, h, [A[2][0], A[2][1]], [k1, &k[0]]));
-        k[2] = p.rhs(t + C[3] * h, &stage(y, h, [A[3][0], A[3][2]], [k1, &k[1]]));
-        k[3] = p.rhs(t + C[4] * h, &stage(y, h, [A[4][0], A[4][2], A[4][3]], [k1, &k[1], &k[2]]));
-        k[4] = p.rhs(t + C[5] * h, &stage(y, h, [A[5][0], A[5][3], A[5][4]], [k1, &k[2], &k[3]]));
-        k[5] = p.rhs(t + C[6] * h, &stage(y, h, [A[6][0], A[6][3], A[6][4], A[6][5]], [k1, &k[2], &k[3], &k[4]]));
-        k[6] = p.rhs(
-            t + C[7] * h,
-            &stage(y, h, [A[7][0], A[7][3], A[7][4], A[7][5], A[7][6]], [k1, &k[2], &k[3], &k[4], &k[5]]),
-        );
-        k[7] = p.rhs(
+        // Small states (the walking model's 6) stay in registers when each
+        // stage is a value; the 42-state variational flow writes each stage
+        // state into one buffer and each stage's field in place, without
+        // the temporaries and copies (16% of a Jacobian's time).
+        let mut yt = [0.0; N];
+        macro_rules! stage {
+            ($j:expr, $t:expr, $w:expr, $k:expr) => {
+                if N <= SMALL_N {
+                    k[$j] = p.rhs($t, &stage(y, h, $w, $k));
+                } else {
+                    stage_into(&mut yt, y, h, $w, $k);
+                    p.rhs_into($t, &yt, &mut k[$j]);
+                }
+            };
+        }
+        stage!(0, t + C[1] * h, [A[1][0]], [k1]);
+        stage!(1, t + C[2] * h, [A[2][0], A[2][1]], [k1, &k[0]]);
+        stage!(2, t + C[3] * h, [A[3][0], A[3][2]], [k1, &k[1]]);
+        stage!(3, t + C[4] * h, [A[4][0], A[4][2], A[4][3]], [k1, &k[1], &k[2]]);
+        stage!(4, t + C[5] * h, [A[5][0], A[5][3], A[5][4]], [k1, &k[2], &k[3]]);
+        stage!(5, t + C[6] * h, [A[6][0], A[6][3], A[6][4], A[6][5]], [k1, &k[2], &k[3], &k[4]]);
+        stage!(6, t + C[7] * h, [A[7][0], A[7][3], A[7][4], A[7][5], A[7][6]], [k1, &k[2], &k[3], &k[4], &k[5]]);
+        stage!(
+            7,
             t + C[8] * h,
-            &stage(
-                y,
-                h,
-                [A[8][0], A[8][3], A[8][4], A[8][5], A[8][6], A[8][7]],
-                [k1, &k[2], &k[3], &k[4], &k[5], &k[6]],
-            ),
+            [A[8][0], A[8][3], A[8][4], A[8][5], A[8][6], A[8][7]],
+            [k1, &k[2], &k[3], &k[4], &k[5], &k[6]]
         );
-        k[8] = p.rhs(
+        stage!(
+            8,
             t + C[9] * h,
-            &stage(
-                y,
-                h,
-                [A[9][0], A[9][3], A[9][4], A[9][5], A[9][6], A[9][7], A[9][8]],
-                [k1, &k[2], &k[3], &k[4], &k[5], &k[6], &k[7]],
-            ),
+            [A[9][0], A[9][3], A[9][4], A[9][5], A[9][6], A[9][7], A[9][8]],
+            [k1, &k[2], &k[3], &k[4], &k[5], &k[6], &k[7]]
         );
-        k[9] = p.rhs(
+        stage!(
+            9,
             t + C[10] * h,
-            &stage(
-                y,
-                h,
-                [A[10][0], A[10][3], A[10][4], A[10][5], A[10][6], A[10][7], A[10][8], A[10][9]],
-                [k1, &k[2], &k[3], &k[4], &k[5], &k[6], &k[7], &k[8]],
-            ),
+            [A[10][0], A[10][3], A[10][4], A[10][5], A[10][6], A[10][7], A[10][8], A[10][9]],
+            [k1, &k[2], &k[3], &k[4], &k[5], &k[6], &k[7], &k[8]]
         );
-        k[10] = p.rhs(
+        stage!(
+            10,
             t_new,
-            &stage(
-                y,
-                h,
-                [A[11][0], A[11][3], A[11][4], A[11][5], A[11][6], A[11][7], A[11][8], A[11][9], A[11][10]],
-                [k1, &k[2], &k[3], &k[4], &k[5], &k[6], &k[7], &k[8], &k[9]],
-            ),
+            [A[11][0], A[11][3], A[11][4], A[11][5], A[11][6], A[11][7], A[11][8], A[11][9], A[11][10]],
+            [k1, &k[2], &k[3], &k[4], &k[5], &k[6], &k[7], &k[8], &k[9]]
         );
         stage(
             y,
@@ -563,7 +579,7 @@ impl<const N: usize> Pair<N> for Dop853 {
                     + A[13][11] * k[10][i]
                     + A[13][12] * k_new[i]);
         }
-        x[0] = p.rhs(t + C[13] * h, &yt);
+        p.rhs_into(t + C[13] * h, &yt, &mut x[0]);
         for i in 0..N {
             yt[i] = y[i]
                 + h * (A[14][0] * k1[i]
@@ -575,7 +591,7 @@ impl<const N: usize> Pair<N> for Dop853 {
                     + A[14][12] * k_new[i]
                     + A[14][13] * x[0][i]);
         }
-        x[1] = p.rhs(t + C[14] * h, &yt);
+        p.rhs_into(t + C[14] * h, &yt, &mut x[1]);
         for i in 0..N {
             yt[i] = y[i]
                 + h * (A[15][0] * k1[i]
@@ -587,7 +603,7 @@ impl<const N: usize> Pair<N> for Dop853 {
                     + A[15][13] * x[0][i]
                     + A[15][14] * x[1][i]);
         }
-        x[2] = p.rhs(t + C[15] * h, &yt);
+        p.rhs_into(t + C[15] * h, &yt, &mut x[2]);
         stats.rhs_evals += 3;
         let mut r = [[0.0; N]; 8];
         for i in 0..N {
