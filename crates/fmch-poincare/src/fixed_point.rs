@@ -543,7 +543,7 @@ impl Solver {
 
     /// Step-map evaluations so far (plain, augmented and walks).
     pub fn map_evaluations(&self) -> usize {
-        self.map.all_evaluations() + self.walker.evaluations
+        self.map.all_evaluations() + self.walker.all_evaluations()
     }
 
     /// Right-hand-side evaluations so far.
