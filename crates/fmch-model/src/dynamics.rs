@@ -162,7 +162,7 @@ impl Model {
         // 1 / l^2 by its own division, which runs beside the square root
         // instead of after it; 1 / l = l (1 / l^2).
         let inv_l2 = S::cst(1.0) / l2;
-        let l = l2.sqrt();
+        let l = l2.sqrt_with_inv(inv_l2);
         let inv_l = l * inv_l2;
         let f = (S::cst(self.l0) - l).scale(self.k);
         let psi = d.y.hip_angle(d.x, phi, inv_l2);

@@ -46,6 +46,14 @@ pub trait Scalar:
     }
     /// Square root.
     fn sqrt(self) -> Self;
+    /// `sqrt(self)` when `inv = 1 / self` is already known (a leg length
+    /// from its square and `1 / l^2`): a dual number takes its derivative
+    /// factor `1 / (2 sqrt(v))` as `sqrt(v) inv / 2`, so that the square
+    /// root is not followed by a division (both wait for the one divider).
+    #[inline]
+    fn sqrt_with_inv(self, _inv: Self) -> Self {
+        self.sqrt()
+    }
     /// `atan2(self, x)`, the angle of the vector `(x, self)`.
     fn atan2(self, x: Self) -> Self;
     /// The hip angle `psi = atan2(self, x) - phi`, wrapped to `(-pi, pi]`,
@@ -240,6 +248,11 @@ impl<const D: usize> Scalar for Dual<D> {
         self.chain(r, 0.5 / r)
     }
     #[inline]
+    fn sqrt_with_inv(self, inv: Self) -> Self {
+        let r = self.v.sqrt();
+        self.chain(r, 0.5 * r * inv.v)
+    }
+    #[inline]
     fn atan2(self, x: Self) -> Self {
         // d atan2(y, x) = (x dy - y dx) / (x^2 + y^2)
         let inv_r2 = 1.0 / (x.v * x.v + self.v * self.v);
@@ -249,7 +262,7 @@ impl<const D: usize> Scalar for Dual<D> {
         }
         Self { v: atan2_near_vertical(self.v, x.v), d }
     }
-    #[inline]
+    #[inline(always)]
     fn hip_angle(self, x: Self, phi: Self, inv_r2: Self) -> Self {
         // d psi = (x dy - y dx) / (x^2 + y^2) - d phi
         let mut d = [0.0; D];
