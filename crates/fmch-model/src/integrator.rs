@@ -121,6 +121,15 @@ pub trait Problem<const N: usize, const M: usize> {
     fn error_dims(&self) -> usize {
         N
     }
+    /// Components from this index on are constant in time: the field
+    /// writes 0 for them (default: none, `N`). DOP853's stage sums for long
+    /// states skip them (a stage state's constant tail is the step's start
+    /// state); the variational flow's sensitivity row of the foot `x_B` is
+    /// such a tail.
+    #[inline]
+    fn varying_dims(&self) -> usize {
+        N
+    }
     /// How many leading components the event functions read (default all).
     /// While locating an event the integrator interpolates only these: the
     /// variational flow's events read the 6 states, not their 36

@@ -126,6 +126,10 @@ impl<const NZ: usize, const NA: usize> Problem<NA, 5> for VarProblem<'_, NZ, NA>
     fn event_dims(&self) -> usize {
         6
     }
+    /// The sensitivity row of `x_B`, stored last, is constant in a phase.
+    fn varying_dims(&self) -> usize {
+        NA - NZ
+    }
 }
 
 /// The sensitivity block `Phi = dQ/dz` (7 x NZ: the columns of the

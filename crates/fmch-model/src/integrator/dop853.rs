@@ -24,7 +24,7 @@ use super::{IntegratorOptions, Pair, Problem, Stats};
 #[inline(always)]
 fn stage<const N: usize, const K: usize>(y: &[f64; N], h: f64, w: [f64; K], k: [&[f64; N]; K]) -> [f64; N] {
     let mut out = [0.0; N];
-    stage_into(&mut out, y, h, w, k);
+    stage_into(&mut out, y, h, w, k, N);
     out
 }
 
@@ -32,7 +32,7 @@ fn stage<const N: usize, const K: usize>(y: &[f64; N], h: f64, w: [f64; K], k: [
 /// ([`Dop853`]'s trial step).
 const SMALL_N: usize = 8;
 
-/// [`stage`] written into `out`.
+/// [`stage`] written into the first `n` components of `out`.
 #[inline(always)]
 fn stage_into<const N: usize, const K: usize>(
     out: &mut [f64; N],
@@ -40,12 +40,13 @@ fn stage_into<const N: usize, const K: usize>(
     h: f64,
     w: [f64; K],
     k: [&[f64; N]; K],
+    n: usize,
 ) {
     let mut hw = [0.0; K];
     for m in 0..K {
         hw[m] = h * w[m];
     }
-    for i in 0..N {
+    for i in 0..n {
         let newest = hw[K - 1] * k[K - 1][i];
         if K == 1 {
             out[i] = y[i] + newest;
@@ -463,13 +464,15 @@ impl<const N: usize> Pair<N> for Dop853 {
         // stage is a value; the 42-state variational flow writes each stage
         // state into one buffer and each stage's field in place, without
         // the temporaries and copies (16% of a Jacobian's time).
-        let mut yt = [0.0; N];
+        // The constant tail (`Problem::varying_dims`) is copied once.
+        let mut yt = *y;
+        let nv = p.varying_dims().min(N);
         macro_rules! stage {
             ($j:expr, $t:expr, $w:expr, $k:expr) => {
                 if N <= SMALL_N {
                     k[$j] = p.rhs($t, &stage(y, h, $w, $k));
                 } else {
-                    stage_into(&mut yt, y, h, $w, $k);
+                    stage_into(&mut yt, y, h, $w, $k, nv);
                     p.rhs_into($t, &yt, &mut k[$j]);
                 }
             };
