@@ -1174,6 +1174,60 @@ mod tests {
 
     const METHODS: [Method; 2] = [Method::Dopri5, Method::Dop853];
 
+    /// Five oscillators `u_i'' = -w_i^2 u_i` (10 states) whose frequencies
+    /// `w_i = c0 + i c1` are the constant last two states (12 > `SMALL_N`,
+    /// so DOP853 writes the stages in place), with an event on `u_0`.
+    struct Tail {
+        /// Whether the constant tail is declared (`varying_dims` 10, not 12).
+        declared: bool,
+    }
+    impl Problem<12, 1> for Tail {
+        fn rhs(&self, _t: f64, y: &[f64; 12]) -> [f64; 12] {
+            let mut f = [0.0; 12];
+            for i in 0..5 {
+                let w = y[10] + i as f64 * y[11];
+                f[2 * i] = y[2 * i + 1];
+                f[2 * i + 1] = -w * w * y[2 * i];
+            }
+            f
+        }
+        fn events(&self, _t: f64, y: &[f64; 12]) -> [f64; 1] {
+            [y[0] + 0.5]
+        }
+        fn directions(&self) -> [Direction; 1] {
+            [Direction::Falling]
+        }
+        fn varying_dims(&self) -> usize {
+            if self.declared { 10 } else { 12 }
+        }
+    }
+
+    #[test]
+    fn a_declared_constant_tail_changes_nothing() {
+        // The stage sums over a constant tail reproduce the start state
+        // exactly, so declaring it must give the same bits; the result is
+        // also the exact solution u_i = sin(w_i t) / w_i to the tolerance.
+        let mut y0 = [0.0; 12];
+        y0[10] = 1.3;
+        y0[11] = 0.4;
+        for i in 0..5 {
+            y0[2 * i + 1] = 1.0;
+        }
+        let opts = IntegratorOptions { rtol: 1e-10, atol: 1e-10, method: Method::Dop853, ..Default::default() };
+        let run = |declared| {
+            let mut st = Stats::default();
+            integrate(&Tail { declared }, 0.0, y0, 20.0, None, &opts, &mut st, NoSegments).unwrap()
+        };
+        let (a, b) = (run(false), run(true));
+        assert_eq!(a.event, Some(0));
+        assert_eq!((a.t, a.y, a.event), (b.t, b.y, b.event));
+        for i in 0..5 {
+            let w = 1.3 + 0.4 * i as f64;
+            assert!((a.y[2 * i] - (w * a.t).sin() / w).abs() < 1e-8, "oscillator {i}");
+        }
+        assert_eq!(&a.y[10..], &y0[10..]);
+    }
+
     /// The harmonic oscillator without events.
     struct Free;
     impl Problem<2, 0> for Free {
