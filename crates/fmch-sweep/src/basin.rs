@@ -260,7 +260,8 @@ pub fn robustness(model: &Model, sim: &SimOptions, z: &SectionState, r: &Robustn
     let scale = section_scales(l0, g);
     let mut all: Vec<([f64; 5], f64)> = r.directions.iter().map(|(_, d, max)| (*d, *max)).collect();
     all.extend(r.custom.iter().map(|c| (std::array::from_fn(|i| c.vector[i] * scale[i]), c.max)));
-    all.par_iter().map(|(d, max)| critical_perturbation(model, sim, z, d, *max, &r.critical)).collect()
+    // A task per direction: the bisections differ in cost.
+    all.par_iter().with_max_len(1).map(|(d, max)| critical_perturbation(model, sim, z, d, *max, &r.critical)).collect()
 }
 
 /// The analysis options of a basin spec.

@@ -187,6 +187,7 @@ pub fn flood_fill(
         let todo: Vec<u64> = todo.into_iter().collect();
         let results: Vec<Option<GaitSearch>> = todo
             .par_iter()
+            .with_max_len(1) // a task per retry (retries differ in cost)
             .map(|&id| {
                 let pt = plan.point(id);
                 let mut seeds: Vec<(SeedSource, SectionState)> = Vec::new();
@@ -235,6 +236,7 @@ pub fn flood_fill(
         .collect();
     let records: Vec<(usize, output::PartRecord)> = rewrites
         .par_iter()
+        .with_max_len(1) // a task per part rewritten
         .map(|(k, ids)| {
             let whole = output::read_part(&dir.join(&parts[*k].1), None)?;
             let sim = analysis::walk_sim(options);

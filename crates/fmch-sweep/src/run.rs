@@ -167,6 +167,7 @@ fn run_part(plan: &Plan<'_>, dir: &Path, p: u64, progress: &dyn Progress) -> Res
     let chunks: Vec<u64> = plan.part_chunks(p).collect();
     let results: Vec<Result<(RecordBatch, Counts), SweepError>> = chunks
         .par_iter()
+        .with_max_len(1) // a task per chunk: see `run`
         .map(|&c| {
             let mut table = TableBuilder::new(analysis::columns(&spec.analysis));
             let mut counts = Counts::default();
@@ -535,8 +536,16 @@ pub fn run(spec: &Spec, opts: &RunOptions, progress: &dyn Progress) -> Result<Su
 
     progress.start(total, resumed);
     let manifest = Mutex::new(manifest);
+    // A task per part and per chunk (`with_max_len(1)`, here and in
+    // `run_part`). Rayon's default splits a range into a few contiguous
+    // pieces, each run in turn by one thread, so near the end of a part the
+    // other thread found nothing to steal while the part was written and the
+    // rest of its piece waited behind it: the second of 2 threads was idle
+    // 0.13 s of a 1.14 s first pass on the sweep bench's box (timeline of
+    // the chunks). A task per chunk costs well under a microsecond against
+    // milliseconds of work.
     let work = || {
-        todo.par_iter().try_for_each(|&p| -> Result<(), SweepError> {
+        todo.par_iter().with_max_len(1).try_for_each(|&p| -> Result<(), SweepError> {
             let rec = run_part(&plan, &dir, p, progress)?;
             let mut m = manifest.lock().map_err(|_| SweepError::Internal("manifest lock poisoned".into()))?;
             let at = m.parts.partition_point(|r| r.part < p);
