@@ -323,7 +323,7 @@ def main():
     # The paper's z0 is the state the criterion bench steps from.
     z0 = np.array([0.99, 1.0, 0.0, math.pi / 2, 0.0])
     ok = True
-    print("\nagreement, scipy DOP853 against `fmch simulate --steps 1` (Rust: Dormand-Prince 5(4)):")
+    print("\nagreement, scipy DOP853 against `fmch simulate --steps 1` (Rust: its default pair, DOP853):")
     for label, z in (("fixed point", z_fp), ("paper z0", z0)):
         z_ref, t_ref, _ = w.step(z, 1e-12, 1e-12)
         for rtol, atol in TOLERANCES:
