@@ -478,6 +478,57 @@ fn summary_file(a: &Analysis) -> Option<&'static str> {
     }
 }
 
+/// How much longer than its last write the manifest waits before the next:
+/// its writes take at most 1% of the run. A manifest is rewritten whole
+/// (about 390 bytes a part, pretty JSON, two `fsync`s), so writing it after
+/// every part costs the square of the number of parts: 3.6 s over the 2066
+/// parts of `sweeps/stable-region.toml` (2.4 ms for the last write), but
+/// about 4 hours over the 130,000 parts of a night's grid on 2 threads
+/// (0.15 s a write). Waiting 100 writes' time, a run killed loses the
+/// records of at most that long of parts (0.24 s at 2066 parts, 15 s at
+/// 130,000), which the next run recomputes: a part file that no manifest
+/// lists is written again, to the same bytes.
+const MANIFEST_WAIT: u32 = 100;
+
+/// The manifest of a running shard and when it was last written
+/// ([`MANIFEST_WAIT`]).
+struct Record<'a> {
+    manifest: Manifest,
+    dir: &'a Path,
+    name: &'a str,
+    /// Parts added since the last write.
+    pending: usize,
+    written: Instant,
+    cost: Duration,
+}
+
+impl<'a> Record<'a> {
+    /// The manifest as just written to `dir/name`.
+    fn new(manifest: Manifest, dir: &'a Path, name: &'a str) -> Self {
+        Record { manifest, dir, name, pending: 0, written: Instant::now(), cost: Duration::ZERO }
+    }
+    /// Adds a finished part's record, in part order, and writes the
+    /// manifest when [`MANIFEST_WAIT`] times its last write has passed.
+    fn add(&mut self, rec: PartRecord) -> Result<(), SweepError> {
+        let at = self.manifest.parts.partition_point(|r| r.part < rec.part);
+        self.manifest.parts.insert(at, rec);
+        self.pending += 1;
+        if self.written.elapsed() >= self.cost * MANIFEST_WAIT { self.flush() } else { Ok(()) }
+    }
+    /// Writes the manifest if a part was added since the last write.
+    fn flush(&mut self) -> Result<(), SweepError> {
+        if self.pending == 0 {
+            return Ok(());
+        }
+        let start = Instant::now();
+        self.manifest.write(self.dir, self.name)?;
+        self.written = Instant::now();
+        self.cost = self.written - start;
+        self.pending = 0;
+        Ok(())
+    }
+}
+
 /// Runs (or resumes) a sweep.
 pub fn run(spec: &Spec, opts: &RunOptions, progress: &dyn Progress) -> Result<Summary, SweepError> {
     let started = Instant::now();
@@ -535,7 +586,7 @@ pub fn run(spec: &Spec, opts: &RunOptions, progress: &dyn Progress) -> Result<Su
     manifest.write(&dir, &manifest_name)?;
 
     progress.start(total, resumed);
-    let manifest = Mutex::new(manifest);
+    let manifest = Mutex::new(Record::new(manifest, &dir, &manifest_name));
     // A task per part and per chunk (`with_max_len(1)`, here and in
     // `run_part`). Rayon's default splits a range into a few contiguous
     // pieces, each run in turn by one thread, so near the end of a part the
@@ -544,16 +595,19 @@ pub fn run(spec: &Spec, opts: &RunOptions, progress: &dyn Progress) -> Result<Su
     // 0.13 s of a 1.14 s first pass on the sweep bench's box (timeline of
     // the chunks). A task per chunk costs well under a microsecond against
     // milliseconds of work.
+    let lock = || manifest.lock().map_err(|_| SweepError::Internal("manifest lock poisoned".into()));
     let work = || {
-        todo.par_iter().with_max_len(1).try_for_each(|&p| -> Result<(), SweepError> {
+        let parts = todo.par_iter().with_max_len(1).try_for_each(|&p| -> Result<(), SweepError> {
             let rec = run_part(&plan, &dir, p, progress)?;
-            let mut m = manifest.lock().map_err(|_| SweepError::Internal("manifest lock poisoned".into()))?;
-            let at = m.parts.partition_point(|r| r.part < p);
-            m.parts.insert(at, rec);
-            m.write(&dir, &manifest_name)
-        })?;
+            lock()?.add(rec)
+        });
+        // What was recorded before a failure stays recorded.
+        let flushed = lock()?.flush();
+        parts?;
+        flushed?;
+        let mut record = lock()?;
+        let m = &mut record.manifest;
         // The flood fill needs every part: unsharded runs only.
-        let mut m = manifest.lock().map_err(|_| SweepError::Internal("manifest lock poisoned".into()))?;
         let complete = m.parts.len() as u64 == plan.n_parts();
         let mut filled = false;
         if shard.count == 1 && m.flood.is_none() && complete {
@@ -561,7 +615,7 @@ pub fn run(spec: &Spec, opts: &RunOptions, progress: &dyn Progress) -> Result<Su
                 progress.stage("flood fill: retrying points without a gait from their grid neighbours' gaits");
             }
             let meta = |p: u64| part_metadata(&plan, p);
-            if crate::flood::flood_fill(&plan, &dir, &mut m, &meta)?.is_some() {
+            if crate::flood::flood_fill(&plan, &dir, m, &meta)?.is_some() {
                 m.write(&dir, &manifest_name)?;
                 filled = true;
             }
@@ -578,8 +632,8 @@ pub fn run(spec: &Spec, opts: &RunOptions, progress: &dyn Progress) -> Result<Su
                     file.trim_start_matches('_').trim_end_matches(".parquet").to_string(),
                 ));
                 match &spec.analysis {
-                    Analysis::Basin { basin, .. } => crate::basin::write_summary(&plan, basin, &dir, &m, kv)?,
-                    _ => crate::points::write_points(&plan, &dir, &m, kv)?,
+                    Analysis::Basin { basin, .. } => crate::basin::write_summary(&plan, basin, &dir, m, kv)?,
+                    _ => crate::points::write_points(&plan, &dir, m, kv)?,
                 }
             } else if shard.count > 1 && !todo.is_empty() && points.exists() {
                 std::fs::remove_file(&points).map_err(|source| SweepError::Io {
@@ -602,7 +656,7 @@ pub fn run(spec: &Spec, opts: &RunOptions, progress: &dyn Progress) -> Result<Su
     progress.finish();
     result?;
 
-    let manifest = manifest.into_inner().map_err(|_| SweepError::Internal("manifest lock poisoned".into()))?;
+    let manifest = manifest.into_inner().map_err(|_| SweepError::Internal("manifest lock poisoned".into()))?.manifest;
     let mut counts = Counts::default();
     for r in &manifest.parts {
         counts.add(&r.counts);
@@ -626,6 +680,61 @@ pub fn run(spec: &Spec, opts: &RunOptions, progress: &dyn Progress) -> Result<Su
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The manifest's writes wait [`MANIFEST_WAIT`] times the last one's
+    /// cost: parts added within that time are written by the next write or
+    /// by `flush`, in part order.
+    #[test]
+    fn the_manifest_is_written_after_its_wait_and_on_flush() {
+        let dir = std::env::temp_dir().join(format!("fmch-run-record-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        std::fs::create_dir_all(&dir).unwrap();
+        let manifest = Manifest {
+            format: output::MANIFEST_FORMAT,
+            sweep: "s".into(),
+            spec_hash: "0".into(),
+            tool_version: TOOL_VERSION.into(),
+            analysis: "survival".into(),
+            shard_index: 0,
+            shard_count: 1,
+            n_parts: 4,
+            n_points: 4,
+            parts: vec![],
+            flood: None,
+        };
+        let rec = |part: u64| PartRecord {
+            part,
+            file: format!("part-{part}.parquet"),
+            counts: Counts::default(),
+            bytes: 1,
+            rows: 1,
+            fnv1a64: "0".into(),
+        };
+        let on_disk = || {
+            Manifest::read(&dir.join("_manifest.json")).map(|m| m.parts.iter().map(|r| r.part).collect::<Vec<u64>>())
+        };
+        let mut r = Record::new(manifest, &dir, "_manifest.json");
+        // The first write has no cost to wait for.
+        r.add(rec(2)).unwrap();
+        assert_eq!(on_disk().unwrap(), vec![2]);
+        // As after a write that took 10 minutes: the next ones wait.
+        r.cost = Duration::from_secs(600);
+        r.add(rec(0)).unwrap();
+        r.add(rec(3)).unwrap();
+        assert_eq!(on_disk().unwrap(), vec![2]);
+        r.flush().unwrap();
+        assert_eq!(on_disk().unwrap(), vec![0, 2, 3]);
+        // Nothing new: flush does not write.
+        std::fs::remove_file(dir.join("_manifest.json")).unwrap();
+        r.flush().unwrap();
+        assert!(on_disk().is_err());
+        // Once the wait has passed (here: a write that took no time), adding
+        // writes.
+        r.cost = Duration::ZERO;
+        r.add(rec(1)).unwrap();
+        assert_eq!(on_disk().unwrap(), vec![0, 1, 2, 3]);
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
 
     /// The read-only path (taken when the folder's lock file cannot be
     /// created; not reachable as root, so tested here directly): a complete

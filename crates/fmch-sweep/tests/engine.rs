@@ -237,6 +237,30 @@ fn resume_after_lost_parts_and_leftover_temp_files() {
     assert!(parts(&full.join("tiny")) == parts(&dir));
 }
 
+/// A run killed between two manifest writes (they wait 100 times the last
+/// write's cost, `run.rs`'s `MANIFEST_WAIT`) leaves part files that no
+/// manifest lists: the next run writes them again, to the same bytes, and
+/// the folder equals an uninterrupted run's, manifest included.
+#[test]
+fn resume_recomputes_parts_the_manifest_does_not_list_yet() {
+    let (full, killed) = (scratch("full-unlisted"), scratch("killed-unlisted"));
+    let spec = Spec::parse("tiny.toml", TINY).unwrap();
+    run(&spec, &opts(&full, 2), &NoProgress).unwrap();
+    run(&spec, &opts(&killed, 2), &NoProgress).unwrap();
+    let dir = killed.join("tiny");
+    let path = dir.join("_manifest.json");
+    let mut m = fmch_sweep::Manifest::read(&path).unwrap();
+    assert_eq!(m.parts.len(), 4);
+    // The manifest as last written before the kill: without the records of
+    // parts 1 to 3, whose files are there.
+    m.parts.retain(|r| r.part == 0);
+    m.write(&dir, "_manifest.json").unwrap();
+    let s = run(&spec, &opts(&killed, 1), &NoProgress).unwrap();
+    assert_eq!((s.computed, s.resumed, s.parts_written), (9, 3, 3));
+    assert!(parts(&full.join("tiny")) == parts(&dir));
+    assert_eq!(std::fs::read(&path).unwrap(), std::fs::read(full.join("tiny/_manifest.json")).unwrap());
+}
+
 #[test]
 fn changed_spec_is_refused_unless_fresh() {
     let out = scratch("changed");
