@@ -104,19 +104,25 @@ fn killed_run_resumes_to_the_same_table() {
         assert_eq!(&bytes, &reference[&name], "{name} differs from the uninterrupted run");
     }
 
+    // The parts the manifest lists. It waits between writes (100 times the
+    // last write's duration), so the last parts written may be listed in
+    // none; the first part's record is always written at once, and the kill
+    // came after two more parts of this 1-thread run.
+    let listed = fmch_sweep::Manifest::read(&dir.join("_manifest.json")).map_or(0, |m| m.parts.len());
+    assert!(listed >= 1 && listed <= before, "{listed} of {before} parts listed");
+
     let o = sweep(&[s(&spec), "--out", s(&killed), "--threads", "2"]);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let summary = String::from_utf8_lossy(&o.stdout);
-    // Parts written before the kill are resumed (4 points each), except
-    // possibly the last one, killed between its rename and the manifest's
-    // update: it is recomputed, with the same bytes.
+    // Listed parts are resumed (4 points each); the others are recomputed,
+    // with the same bytes.
     let resumed: usize = summary
         .split(" resumed")
         .next()
         .and_then(|h| h.rsplit(' ').next())
         .and_then(|n| n.parse().ok())
         .unwrap_or_else(|| panic!("{summary}"));
-    assert!(resumed > 0 && resumed >= 4 * (before - 1) && resumed <= 4 * before, "{before} parts: {summary}");
+    assert_eq!(resumed, 4 * listed, "{before} parts, {listed} listed: {summary}");
     assert!(part_files(&dir) == reference, "resumed table differs from the uninterrupted run");
     let leftovers: Vec<String> = std::fs::read_dir(&dir)
         .unwrap()
