@@ -57,13 +57,11 @@ type Gait = (SectionState, Formulation);
 /// rewritten, so memory stays at one part per thread).
 const BASE_COLUMNS: [&str; 9] = ["point_id", "status", "seed", "formulation", "y_h", "vx", "vy", "phi", "dphi"];
 
-/// Adds the gaits of a part's converged rows that are not flood rows to
-/// `out` (by point, in row order) and every point id to `all`.
-fn base_gaits(
-    batches: &[RecordBatch],
-    out: &mut BTreeMap<u64, Vec<Gait>>,
-    all: &mut BTreeSet<u64>,
-) -> Result<(), SweepError> {
+/// The gaits of a part's converged rows that are not flood rows, by point
+/// in row order (each point's gaits in one vector of their exact length:
+/// the base is held for the whole fill, about 100 bytes a converged point).
+fn base_gaits(batches: &[RecordBatch]) -> Result<Vec<(u64, Vec<Gait>)>, SweepError> {
+    let mut out: Vec<(u64, Vec<Gait>)> = Vec::new();
     for b in batches {
         let ids = column::<Int64Array>(b, "point_id")?;
         let status = column::<StringArray>(b, "status")?;
@@ -73,7 +71,6 @@ fn base_gaits(
             SectionState::NAMES.iter().map(|n| column::<arrow_array::Float64Array>(b, n)).collect::<Result<_, _>>()?;
         for i in 0..b.num_rows() {
             let id = ids.value(i) as u64;
-            all.insert(id);
             let converged = status.is_valid(i) && status.value(i) == "converged";
             let flood = seed.is_valid(i) && seed.value(i) == SeedSource::Flood.name();
             if !converged || flood {
@@ -85,10 +82,16 @@ fn base_gaits(
             } else {
                 Formulation::Family
             };
-            out.entry(id).or_default().push((z, f));
+            match out.last_mut() {
+                Some((last, v)) if *last == id => v.push((z, f)),
+                _ => out.push((id, vec![(z, f)])),
+            }
         }
     }
-    Ok(())
+    for (_, v) in &mut out {
+        v.shrink_to_fit();
+    }
+    Ok(out)
 }
 
 /// The tallies of a part's rows (as `analysis` counts them while
@@ -155,17 +158,15 @@ pub fn flood_fill(
         walk: false,
         ..**search
     };
-    // The base.
+    // The base: each part's columns are read, reduced to its gaits and
+    // dropped (memory grows with the gaits, not with the points).
     let parts: Vec<(u64, String)> = manifest.parts.iter().map(|r| (r.part, r.file.clone())).collect();
-    let read: Vec<Vec<RecordBatch>> = parts
+    let base: Vec<Vec<(u64, Vec<Gait>)>> = parts
         .par_iter()
-        .map(|(_, f)| output::read_part(&dir.join(f), Some(&BASE_COLUMNS)))
+        .with_max_len(1)
+        .map(|(_, f)| base_gaits(&output::read_part(&dir.join(f), Some(&BASE_COLUMNS))?))
         .collect::<Result<_, _>>()?;
-    let mut gaits: BTreeMap<u64, Vec<Gait>> = BTreeMap::new();
-    let mut all = BTreeSet::new();
-    for r in &read {
-        base_gaits(r, &mut gaits, &mut all)?;
-    }
+    let mut gaits: BTreeMap<u64, Vec<Gait>> = base.into_iter().flatten().collect();
     let mut stats = FloodStats::default();
     let mut gained: BTreeMap<u64, Outcome<GaitSearch>> = BTreeMap::new();
     let mut fresh: BTreeSet<u64> = gaits.keys().copied().collect();
@@ -173,8 +174,9 @@ pub fn flood_fill(
         // Points without a gait next to a point that gained one last pass.
         let mut todo: BTreeSet<u64> = BTreeSet::new();
         for &id in &fresh {
+            // Every grid point has a row: the fill runs once every part is done.
             for nb in plan.grid_neighbours(id) {
-                if all.contains(&nb) && !gaits.contains_key(&nb) {
+                if !gaits.contains_key(&nb) {
                     todo.insert(nb);
                 }
             }
@@ -185,7 +187,8 @@ pub fn flood_fill(
         stats.passes += 1;
         stats.retried += todo.len() as u64;
         let todo: Vec<u64> = todo.into_iter().collect();
-        let results: Vec<Option<GaitSearch>> = todo
+        // Boxed: most retries find nothing, and a search is a few kB.
+        let results: Vec<Option<Box<GaitSearch>>> = todo
             .par_iter()
             .with_max_len(1) // a task per retry (retries differ in cost)
             .map(|&id| {
@@ -205,7 +208,7 @@ pub fn flood_fill(
                 // A retry that finds nothing, is refused or panics keeps
                 // the first pass's row.
                 match analysis::guarded(|| search_gaits(&pt.params, pt.speed, &seeds, &sopts)) {
-                    Outcome::Done(s) if !s.gaits.is_empty() => Some(s),
+                    Outcome::Done(s) if !s.gaits.is_empty() => Some(Box::new(s)),
                     _ => None,
                 }
             })
@@ -214,24 +217,21 @@ pub fn flood_fill(
         for (id, r) in todo.into_iter().zip(results) {
             if let Some(s) = r {
                 gaits.insert(id, s.gaits.iter().map(|g| (g.fixed_point.z, g.fixed_point.formulation)).collect());
-                gained.insert(id, Outcome::Done(s));
+                gained.insert(id, Outcome::Done(*s));
                 next.insert(id);
             }
         }
         fresh = next;
     }
     stats.gained = gained.len() as u64;
-    // Rewrite the parts that hold a point that gained gaits.
-    let rewrites: Vec<(usize, Vec<u64>)> = read
+    // Rewrite the parts that hold a point that gained gaits (a part's
+    // points are a contiguous range of ids).
+    let rewrites: Vec<(usize, Vec<u64>)> = parts
         .iter()
         .enumerate()
-        .filter_map(|(k, r)| {
-            let mut ids = BTreeSet::new();
-            for b in r {
-                let col = column::<Int64Array>(b, "point_id").ok()?;
-                ids.extend(col.values().iter().map(|&v| v as u64).filter(|v| gained.contains_key(v)));
-            }
-            (!ids.is_empty()).then(|| (k, ids.into_iter().collect()))
+        .filter_map(|(k, &(p, _))| {
+            let ids: Vec<u64> = gained.range(plan.part_points(p)).map(|(&id, _)| id).collect();
+            (!ids.is_empty()).then_some((k, ids))
         })
         .collect();
     let records: Vec<(usize, output::PartRecord)> = rewrites

@@ -158,11 +158,18 @@ impl<'a> Plan<'a> {
 
     /// Number of points in part `p`.
     pub fn part_len(&self, p: u64) -> u64 {
+        let r = self.part_points(p);
+        r.end - r.start
+    }
+
+    /// The point ids of part `p`: its chunks' points, which are
+    /// consecutive.
+    pub fn part_points(&self, p: u64) -> Range<u64> {
         let c = self.part_chunks(p);
         if c.is_empty() {
-            return 0;
+            return 0..0;
         }
-        self.chunk_points(c.end - 1).end - self.chunk_points(c.start).start
+        self.chunk_points(c.start).start..self.chunk_points(c.end - 1).end
     }
 
     /// The file name of part `p`: `part-<first chunk>-<last chunk>.parquet`,
@@ -315,6 +322,19 @@ mod tests {
         assert_eq!(plan.part_chunks(2), 8..12);
         assert_eq!((0..3).map(|p| plan.part_len(p)).sum::<u64>(), 20);
         assert_eq!(plan.part_file_name(1), "part-000004-000007.parquet");
+        // Parts tile the ids too (the flood fill finds a point's part by its
+        // id): part 1 is chunks 4..8, points 7..14.
+        assert_eq!(plan.part_points(1), 7..14);
+        let mut next = 0;
+        for p in 0..plan.n_parts() {
+            let r = plan.part_points(p);
+            assert_eq!(r.start, next);
+            for id in r.clone() {
+                assert_eq!(plan.part_of_chunk(plan.point(id).chunk), p);
+            }
+            next = r.end;
+        }
+        assert_eq!(next, 20);
     }
 
     #[test]
