@@ -12,6 +12,14 @@ use std::path::PathBuf;
 use std::sync::Mutex;
 use std::time::{Duration, Instant};
 
+/// `println!` through [`crate::output::print_stdout`]: a closed pipe
+/// (`fmch sweep --dry-run | head -1`) ends the output instead of panicking.
+macro_rules! outln {
+    ($($t:tt)*) => {
+        crate::output::print_stdout(&format!("{}\n", format_args!($($t)*)))
+    };
+}
+
 /// Arguments of `fmch sweep`.
 #[derive(Debug, Clone, Args)]
 // The field docs are the `--help` text, whose brackets (`[default: ...]`,
@@ -200,7 +208,7 @@ pub fn run(args: SweepArgs) -> anyhow::Result<()> {
         let axes: Vec<String> = spec.axes.iter().map(|a| format!("{} ({})", a.name, a.values.len())).collect();
         let hips: Vec<&str> = spec.hips.iter().map(|h| h.name()).collect();
         let mine = (0..plan.n_parts()).filter(|p| shard.owns(*p)).count();
-        println!(
+        outln!(
             "{}: analysis {}, hips [{}], axes [{}]{}; {} points in {} chunks and {} parts ({} in shard {}); spec hash {}",
             spec.name,
             spec.analysis.name(),
@@ -217,8 +225,8 @@ pub fn run(args: SweepArgs) -> anyhow::Result<()> {
         let d = fmch_sweep::dry_run(&spec, &opts, Duration::from_secs(3)).map_err(classify)?;
         let folder = opts.out.join(&spec.name);
         match &d.refused {
-            Some(why) => println!("folder {}: {why}", folder.display()),
-            None => println!(
+            Some(why) => outln!("folder {}: {why}", folder.display()),
+            None => outln!(
                 "folder {}: {} of {} points done ({} of {} parts)",
                 folder.display(),
                 d.done_points,
@@ -228,7 +236,7 @@ pub fn run(args: SweepArgs) -> anyhow::Result<()> {
             ),
         }
         match d.estimate_seconds() {
-            Some(t) => println!(
+            Some(t) => outln!(
                 "estimate: {} for the {} points left on {} threads (timed {} points in {:.2} s on one thread; \
                  rough: point costs vary across a grid; the flood fill not included)",
                 human(t),
@@ -237,13 +245,13 @@ pub fn run(args: SweepArgs) -> anyhow::Result<()> {
                 d.sampled_points,
                 d.sampled_seconds
             ),
-            None => println!("estimate: nothing left to compute"),
+            None => outln!("estimate: nothing left to compute"),
         }
         return Ok(());
     }
     let progress = bar(&spec.name, args.progress_every);
     let summary = fmch_sweep::run(&spec, &opts, &progress).map_err(classify)?;
-    println!("{summary}");
+    outln!("{summary}");
     if !args.no_plots {
         default_plots(&summary);
     }
@@ -256,7 +264,7 @@ pub fn run(args: SweepArgs) -> anyhow::Result<()> {
 /// are written already.
 fn default_plots(summary: &fmch_sweep::Summary) {
     if summary.shard.count > 1 {
-        println!("plots: none from a shard (the unsharded run after the shards draws them)");
+        outln!("plots: none from a shard (the unsharded run after the shards draws them)");
         return;
     }
     let t0 = Instant::now();
@@ -264,7 +272,7 @@ fn default_plots(summary: &fmch_sweep::Summary) {
         Ok(files) => {
             let names: Vec<String> =
                 files.iter().filter_map(|(p, _)| p.file_name()).map(|n| n.to_string_lossy().into_owned()).collect();
-            println!(
+            outln!(
                 "plots: {} written to {} in {:.2} s: {}",
                 names.len(),
                 summary.folder.join("_plots").display(),

@@ -295,3 +295,27 @@ fn a_second_run_of_the_same_shard_is_refused_while_the_first_runs() {
     assert!(first.wait().unwrap().success());
     assert!(still_running, "the first run ended before the second started: nothing was tested");
 }
+
+/// Output into a pipe whose reader has gone (`fmch sweep --dry-run | head
+/// -1`, the reader closing first) ends the output quietly: exit status 0,
+/// no panic. Before, `println!` panicked ("failed printing to stdout:
+/// Broken pipe") and the exit status was 101.
+#[test]
+fn a_closed_stdout_pipe_is_not_a_panic() {
+    let base = scratch("pipe");
+    let spec = write_spec(&base, SLOW);
+    let mut child = Command::new(FMCH)
+        .args(["sweep", s(&spec), "--out", s(&base), "--dry-run"])
+        .stdin(Stdio::null())
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    // Closed before the child has started writing (it plans and times
+    // points first), so its first write fails with EPIPE.
+    drop(child.stdout.take());
+    let o = child.wait_with_output().unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(o.status.success(), "{:?}: {err}", o.status);
+    assert!(!err.contains("panicked"), "{err}");
+}
