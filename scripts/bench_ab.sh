@@ -72,6 +72,9 @@ run() {
   }
   cat "$ab/run.out" >>"$log"
   awk '
+    # criterion prints "change:" and its own "time:" line after a rerun.
+    /change:/ { change = ($0 !~ /time:/); next }
+    /time:/ && change { change = 0; next }
     /time:/ {
       line = $0
       name = prev
