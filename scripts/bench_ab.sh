@@ -48,18 +48,20 @@ if [ ! -d "$wt" ]; then
 fi
 
 # Builds the bench of the tree in $1 into the target folder $2 and prints
-# the executable's path.
+# the executable's path as cargo gives it (relative to $1 when $2 is inside
+# it).
 build() {
-  (cd "$1" && CARGO_TARGET_DIR="$2" cargo bench -p "$pkg" --bench "$bench" --no-run 2>&1) |
+  (cd "$1" && CARGO_TARGET_DIR="$2" cargo bench -p "$pkg" --bench "$bench" --no-run 2>&1) | tee -a "$ab/build.log" |
     sed -n 's/^ *Executable .*(\(.*\))$/\1/p' | tail -n 1
 }
+: >"$ab/build.log"
 echo "building $bench of $short ..." >&2
-bin_rev=$(build "$wt" "$ab/target-$short")
+bin_rev=$(build "$wt" "$ab/target-$short") || true   # checked below, with the log
 echo "building $bench of the working tree ..." >&2
-bin_now=$(build "$root" "${CARGO_TARGET_DIR:-$root/target}")
-[ -x "$bin_rev" ] && [ -x "$bin_now" ] || { echo "a build failed (see cargo's output above)" >&2; exit 1; }
-case $bin_now in /*) ;; *) bin_now="$root/$bin_now" ;; esac
-case $bin_rev in /*) ;; *) bin_rev="$wt/$bin_rev" ;; esac
+bin_now=$(build "$root" "${CARGO_TARGET_DIR:-$root/target}") || true
+case $bin_rev in ''|/*) ;; *) bin_rev="$wt/$bin_rev" ;; esac
+case $bin_now in ''|/*) ;; *) bin_now="$root/$bin_now" ;; esac
+[ -x "$bin_rev" ] && [ -x "$bin_now" ] || { tail -n 30 "$ab/build.log" >&2; echo "a build failed (cargo's output: $ab/build.log)" >&2; exit 1; }
 
 log="$ab/log"
 : >"$log"

@@ -496,8 +496,8 @@ struct Record<'a> {
     manifest: Manifest,
     dir: &'a Path,
     name: &'a str,
-    /// Parts added since the last write.
-    pending: usize,
+    /// Whether a part was added since the last write.
+    dirty: bool,
     written: Instant,
     cost: Duration,
 }
@@ -505,26 +505,26 @@ struct Record<'a> {
 impl<'a> Record<'a> {
     /// The manifest as just written to `dir/name`.
     fn new(manifest: Manifest, dir: &'a Path, name: &'a str) -> Self {
-        Record { manifest, dir, name, pending: 0, written: Instant::now(), cost: Duration::ZERO }
+        Record { manifest, dir, name, dirty: false, written: Instant::now(), cost: Duration::ZERO }
     }
     /// Adds a finished part's record, in part order, and writes the
     /// manifest when [`MANIFEST_WAIT`] times its last write has passed.
     fn add(&mut self, rec: PartRecord) -> Result<(), SweepError> {
         let at = self.manifest.parts.partition_point(|r| r.part < rec.part);
         self.manifest.parts.insert(at, rec);
-        self.pending += 1;
+        self.dirty = true;
         if self.written.elapsed() >= self.cost * MANIFEST_WAIT { self.flush() } else { Ok(()) }
     }
     /// Writes the manifest if a part was added since the last write.
     fn flush(&mut self) -> Result<(), SweepError> {
-        if self.pending == 0 {
+        if !self.dirty {
             return Ok(());
         }
         let start = Instant::now();
         self.manifest.write(self.dir, self.name)?;
         self.written = Instant::now();
         self.cost = self.written - start;
-        self.pending = 0;
+        self.dirty = false;
         Ok(())
     }
 }
