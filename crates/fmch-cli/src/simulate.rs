@@ -10,7 +10,7 @@ use anyhow::Context as _;
 use clap::Args;
 use fmch_model::{
     FailureReason, HipKind, LegKind, Model, NoObserver, Params, Phase, SectionState, SimOptions, StepContext,
-    TrajectoryRecorder, Walk, WalkObserver, walk,
+    TrajectoryRecorder, Walk, WalkObserver, walk_pipelined,
 };
 use fmch_sweep::output::ParquetStream;
 use fmch_sweep::rows::Row as _;
@@ -92,7 +92,7 @@ pub fn run(args: SimulateArgs) -> anyhow::Result<()> {
                 let mut stream =
                     ParquetStream::create(tmp, output::TrajectoryRow::schema(), vec![]).map_err(anyhow::Error::new)?;
                 let mut sink = TrajectorySink::new(Model::new(&params), &setup, plot, Some(&mut stream));
-                let w = walk(&params, &opts, &z0, steps, &mut sink).map_err(invalid)?;
+                let w = walk_pipelined(&params, &opts, &z0, steps, &mut sink).map_err(invalid)?;
                 sink.drain(true);
                 if let Some(e) = sink.error.take() {
                     return Err(e);
@@ -109,12 +109,12 @@ pub fn run(args: SimulateArgs) -> anyhow::Result<()> {
         }
         None if plot => {
             let mut sink = TrajectorySink::new(Model::new(&params), &setup, true, None);
-            let w = walk(&params, &opts, &z0, steps, &mut sink).map_err(invalid)?;
+            let w = walk_pipelined(&params, &opts, &z0, steps, &mut sink).map_err(invalid)?;
             sink.drain(true);
             let points = sink.plot_points();
             (w, 0, points)
         }
-        None => (walk(&params, &opts, &z0, steps, &mut NoObserver).map_err(invalid)?, 0, vec![]),
+        None => (walk_pipelined(&params, &opts, &z0, steps, &mut NoObserver).map_err(invalid)?, 0, vec![]),
     };
 
     if args.json {

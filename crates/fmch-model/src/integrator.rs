@@ -322,6 +322,36 @@ impl<const N: usize> Segment<N> {
     }
 }
 
+/// An accepted DOP853 step with what its continuous extension is built
+/// from, for an observer that builds it later, or on another thread
+/// ([`SegmentObserver::defers`]). [`Pending::build`] gives the [`Segment`]
+/// the integrator would have built, bit for bit.
+#[derive(Debug, Clone, Copy)]
+pub struct Pending<const N: usize> {
+    t0: f64,
+    h: f64,
+    t_end: f64,
+    y: [f64; N],
+    k1: [f64; N],
+    y_new: [f64; N],
+    k_new: [f64; N],
+    /// The stages the extension reads: the fifth to the eleventh of the
+    /// step's twelve (the first four enter only through `y_new`).
+    stages: [[f64; N]; 7],
+}
+
+impl<const N: usize> Pending<N> {
+    /// The step's continuous extension from the problem it was integrated
+    /// on (three evaluations of the field, added to `stats`).
+    pub fn build<const M: usize, P: Problem<N, M>>(&self, p: &P, stats: &mut Stats) -> Segment<N> {
+        let mut stages = [[0.0; N]; 11];
+        stages[4..].copy_from_slice(&self.stages);
+        let rcont =
+            <Dop853 as Pair<N>>::dense(p, self.t0, &self.y, &self.k1, self.h, &self.y_new, &self.k_new, &stages, stats);
+        Segment { t0: self.t0, h: self.h, t_end: self.t_end, rcont, high: true }
+    }
+}
+
 /// Receives the accepted steps of an integration.
 pub trait SegmentObserver<const N: usize> {
     /// Whether [`SegmentObserver::segment`] is to be called. When not, a
@@ -332,6 +362,16 @@ pub trait SegmentObserver<const N: usize> {
     }
     /// One accepted step, cut at the event time for the last one.
     fn segment(&mut self, seg: &Segment<N>);
+    /// Whether a step whose continuous extension no event needed goes to
+    /// [`SegmentObserver::pending`] unbuilt instead of to
+    /// [`SegmentObserver::segment`] (DOP853 only; for DOPRI5 every step goes
+    /// to `segment`).
+    fn defers(&self) -> bool {
+        false
+    }
+    /// An accepted step whose continuous extension is left to the observer
+    /// (when it [`defers`](SegmentObserver::defers)).
+    fn pending(&mut self, _step: &Pending<N>) {}
 }
 
 impl<const N: usize, F: FnMut(&Segment<N>)> SegmentObserver<N> for F {
@@ -556,6 +596,21 @@ trait Pair<const N: usize> {
         stages: &Self::Stages,
         stats: &mut Stats,
     ) -> [[f64; N]; 8];
+    /// An accepted step for an observer that builds its continuous
+    /// extension itself, where the pair supports that.
+    #[allow(clippy::too_many_arguments)]
+    fn pending(
+        _t: f64,
+        _h: f64,
+        _t_end: f64,
+        _y: &[f64; N],
+        _k1: &[f64; N],
+        _y_new: &[f64; N],
+        _k_new: &[f64; N],
+        _stages: &Self::Stages,
+    ) -> Option<Pending<N>> {
+        None
+    }
 }
 
 /// Dormand–Prince 5(4) ([`Method::Dopri5`]).
@@ -751,6 +806,7 @@ where
     let dirs = p.directions();
     let nd = p.error_dims().clamp(1, N);
     let wants_segments = observe.wants_segments();
+    let defers = wants_segments && observe.defers();
     let mut stages = A::stages();
     let mut t = t0;
     let mut y = y0;
@@ -898,7 +954,13 @@ where
                 return Ok(Stop { t: tk, y: yk, event: Some(k), h_next, h_first: h_first.unwrap_or(h_next) });
             }
             if wants_segments {
-                observe.segment(seg.get_or_insert_with(|| make(stats)));
+                match (&seg, defers) {
+                    (None, true) => match A::pending(t, h, t_new, &y, &k1, &y_new, &k_new, &stages) {
+                        Some(pd) => observe.pending(&pd),
+                        None => observe.segment(&make(stats)),
+                    },
+                    _ => observe.segment(seg.get_or_insert_with(|| make(stats))),
+                }
             }
             hist = Some((t, g_prev));
             t = t_new;

@@ -20,7 +20,9 @@
 //! ## Walk many steps
 //!
 //! [`walk()`] runs up to `n` steps, returning each step's [`StepMetrics`] and,
-//! if it stopped early, the [`FailureReason`]. A [`TrajectoryRecorder`]
+//! if it stopped early, the [`FailureReason`]; [`walk_pipelined`] gives the
+//! same walk with the metrics computed on a second thread, as `fmch
+//! simulate` runs it. A [`TrajectoryRecorder`]
 //! samples the trajectory for tables and plots.
 //!
 //! ## Modules
@@ -64,5 +66,5 @@ pub use trajectory::{LegSample, TrajectoryPoint, TrajectoryRecorder};
 pub use walk::{
     FailureReason, Limits, MetricsObserver, NoObserver, Phase, PhaseProblem, SectionState, SimOptions, Step,
     StepContext, StepEvents, StepFailure, StepMetrics, StepObserver, StepOutcome, StepRecord, StepSizes, Walk,
-    WalkObserver, step, walk,
+    WalkObserver, step, walk, walk_pipelined,
 };

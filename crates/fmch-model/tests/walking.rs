@@ -456,3 +456,46 @@ fn step_metrics_match_a_brute_force_reference_on_the_same_trajectory() {
         }
     }
 }
+
+/// `walk_pipelined` computes the metrics on a second thread from a record
+/// of what the integration observed (the dense output of most integration
+/// steps built there too); the walk must be `walk`'s, bit for bit: the
+/// steps, every metric, the failure and the integrator's counts.
+#[test]
+fn the_pipelined_walk_is_the_walk_bit_for_bit() {
+    let z = SectionState::default();
+    let p = Params::default();
+    let mut dopri5 = SimOptions::with_tolerances(1e-8, 1e-8);
+    dopri5.integrator.method = Method::Dopri5;
+    let cases = [
+        // Two full batches of 32 steps and a part of one.
+        (p, SimOptions::with_tolerances(1e-8, 1e-8), z, 75),
+        (p, SimOptions::default(), z, 40),
+        // DOPRI5 has no deferred dense output: every segment built in place.
+        (p, dopri5, z, 40),
+        // A linear hip spring, with rejected steps.
+        (Params { hip: HipKind::Linear, k_hip: 100.0, ..p }, SimOptions::with_tolerances(1e-8, 1e-8), z, 40),
+        // Falls at step 8: the steps before it, and the failure.
+        (p, SimOptions::with_tolerances(1e-8, 1e-8), SectionState { vx: 1.24, ..z }, 70),
+        // Fails in the first step; and a walk of one step.
+        (p, SimOptions::default(), SectionState { dphi: 8.0, ..z }, 10),
+        (p, SimOptions::default(), z, 1),
+    ];
+    for (params, opts, z0, n) in cases {
+        let serial = walk(&params, &opts, &z0, n, &mut NoObserver).unwrap();
+        let piped = walk_pipelined(&params, &opts, &z0, n, &mut NoObserver).unwrap();
+        assert_eq!(serial, piped, "{params:?} {opts:?} {z0:?}");
+        assert!(!serial.steps.is_empty() || serial.failure.is_some());
+    }
+    let failed = walk(&p, &SimOptions::default(), &SectionState { vx: 1.24, ..z }, 70, &mut NoObserver).unwrap();
+    assert!(failed.failure.is_some_and(|(i, _)| i > 0), "the falling case must fall after some steps");
+    // With an observer of its own on the calling thread (the segments are
+    // then built there for both).
+    let model = Model::new(&p);
+    let (mut a, mut b) = (TrajectoryRecorder::new(model, 0.002), TrajectoryRecorder::new(model, 0.002));
+    let serial = walk(&p, &SimOptions::default(), &z, 40, &mut a).unwrap();
+    let piped = walk_pipelined(&p, &SimOptions::default(), &z, 40, &mut b).unwrap();
+    assert_eq!(serial, piped);
+    // Debug text: equal for equal bits, NaN (a leg in the air) included.
+    assert_eq!(format!("{:?}", a.points), format!("{:?}", b.points));
+}

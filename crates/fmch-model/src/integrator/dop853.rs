@@ -13,7 +13,7 @@
 
 #![allow(clippy::excessive_precision, clippy::unreadable_literal)]
 
-use super::{IntegratorOptions, Pair, Problem, Stats};
+use super::{IntegratorOptions, Pair, Pending, Problem, Stats};
 
 /// `y + h sum_m w_m k_m`, the state at which a stage (or the new point)
 /// evaluates the field, with the stages `k_m` in the order they were
@@ -555,6 +555,23 @@ impl<const N: usize> Pair<N> for Dop853 {
         let deno = e5 + 0.01 * e3;
         let deno = if deno > 0.0 { deno } else { 1.0 };
         h.abs() * e5 / (deno * nd as f64).sqrt()
+    }
+    #[inline]
+    #[allow(clippy::too_many_arguments)]
+    fn pending(
+        t: f64,
+        h: f64,
+        t_end: f64,
+        y: &[f64; N],
+        k1: &[f64; N],
+        y_new: &[f64; N],
+        k_new: &[f64; N],
+        stages: &[[f64; N]; 11],
+    ) -> Option<Pending<N>> {
+        // `dense` reads `k[4]` to `k[10]` only.
+        let mut kept = [[0.0; N]; 7];
+        kept.copy_from_slice(&stages[4..]);
+        Some(Pending { t0: t, h, t_end, y: *y, k1: *k1, y_new: *y_new, k_new: *k_new, stages: kept })
     }
     // The interpolant's three extra stages and terms: one call per argument.
     #[allow(clippy::too_many_arguments)]

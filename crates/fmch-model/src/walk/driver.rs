@@ -12,7 +12,7 @@
 use super::phase::{EV_PRIMARY, check_entry, event_failure, fail};
 use super::{FailureReason, Phase, PhaseProblem, SectionState, SimOptions, StepFailure};
 use crate::dynamics::{Body, Model};
-use crate::integrator::{IntegratorError, Problem, Segment, SegmentObserver, Stats, Stop, integrate};
+use crate::integrator::{IntegratorError, Pending, Problem, Segment, SegmentObserver, Stats, Stop, integrate};
 
 /// Times, feet and states at the events of a completed step (foot A at
 /// `x = 0`, time 0 at the starting section).
@@ -81,6 +81,15 @@ pub trait StepObserver {
     fn observes(&self) -> bool {
         true
     }
+    /// Whether an observer that [`observes`](StepObserver::observes) takes
+    /// the integration steps that no event needed a continuous extension
+    /// for unbuilt, in [`StepObserver::pending`] ([`SegmentObserver::defers`]).
+    fn defers(&self) -> bool {
+        false
+    }
+    /// An integration step whose dense output is left to the observer: it
+    /// is [`Pending::build`] on the phase's [`PhaseProblem`].
+    fn pending(&mut self, _phase: Phase, _feet: [Option<f64>; 2], _step: &Pending<6>) {}
 }
 
 /// An observer that records nothing (the Poincaré map's hot path).
@@ -126,6 +135,12 @@ pub trait HybridFlow<const N: usize> {
     fn observes(&self) -> bool {
         true
     }
+    /// As [`StepObserver::defers`].
+    fn defers(&self) -> bool {
+        false
+    }
+    /// As [`StepObserver::pending`].
+    fn pending(&mut self, _phase: Phase, _feet: [Option<f64>; 2], _step: &Pending<N>) {}
 }
 
 /// A flow's segment hook as the integrator's observer of one phase.
@@ -141,6 +156,12 @@ impl<const N: usize, F: HybridFlow<N>> SegmentObserver<N> for Sink<'_, F> {
     }
     fn segment(&mut self, seg: &Segment<N>) {
         self.flow.segment(self.phase, self.feet, seg);
+    }
+    fn defers(&self) -> bool {
+        self.flow.defers()
+    }
+    fn pending(&mut self, step: &Pending<N>) {
+        self.flow.pending(self.phase, self.feet, step);
     }
 }
 
@@ -291,6 +312,12 @@ impl<O: StepObserver> HybridFlow<6> for Plain<'_, O> {
     }
     fn observes(&self) -> bool {
         self.0.observes()
+    }
+    fn defers(&self) -> bool {
+        self.0.defers()
+    }
+    fn pending(&mut self, phase: Phase, feet: [Option<f64>; 2], step: &Pending<6>) {
+        self.0.pending(phase, feet, step);
     }
 }
 

@@ -2,7 +2,7 @@
 
 use super::{Phase, Step, StepObserver};
 use crate::dynamics::{Body, Leg, Model};
-use crate::integrator::Segment;
+use crate::integrator::{Pending, Segment};
 use serde::{Deserialize, Serialize};
 
 /// What a biomechanist looks at in one step (mid-stance to mid-stance).
@@ -751,5 +751,17 @@ impl<A: StepObserver, B: StepObserver> StepObserver for Both<'_, A, B> {
     }
     fn observes(&self) -> bool {
         self.0.observes() || self.1.observes()
+    }
+    /// Both defer, or the one that does not also does not observe.
+    fn defers(&self) -> bool {
+        (self.0.defers() || !self.0.observes()) && (self.1.defers() || !self.1.observes())
+    }
+    fn pending(&mut self, phase: Phase, feet: [Option<f64>; 2], step: &Pending<6>) {
+        if self.0.observes() {
+            self.0.pending(phase, feet, step);
+        }
+        if self.1.observes() {
+            self.1.pending(phase, feet, step);
+        }
     }
 }
