@@ -64,7 +64,7 @@ pub use params::{
 pub use scalar::{Dual, Scalar};
 pub use trajectory::{LegSample, TrajectoryPoint, TrajectoryRecorder};
 pub use walk::{
-    FailureReason, Limits, MetricsObserver, NoObserver, Phase, PhaseProblem, SectionState, SimOptions, Step,
+    FailureReason, Limits, MetricSet, MetricsObserver, NoObserver, Phase, PhaseProblem, SectionState, SimOptions, Step,
     StepContext, StepEvents, StepFailure, StepMetrics, StepObserver, StepOutcome, StepRecord, StepSizes, Walk,
-    WalkObserver, step, walk, walk_pipelined,
+    WalkObserver, step, walk, walk_pipelined, walk_with,
 };

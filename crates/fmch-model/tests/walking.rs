@@ -499,3 +499,47 @@ fn the_pipelined_walk_is_the_walk_bit_for_bit() {
     // Debug text: equal for equal bits, NaN (a leg in the air) included.
     assert_eq!(format!("{:?}", a.points), format!("{:?}", b.points));
 }
+
+/// `MetricSet::Events` skips the dense output of the integration steps:
+/// the walk itself (steps, section states, failures, accepted and rejected
+/// integration steps) and the event metrics must be `walk`'s exactly, the
+/// dense-output metrics NaN, and the work smaller.
+#[test]
+fn event_metrics_walk_the_same_steps_for_less_work() {
+    let z = SectionState::default();
+    let p = Params::default();
+    let cases = [
+        (p, SimOptions::default(), z, 30),
+        (Params { hip: HipKind::Linear, k_hip: 100.0, ..p }, SimOptions::with_tolerances(1e-8, 1e-8), z, 30),
+        (p, SimOptions::with_tolerances(1e-8, 1e-8), SectionState { vx: 1.24, ..z }, 70),
+    ];
+    for (params, opts, z0, n) in cases {
+        let all = walk(&params, &opts, &z0, n, &mut NoObserver).unwrap();
+        let ev = walk_with(&params, &opts, &z0, n, MetricSet::Events, &mut NoObserver).unwrap();
+        assert_eq!(all.failure, ev.failure);
+        assert_eq!(all.steps.len(), ev.steps.len());
+        assert!(!all.steps.is_empty());
+        for (a, e) in all.steps.iter().zip(&ev.steps) {
+            assert_eq!((a.index, a.t_start, a.foot_start, a.step), (e.index, e.t_start, e.foot_start, e.step));
+            let (ma, me) = (&a.metrics, &e.metrics);
+            let events = |m: &StepMetrics| {
+                [
+                    m.step_length,
+                    m.step_time,
+                    m.t_touchdown,
+                    m.ds_time,
+                    m.ds_fraction,
+                    m.mean_speed,
+                    m.touchdown_angle,
+                    m.torque_jump_td,
+                    m.torque_jump_to,
+                ]
+            };
+            assert_eq!(events(ma), events(me));
+            let nan = me.values().iter().filter(|v| v.is_nan()).count();
+            assert_eq!(nan, 11, "{me:?}");
+        }
+        assert_eq!((all.stats.accepted, all.stats.rejected), (ev.stats.accepted, ev.stats.rejected));
+        assert!(ev.stats.rhs_evals < all.stats.rhs_evals);
+    }
+}

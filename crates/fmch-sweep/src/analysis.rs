@@ -21,7 +21,7 @@ use crate::basin::{self, BasinMap, BasinSpec, GaitChoice, Robustness};
 use crate::plan::{Plan, Point};
 use crate::spec::{Analysis, Branches};
 use crate::table::{self, TableBuilder};
-use fmch_model::{Model, NoObserver, Phase, SectionState, SimOptions, walk};
+use fmch_model::{MetricSet, Model, NoObserver, Phase, SectionState, SimOptions, walk_with};
 use fmch_poincare::basin::{Critical, NAMED_DIRECTIONS, Settled};
 use fmch_poincare::{FixedPoint, Formulation, FoundGait, GaitSearch, SearchOptions, SeedSource, search_gaits};
 pub use fmch_poincare::{SAME_GAIT_TOL, same_gait};
@@ -222,7 +222,9 @@ pub fn run_chunk(plan: &Plan<'_>, c: u64, t: &mut TableBuilder, counts: &mut Cou
             for id in plan.chunk_points(c) {
                 let pt = plan.point(id);
                 let z0 = SectionState { vx: pt.speed, ..*initial };
-                let out = guarded(|| walk(&pt.params, sim, &z0, *steps, &mut NoObserver));
+                // The survival columns read only the step times and mean
+                // speeds: no dense output (about half the work of a walk).
+                let out = guarded(|| walk_with(&pt.params, sim, &z0, *steps, MetricSet::Events, &mut NoObserver));
                 survival_row(t, &pt, &z0, *steps, &out, counts);
                 on_point();
             }

@@ -4,7 +4,7 @@
 
 use arrow_array::{Array, BooleanArray, Float64Array, Int64Array, RecordBatch, StringArray};
 use arrow_schema::DataType;
-use fmch_model::{NoObserver, Params, SectionState, SimOptions, walk};
+use fmch_model::{MetricSet, NoObserver, Params, SectionState, SimOptions, walk_with};
 use fmch_sweep::{NoProgress, RunOptions, Shard, Spec, SweepError, run};
 use parquet::arrow::arrow_reader::ParquetRecordBatchReaderBuilder;
 use std::collections::BTreeMap;
@@ -164,10 +164,11 @@ fn part_file_reads_back_with_schema_and_values() {
     assert_eq!(f64s(b, "k_n"), vec![40.0; 3]);
     assert_eq!(strs(b, "hip"), vec![Some("fmch".to_string()); 3]);
 
-    // Values against an independent call of fmch_model::walk at point 1.
+    // Values against an independent call of fmch_model::walk_with at point
+    // 1 (the event metrics: survival reads no others).
     let p = Params { mu: 0.3, ..Default::default() };
     let z0 = SectionState { vx: 1.0, ..Default::default() };
-    let w = walk(&p, &SimOptions::default(), &z0, 3, &mut NoObserver).unwrap();
+    let w = walk_with(&p, &SimOptions::default(), &z0, 3, MetricSet::Events, &mut NoObserver).unwrap();
     assert_eq!(i64s(b, "steps_survived")[1], w.steps.len() as i64);
     assert_eq!(f64s(b, "vx")[1], w.last_state(&z0).vx);
     assert_eq!(i64s(b, "rhs_evaluations")[1], w.stats.rhs_evals as i64);

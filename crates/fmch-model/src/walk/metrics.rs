@@ -329,12 +329,35 @@ pub struct MetricsObserver {
     segs: Vec<(Segment<6>, [Option<f64>; 2])>,
     /// Candidate maxima, located at [`MetricsObserver::finish`].
     cands: Vec<Candidate>,
+    /// Which metrics it computes.
+    set: MetricSet,
+}
+
+/// Which [`StepMetrics`] a walk computes ([`super::walk_with`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum MetricSet {
+    /// All of them.
+    #[default]
+    All,
+    /// Those that follow from a step's events alone: step length and time,
+    /// touchdown time, double support time and fraction, mean speed,
+    /// touchdown angle and the two torque jumps. The peaks, the trunk range
+    /// and the works, which need the dense output of every integration
+    /// step, are NaN. A walk costs about half as much (a survival sweep's).
+    Events,
 }
 
 impl MetricsObserver {
-    /// A fresh accumulator.
+    /// A fresh accumulator of every metric.
     pub fn new(model: Model) -> Self {
+        Self::with_set(model, MetricSet::All)
+    }
+
+    /// A fresh accumulator of the metrics of `set` (with
+    /// [`MetricSet::Events`] it observes no integration step).
+    pub fn with_set(model: Model, set: MetricSet) -> Self {
         Self {
+            set,
             model,
             m: StepMetrics::default(),
             best: [f64::NEG_INFINITY; NQ],
@@ -565,19 +588,39 @@ impl MetricsObserver {
     /// [`MetricsObserver::finish`], leaving the observer ready for the
     /// next step (its buffers kept).
     pub fn take(&mut self, step: &Step) -> StepMetrics {
-        self.scan();
-        self.locate_peaks();
-        let b = &self.best;
         let e = &step.events;
+        if self.set == MetricSet::All {
+            self.scan();
+            self.locate_peaks();
+            let b = &self.best;
+            let m = &mut self.m;
+            m.peak_force_a = b[Q_FORCE_A].max(0.0);
+            m.peak_force_b = b[Q_FORCE_B].max(0.0);
+            m.peak_grf_y = b[Q_GRF_Y].max(0.0);
+            m.peak_torque_a = b[Q_TORQUE_A].max(0.0);
+            m.peak_torque_b = b[Q_TORQUE_B].max(0.0);
+            m.peak_torque_total = b[Q_TORQUE_TOTAL].max(0.0);
+            m.phi_min = -b[Q_NEG_PHI];
+            m.phi_max = b[Q_PHI];
+        } else {
+            let m = &mut self.m;
+            for v in [
+                &mut m.peak_force_a,
+                &mut m.peak_force_b,
+                &mut m.peak_grf_y,
+                &mut m.peak_torque_a,
+                &mut m.peak_torque_b,
+                &mut m.peak_torque_total,
+                &mut m.phi_min,
+                &mut m.phi_max,
+                &mut m.hip_work,
+                &mut m.hip_work_positive,
+                &mut m.hip_work_negative,
+            ] {
+                *v = f64::NAN;
+            }
+        }
         let m = &mut self.m;
-        m.peak_force_a = b[Q_FORCE_A].max(0.0);
-        m.peak_force_b = b[Q_FORCE_B].max(0.0);
-        m.peak_grf_y = b[Q_GRF_Y].max(0.0);
-        m.peak_torque_a = b[Q_TORQUE_A].max(0.0);
-        m.peak_torque_b = b[Q_TORQUE_B].max(0.0);
-        m.peak_torque_total = b[Q_TORQUE_TOTAL].max(0.0);
-        m.phi_min = -b[Q_NEG_PHI];
-        m.phi_max = b[Q_PHI];
         m.step_length = e.foot_b;
         m.step_time = e.t_end;
         m.t_touchdown = e.t_td;
@@ -703,13 +746,19 @@ fn locate_max(mut f: impl FnMut(f64) -> f64, a: (f64, f64), m: (f64, f64), b: (f
 }
 
 impl StepObserver for MetricsObserver {
+    fn observes(&self) -> bool {
+        self.set == MetricSet::All
+    }
     fn phase_start(&mut self, _phase: Phase, feet: [Option<f64>; 2], t: f64, q: &Body<f64>) {
+        if self.set != MetricSet::All {
+            return;
+        }
         self.phase_starts.push(self.samples.len());
         self.last_power = Some(self.sample(feet, t, q, usize::MAX));
     }
     fn segment(&mut self, _phase: Phase, feet: [Option<f64>; 2], seg: &Segment<6>) {
         let dt = seg.t_end - seg.t0;
-        if dt.is_nan() || dt <= 0.0 {
+        if self.set != MetricSet::All || dt.is_nan() || dt <= 0.0 {
             return;
         }
         let k = self.segs.len();

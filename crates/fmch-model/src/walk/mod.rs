@@ -126,12 +126,28 @@ pub fn walk<W: WalkObserver>(
     n_steps: usize,
     obs: &mut W,
 ) -> Result<Walk, ParamError> {
+    walk_with(params, opts, z0, n_steps, MetricSet::All, obs)
+}
+
+/// [`walk`] computing only the metrics of `set`: with
+/// [`MetricSet::Events`] the same steps, failure and section states (the
+/// integration does not depend on what observes it) for about half the
+/// work, since no integration step needs its dense output; only
+/// `Stats::rhs_evals` is smaller.
+pub fn walk_with<W: WalkObserver>(
+    params: &Params,
+    opts: &SimOptions,
+    z0: &SectionState,
+    n_steps: usize,
+    set: MetricSet,
+    obs: &mut W,
+) -> Result<Walk, ParamError> {
     params.validate()?;
     opts.validate(params.l0)?;
     let model = Model::new(params);
     // One observer for the walk: `take` hands out a step's metrics and keeps
     // its buffers for the next step.
-    let mut metrics = MetricsObserver::new(model);
+    let mut metrics = MetricsObserver::with_set(model, set);
     let mut steps = Vec::with_capacity(n_steps.min(100_000));
     let (failure, stats) = walk_steps(&model, opts, z0, n_steps, obs, &mut metrics, |metrics, done| {
         let m = metrics.take(&done.step);
