@@ -1,6 +1,8 @@
 //! `fmch sweep` as a child process: kill and resume, bad specs, options.
 //! The survival analysis on small specs keeps this to seconds.
 
+mod common;
+use common::TempDir;
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output, Stdio};
@@ -27,11 +29,9 @@ chunk_size = 4
 chunks_per_part = 1
 "#;
 
-fn scratch(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("fmch-cli-sweep-{}-{name}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap();
-    d
+/// A fresh, empty folder for one test, removed when it passes.
+fn scratch(name: &str) -> TempDir {
+    TempDir::new(&format!("sweep-{name}"))
 }
 
 fn write_spec(dir: &Path, text: &str) -> PathBuf {

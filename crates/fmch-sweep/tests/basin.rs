@@ -2,13 +2,15 @@
 //! thread-count independence, shards and resume, the fractions, refinement
 //! against a uniform grid, and bad input.
 
+mod common;
 use arrow_array::{Array, Float64Array, Int64Array, RecordBatch, StringArray};
+use common::Scratch;
 use fmch_model::{NoObserver, Params, SectionState, walk};
 use fmch_sweep::{NoProgress, RunOptions, Shard, Spec, run};
 use parquet::arrow::arrow_reader::ParquetRecordBatchReaderBuilder;
 use std::collections::BTreeMap;
 use std::fs::File;
-use std::path::{Path, PathBuf};
+use std::path::Path;
 
 /// Two points (speeds 0.95 and 1.0), a 9 x 9 phi x phi' grid refined once.
 const SMALL: &str = r#"
@@ -32,11 +34,9 @@ chunk_size = 1
 chunks_per_part = 1
 "#;
 
-fn scratch(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("fmch-sweep-basin-{}-{name}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap();
-    d
+/// A fresh, empty folder for one test, removed when it passes.
+fn scratch(name: &str) -> Scratch {
+    Scratch::new("basin", name)
 }
 
 fn opts(out: &Path, threads: usize) -> RunOptions {

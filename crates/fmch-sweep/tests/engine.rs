@@ -2,8 +2,10 @@
 //! needs only `fmch_model::walk`), on tiny specs so that the suite takes
 //! seconds in debug mode.
 
+mod common;
 use arrow_array::{Array, BooleanArray, Float64Array, Int64Array, RecordBatch, StringArray};
 use arrow_schema::DataType;
+use common::Scratch;
 use fmch_model::{MetricSet, NoObserver, Params, SectionState, SimOptions, walk_with};
 use fmch_sweep::{NoProgress, RunOptions, Shard, Spec, SweepError, run};
 use parquet::arrow::arrow_reader::ParquetRecordBatchReaderBuilder;
@@ -32,12 +34,9 @@ chunk_size = 2
 chunks_per_part = 2
 "#;
 
-/// A fresh, empty folder for one test.
-fn scratch(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("fmch-sweep-engine-{}-{name}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap();
-    d
+/// A fresh, empty folder for one test, removed when it passes.
+fn scratch(name: &str) -> Scratch {
+    Scratch::new("engine", name)
 }
 
 fn opts(out: &Path, threads: usize) -> RunOptions {

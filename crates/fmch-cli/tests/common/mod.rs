@@ -6,7 +6,8 @@
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 
-/// A scratch folder of one test, removed when dropped.
+/// A scratch folder of one test, removed when dropped (unless the test
+/// failed).
 pub struct TempDir(pub PathBuf);
 
 impl TempDir {
@@ -23,9 +24,19 @@ impl TempDir {
     }
 }
 
+impl std::ops::Deref for TempDir {
+    type Target = PathBuf;
+    fn deref(&self) -> &PathBuf {
+        &self.0
+    }
+}
+
 impl Drop for TempDir {
+    /// Removes the folder, unless the test is failing (kept to look at).
     fn drop(&mut self) {
-        let _ = std::fs::remove_dir_all(&self.0);
+        if !std::thread::panicking() {
+            let _ = std::fs::remove_dir_all(&self.0);
+        }
     }
 }
 
