@@ -10,7 +10,7 @@
 #   scripts/bench_ab.sh HEAD~1 3 poincare_step step_table2
 #   scripts/bench_ab.sh 6733371 3 sweep sweep_fixed_points
 #
-# BENCH is one of poincare_step (fmch-model), fixed_point (fmch-poincare),
+# BENCH is one of poincare_step and walk (fmch-model), fixed_point (fmch-poincare),
 # sweep and basin (fmch-sweep); FILTER is criterion's name filter. REV is
 # checked out as a git worktree under target/bench-ab/ and built into its
 # own target folder there (the first build of a revision takes minutes;
@@ -29,10 +29,10 @@ rev=$1 rounds=$2 bench=$3 filter=${4:-}
 case $rounds in ''|*[!0-9]*) echo "ROUNDS must be a whole number >= 1, got '$rounds'" >&2; exit 2 ;; esac
 [ "$rounds" -ge 1 ] || { echo "ROUNDS must be >= 1, got $rounds" >&2; exit 2; }
 case $bench in
-  poincare_step) pkg=fmch-model ;;
+  poincare_step|walk) pkg=fmch-model ;;
   fixed_point) pkg=fmch-poincare ;;
   sweep|basin) pkg=fmch-sweep ;;
-  *) echo "BENCH must be one of poincare_step, fixed_point, sweep, basin; got '$bench'" >&2; exit 2 ;;
+  *) echo "BENCH must be one of poincare_step, walk, fixed_point, sweep, basin; got '$bench'" >&2; exit 2 ;;
 esac
 sha=$(git rev-parse --verify --quiet "$rev^{commit}") || { echo "REV '$rev' is not a commit here" >&2; exit 2; }
 short=${sha:0:7}
@@ -74,8 +74,10 @@ run() {
   }
   cat "$ab/run.out" >>"$log"
   awk '
-    # criterion prints "change:" and its own "time:" line after a rerun.
-    /change:/ { change = ($0 !~ /time:/); next }
+    # After a rerun criterion prints "change: [...]" on one line, or, for a
+    # bench with a throughput, "change:" alone and then its own "time:"
+    # and "thrpt:" lines, which are not medians.
+    /change:/ { change = ($0 !~ /\[/); next }
     /time:/ && change { change = 0; next }
     /time:/ {
       line = $0
