@@ -104,12 +104,17 @@ fn killed_run_resumes_to_the_same_table() {
         assert_eq!(&bytes, &reference[&name], "{name} differs from the uninterrupted run");
     }
 
-    // The parts the manifest lists. It waits between writes (100 times the
-    // last write's duration), so the last parts written may be listed in
-    // none; the first part's record is always written at once, and the kill
-    // came after two more parts of this 1-thread run.
-    let listed = fmch_sweep::Manifest::read(&dir.join("_manifest.json")).map_or(0, |m| m.parts.len());
-    assert!(listed >= 1 && listed <= before, "{listed} of {before} parts listed");
+    // The parts the manifest and its journal list: every part record is
+    // appended to the journal as its part finishes, so only a part whose
+    // file was renamed into place just before the kill may be missing (one
+    // at most, on 1 thread).
+    let mut listed: Vec<u64> = fmch_sweep::Manifest::read(&dir.join("_manifest.json"))
+        .map_or(vec![], |m| m.parts.iter().map(|r| r.part).collect());
+    listed.extend(fmch_sweep::output::read_journal(&dir.join("_manifest.jsonl")).unwrap().iter().map(|r| r.part));
+    listed.sort_unstable();
+    listed.dedup();
+    let listed = listed.len();
+    assert!(listed <= before && listed + 1 >= before, "{listed} of {before} parts listed");
 
     let o = sweep(&[s(&spec), "--out", s(&killed), "--threads", "2"]);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));

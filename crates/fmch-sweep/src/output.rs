@@ -359,6 +359,11 @@ impl Shard {
             format!("_manifest-shard-{}-of-{}.json", self.index, self.count)
         }
     }
+    /// This shard's journal of parts finished since its manifest was last
+    /// written: the manifest's name with `l` appended ([`read_journal`]).
+    pub fn journal_name(&self) -> String {
+        self.manifest_name() + "l"
+    }
 }
 
 impl std::str::FromStr for Shard {
@@ -456,6 +461,20 @@ pub struct Manifest {
     pub flood: Option<crate::flood::FloodStats>,
 }
 
+/// The part records of a journal (`_manifest*.jsonl`), one JSON object a
+/// line, appended by a running shard as its parts finish. A line that does
+/// not parse (the last one of a shard killed while appending it) is
+/// skipped: a record counts only once its part file matches it anyway
+/// ([`PartRecord::matches_file`]). A missing journal has no records.
+pub fn read_journal(path: &Path) -> Result<Vec<PartRecord>, SweepError> {
+    let text = match fs::read_to_string(path) {
+        Ok(t) => t,
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(Vec::new()),
+        Err(e) => return Err(io("read", path)(e)),
+    };
+    Ok(text.lines().filter_map(|l| serde_json::from_str(l).ok()).collect())
+}
+
 impl Manifest {
     /// Writes it atomically to `dir`.
     pub fn write(&self, dir: &Path, name: &str) -> Result<(), SweepError> {
@@ -478,6 +497,8 @@ pub enum OwnFile {
     Part,
     /// `_manifest*.json`.
     Manifest,
+    /// `_manifest*.jsonl` ([`read_journal`]).
+    Journal,
     /// `_spec.toml`.
     SpecCopy,
     /// `_points.parquet`.
@@ -497,6 +518,8 @@ pub fn classify(name: &str) -> Option<OwnFile> {
         Some(OwnFile::Part)
     } else if name.starts_with("_manifest") && name.ends_with(".json") {
         Some(OwnFile::Manifest)
+    } else if name.starts_with("_manifest") && name.ends_with(".jsonl") {
+        Some(OwnFile::Journal)
     } else if name == SPEC_COPY {
         Some(OwnFile::SpecCopy)
     } else if name == crate::points::POINTS_FILE || name == crate::basin::BASINS_FILE {
@@ -599,6 +622,9 @@ mod tests {
         assert_eq!(classify("part-000001-000002.parquet"), Some(OwnFile::Part));
         assert_eq!(classify(".part-000001-000002.parquet.tmp"), Some(OwnFile::Temp));
         assert_eq!(classify("_manifest-shard-0-of-2.json"), Some(OwnFile::Manifest));
+        assert_eq!(classify("_manifest.jsonl"), Some(OwnFile::Journal));
+        assert_eq!(Shard { index: 1, count: 4 }.journal_name(), "_manifest-shard-1-of-4.jsonl");
+        assert_eq!(classify(&Shard { index: 1, count: 4 }.journal_name()), Some(OwnFile::Journal));
         assert_eq!(classify("_spec.toml"), Some(OwnFile::SpecCopy));
         assert_eq!(classify("._spec.toml.tmp"), Some(OwnFile::Temp));
         assert_eq!(classify("_points.parquet"), Some(OwnFile::Points));

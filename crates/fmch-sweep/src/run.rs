@@ -242,6 +242,16 @@ fn read_folder(plan: &Plan<'_>, dir: &Path) -> Result<Folder, SweepError> {
             }
         }
     }
+    // The journals: parts a shard finished after its manifest was written
+    // (the manifest, written first, was checked above).
+    for name in names.iter().filter(|n| output::classify(n) == Some(OwnFile::Journal)) {
+        manifests += 1;
+        for r in output::read_journal(&dir.join(name))? {
+            if r.part < plan.n_parts() && r.file == plan.part_file_name(r.part) && names.contains(&r.file) {
+                listed.entry(r.part).or_default().push(r);
+            }
+        }
+    }
     // A part is done when a record of it (any manifest's) matches its file
     // byte for byte; a truncated, emptied or replaced file is recomputed.
     let mut damaged = Vec::new();
@@ -298,6 +308,7 @@ fn prepare(
                 remove(&plan.part_file_name(p))?;
             }
             remove(&shard.manifest_name())?;
+            remove(&shard.journal_name())?;
             remove(crate::points::POINTS_FILE)?;
             remove(crate::basin::BASINS_FILE)?;
         }
@@ -478,54 +489,84 @@ fn summary_file(a: &Analysis) -> Option<&'static str> {
     }
 }
 
-/// How much longer than its last write the manifest waits before the next:
-/// its writes take at most 1% of the run. A manifest is rewritten whole
-/// (about 390 bytes a part, pretty JSON, two `fsync`s), so writing it after
-/// every part costs the square of the number of parts: 3.6 s over the 2066
-/// parts of `sweeps/stable-region.toml` (2.4 ms for the last write), but
-/// about 4 hours over the 130,000 parts of a night's grid on 2 threads
-/// (0.15 s a write). Waiting 100 writes' time, a run killed loses the
-/// records of at most that long of parts (0.24 s at 2066 parts, 15 s at
-/// 130,000), which the next run recomputes: a part file that no manifest
-/// lists is written again, to the same bytes.
-const MANIFEST_WAIT: u32 = 100;
+/// How often a running shard's journal is synced to the disk, at most.
+/// Each part's record is appended to the journal (`_manifest.jsonl`) as
+/// the part finishes, so a killed run loses none; a power cut may lose the
+/// last second's, whose parts the next run computes again, to the same
+/// bytes. The manifest itself is rewritten whole (about 390 bytes a part),
+/// so rewriting it after every part cost the square of the number of
+/// parts (3.6 s over the 2066 parts of `sweeps/stable-region.toml`, about
+/// 4 hours over a night's 130,000); it is now written when a run starts,
+/// ends or fails, with the journal's records, and the journal removed.
+const JOURNAL_SYNC: Duration = Duration::from_secs(1);
 
-/// The manifest of a running shard and when it was last written
-/// ([`MANIFEST_WAIT`]).
+/// The manifest of a running shard and its journal ([`JOURNAL_SYNC`]).
 struct Record<'a> {
     manifest: Manifest,
     dir: &'a Path,
     name: &'a str,
-    /// Whether a part was added since the last write.
+    /// The journal's file name ([`Shard::journal_name`]).
+    journal_name: String,
+    /// The journal, open for appending once a part is added.
+    journal: Option<std::fs::File>,
+    /// Whether a part was added since the manifest was written.
     dirty: bool,
-    written: Instant,
-    cost: Duration,
+    synced: Instant,
 }
 
 impl<'a> Record<'a> {
-    /// The manifest as just written to `dir/name`.
-    fn new(manifest: Manifest, dir: &'a Path, name: &'a str) -> Self {
-        Record { manifest, dir, name, dirty: false, written: Instant::now(), cost: Duration::ZERO }
+    /// The manifest as just written to `dir/name`. The journal beside it,
+    /// left by an earlier run whose records the manifest now holds, is
+    /// removed.
+    fn new(manifest: Manifest, dir: &'a Path, name: &'a str, journal_name: String) -> Result<Self, SweepError> {
+        remove_if_there(&dir.join(&journal_name))?;
+        Ok(Record { manifest, dir, name, journal_name, journal: None, dirty: false, synced: Instant::now() })
     }
-    /// Adds a finished part's record, in part order, and writes the
-    /// manifest when [`MANIFEST_WAIT`] times its last write has passed.
+    /// Adds a finished part's record: appended to the journal at once (one
+    /// line; synced at most every [`JOURNAL_SYNC`]), and to the manifest's
+    /// list, in part order, for its next write.
     fn add(&mut self, rec: PartRecord) -> Result<(), SweepError> {
+        use std::io::Write as _;
+        let path = self.dir.join(&self.journal_name);
+        let err = |source| SweepError::Io { action: "append to", path: path.clone(), source };
+        let mut line = serde_json::to_string(&rec).map_err(|e| SweepError::Internal(e.to_string()))?;
+        line.push('\n');
+        let mut f = match self.journal.take() {
+            Some(f) => f,
+            None => std::fs::OpenOptions::new().create(true).append(true).open(&path).map_err(err)?,
+        };
+        f.write_all(line.as_bytes()).map_err(err)?;
+        if self.synced.elapsed() >= JOURNAL_SYNC {
+            f.sync_data().map_err(err)?;
+            self.synced = Instant::now();
+        }
+        self.journal = Some(f);
         let at = self.manifest.parts.partition_point(|r| r.part < rec.part);
         self.manifest.parts.insert(at, rec);
         self.dirty = true;
-        if self.written.elapsed() >= self.cost * MANIFEST_WAIT { self.flush() } else { Ok(()) }
+        Ok(())
     }
-    /// Writes the manifest if a part was added since the last write.
+    /// Writes the manifest, if a part was added since it was last written,
+    /// and then removes the journal (the manifest holds its records).
     fn flush(&mut self) -> Result<(), SweepError> {
         if !self.dirty {
             return Ok(());
         }
-        let start = Instant::now();
         self.manifest.write(self.dir, self.name)?;
-        self.written = Instant::now();
-        self.cost = self.written - start;
+        self.journal = None;
+        remove_if_there(&self.dir.join(&self.journal_name))?;
         self.dirty = false;
         Ok(())
+    }
+}
+
+/// Removes a file; one already gone is fine.
+fn remove_if_there(path: &Path) -> Result<(), SweepError> {
+    match std::fs::remove_file(path) {
+        Err(e) if e.kind() != std::io::ErrorKind::NotFound => {
+            Err(SweepError::Io { action: "remove", path: path.to_path_buf(), source: e })
+        }
+        _ => Ok(()),
     }
 }
 
@@ -586,7 +627,7 @@ pub fn run(spec: &Spec, opts: &RunOptions, progress: &dyn Progress) -> Result<Su
     manifest.write(&dir, &manifest_name)?;
 
     progress.start(total, resumed);
-    let manifest = Mutex::new(Record::new(manifest, &dir, &manifest_name));
+    let manifest = Mutex::new(Record::new(manifest, &dir, &manifest_name, shard.journal_name())?);
     // A task per part and per chunk (`with_max_len(1)`, here and in
     // `run_part`). Rayon's default splits a range into a few contiguous
     // pieces, each run in turn by one thread, so near the end of a part the
@@ -601,7 +642,7 @@ pub fn run(spec: &Spec, opts: &RunOptions, progress: &dyn Progress) -> Result<Su
             let rec = run_part(&plan, &dir, p, progress)?;
             lock()?.add(rec)
         });
-        // What was recorded before a failure stays recorded.
+        // What was recorded before a failure goes into the manifest too.
         let flushed = lock()?.flush();
         parts?;
         flushed?;
@@ -681,11 +722,11 @@ pub fn run(spec: &Spec, opts: &RunOptions, progress: &dyn Progress) -> Result<Su
 mod tests {
     use super::*;
 
-    /// The manifest's writes wait [`MANIFEST_WAIT`] times the last one's
-    /// cost: parts added within that time are written by the next write or
-    /// by `flush`, in part order.
+    /// Each record goes to the journal at once; the manifest gets them all
+    /// on `flush`, in part order, and the journal is removed then (and when
+    /// a run starts with a manifest that holds its records).
     #[test]
-    fn the_manifest_is_written_after_its_wait_and_on_flush() {
+    fn records_go_to_the_journal_at_once_and_into_the_manifest_on_flush() {
         let dir = std::env::temp_dir().join(format!("fmch-run-record-{}", std::process::id()));
         let _ = std::fs::remove_dir_all(&dir);
         std::fs::create_dir_all(&dir).unwrap();
@@ -710,29 +751,36 @@ mod tests {
             rows: 1,
             fnv1a64: "0".into(),
         };
-        let on_disk = || {
-            Manifest::read(&dir.join("_manifest.json")).map(|m| m.parts.iter().map(|r| r.part).collect::<Vec<u64>>())
-        };
-        let mut r = Record::new(manifest, &dir, "_manifest.json");
-        // The first write has no cost to wait for.
+        let parts = |v: Vec<PartRecord>| v.iter().map(|r| r.part).collect::<Vec<u64>>();
+        let on_disk = || Manifest::read(&dir.join("_manifest.json")).map(|m| parts(m.parts));
+        let journal = || parts(output::read_journal(&dir.join("_manifest.jsonl")).unwrap());
+        manifest.write(&dir, "_manifest.json").unwrap();
+        // A journal left by a run whose records the manifest now holds.
+        std::fs::write(dir.join("_manifest.jsonl"), b"stale\n").unwrap();
+        let mut r = Record::new(manifest, &dir, "_manifest.json", "_manifest.jsonl".into()).unwrap();
+        assert!(!dir.join("_manifest.jsonl").exists());
         r.add(rec(2)).unwrap();
-        assert_eq!(on_disk().unwrap(), vec![2]);
-        // As after a write that took 10 minutes: the next ones wait.
-        r.cost = Duration::from_secs(600);
         r.add(rec(0)).unwrap();
-        r.add(rec(3)).unwrap();
-        assert_eq!(on_disk().unwrap(), vec![2]);
+        assert_eq!(journal(), vec![2, 0]);
+        assert_eq!(on_disk().unwrap(), Vec::<u64>::new());
+        // A line cut short by a kill is skipped.
+        {
+            use std::io::Write as _;
+            let mut f = std::fs::OpenOptions::new().append(true).open(dir.join("_manifest.jsonl")).unwrap();
+            f.write_all(b"{\"part\":3,\"fi").unwrap();
+        }
+        assert_eq!(journal(), vec![2, 0]);
         r.flush().unwrap();
-        assert_eq!(on_disk().unwrap(), vec![0, 2, 3]);
+        assert_eq!(on_disk().unwrap(), vec![0, 2]);
+        assert!(!dir.join("_manifest.jsonl").exists());
         // Nothing new: flush does not write.
         std::fs::remove_file(dir.join("_manifest.json")).unwrap();
         r.flush().unwrap();
         assert!(on_disk().is_err());
-        // Once the wait has passed (here: a write that took no time), adding
-        // writes.
-        r.cost = Duration::ZERO;
-        r.add(rec(1)).unwrap();
-        assert_eq!(on_disk().unwrap(), vec![0, 1, 2, 3]);
+        r.add(rec(3)).unwrap();
+        assert_eq!(journal(), vec![3]);
+        r.flush().unwrap();
+        assert_eq!(on_disk().unwrap(), vec![0, 2, 3]);
         std::fs::remove_dir_all(&dir).unwrap();
     }
 

@@ -237,8 +237,9 @@ fn resume_after_lost_parts_and_leftover_temp_files() {
     assert!(parts(&full.join("tiny")) == parts(&dir));
 }
 
-/// A run killed between two manifest writes (they wait 100 times the last
-/// write's cost, `run.rs`'s `MANIFEST_WAIT`) leaves part files that no
+/// A run killed after a part file was renamed into place but before its
+/// record reached the journal (or a power cut before the journal's last
+/// second was synced, `run.rs`'s `JOURNAL_SYNC`) leaves part files that no
 /// manifest lists: the next run writes them again, to the same bytes, and
 /// the folder equals an uninterrupted run's, manifest included.
 #[test]
