@@ -158,8 +158,9 @@ pub fn walk_with<W: WalkObserver>(
 }
 
 /// [`walk`] with the step metrics computed on a second thread while the
-/// walk goes on: the same [`Walk`], bit for bit, in about the time of the
-/// bare steps when a second core is free.
+/// walk goes on: the same [`Walk`], bit for bit, in about 1.25 times the
+/// time of the bare steps instead of 2 when a second core is free
+/// (`cargo bench -p fmch-model --bench walk`).
 ///
 /// The integration records what [`MetricsObserver`] would receive (the
 /// phase starts and the integration steps with their dense output) and
