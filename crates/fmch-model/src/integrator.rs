@@ -335,8 +335,9 @@ pub struct Pending<const N: usize> {
     k1: [f64; N],
     y_new: [f64; N],
     k_new: [f64; N],
-    /// The stages the extension reads: the fifth to the eleventh of the
-    /// step's twelve (the first four enter only through `y_new`).
+    /// The stages the extension reads besides `k1`: the sixth to the
+    /// twelfth of the step's twelve (the second to the fifth enter only
+    /// through `y_new`).
     stages: [[f64; N]; 7],
 }
 
