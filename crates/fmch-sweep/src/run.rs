@@ -215,6 +215,12 @@ fn read_folder(plan: &Plan<'_>, dir: &Path) -> Result<Folder, SweepError> {
     }
     let mut done = BTreeMap::new();
     let mut listed: BTreeMap<u64, Vec<PartRecord>> = BTreeMap::new();
+    // A record of one of the plan's parts whose file is in the folder.
+    let mut list = |r: PartRecord| {
+        if r.part < plan.n_parts() && r.file == plan.part_file_name(r.part) && names.contains(&r.file) {
+            listed.entry(r.part).or_default().push(r);
+        }
+    };
     let mut manifests = 0;
     for name in names.iter().filter(|n| output::classify(n) == Some(OwnFile::Manifest)) {
         let m = Manifest::read(&dir.join(name))?;
@@ -236,21 +242,13 @@ fn read_folder(plan: &Plan<'_>, dir: &Path) -> Result<Folder, SweepError> {
         if m.tool_version != TOOL_VERSION {
             return Err(changed("tool version", m.tool_version.clone(), TOOL_VERSION.to_string()));
         }
-        for r in m.parts {
-            if r.part < plan.n_parts() && r.file == plan.part_file_name(r.part) && names.contains(&r.file) {
-                listed.entry(r.part).or_default().push(r);
-            }
-        }
+        m.parts.into_iter().for_each(&mut list);
     }
     // The journals: parts a shard finished after its manifest was written
     // (the manifest, written first, was checked above).
     for name in names.iter().filter(|n| output::classify(n) == Some(OwnFile::Journal)) {
         manifests += 1;
-        for r in output::read_journal(&dir.join(name))? {
-            if r.part < plan.n_parts() && r.file == plan.part_file_name(r.part) && names.contains(&r.file) {
-                listed.entry(r.part).or_default().push(r);
-            }
-        }
+        output::read_journal(&dir.join(name))?.into_iter().for_each(&mut list);
     }
     // A part is done when a record of it (any manifest's) matches its file
     // byte for byte; a truncated, emptied or replaced file is recomputed.
@@ -289,15 +287,7 @@ fn prepare(
 ) -> Result<(BTreeMap<u64, PartRecord>, Vec<String>), SweepError> {
     let spec = plan.spec();
     let shard = opts.shard;
-    let remove = |name: &str| {
-        let p = dir.join(name);
-        match std::fs::remove_file(&p) {
-            Err(e) if e.kind() != std::io::ErrorKind::NotFound => {
-                Err(SweepError::Io { action: "remove", path: p, source: e })
-            }
-            _ => Ok(()),
-        }
-    };
+    let remove = |name: &str| remove_if_there(&dir.join(name));
     if opts.fresh {
         if shard.count == 1 {
             output::clear(dir)?;
