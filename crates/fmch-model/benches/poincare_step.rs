@@ -2,8 +2,11 @@
 //! Table II gait at rtol = atol = 1e-6, 1e-8 and 1e-10 and at rtol 1e-8 with
 //! atol 1e-10 (the CLI's default absolute tolerance), with the right-hand-side count per step,
 //! started from the previous step's step size (warm) and from none (cold),
-//! and the vector field alone: one evaluation, and 100 chained as the stages
-//! of a step chain them (`rhs_table2/*_chained`, per 100 evaluations).
+//! and the vector field alone: one evaluation, 100 in one chain, each at the
+//! state the one before moved (`rhs_table2/*_chained`, per 100 evaluations),
+//! and 100 in two interleaved chains, each at the state the one two before
+//! moved (`rhs_table2/*_chained2`), which is how the stages of a step depend
+//! on each other.
 //!
 //! `cargo bench -p fmch-model --bench poincare_step`
 
@@ -67,14 +70,21 @@ fn bench(c: &mut Criterion) {
     let mut g = c.benchmark_group("rhs_table2");
     g.bench_function("single_support", |b| b.iter(|| model.rhs(black_box(&q), &[0.0])));
     g.bench_function("double_support", |b| b.iter(|| model.rhs(black_box(&q), &[-0.1, 0.15])));
-    // The same evaluations chained, as Runge–Kutta stages are: each one's
-    // state is formed from the previous one's accelerations (one
-    // multiplication and one addition, as `dop853::stage` adds the newest
-    // stage), so the median over CHAIN evaluations is the field's latency,
-    // what an integration step waits for, rather than the time of one
-    // evaluation that overlaps with the next.
+    // The same evaluations in one chain: each one's state is formed from
+    // the previous one's accelerations (one multiplication and one
+    // addition, as `dop853::stage` adds the newest stage), so the median
+    // over CHAIN evaluations is the field's latency. That is a tighter
+    // dependency than a step's stages have (below).
     for (name, feet) in [("single_support_chained", &[0.0][..]), ("double_support_chained", &[-0.1, 0.15][..])] {
         g.bench_function(name, |b| b.iter(|| chain(&model, black_box(&q), feet)));
+    }
+    // A Runge–Kutta stage's positions are `x + h sum a_ij v_j` with the
+    // stage velocities `v_j = v + h sum a_jl acc_l`: the accelerations of
+    // stage i reach the positions of stage i + 2, not i + 1, and the field
+    // reads only the positions. So a step's evaluations form two
+    // interleaved chains, and two evaluations can be in flight at once.
+    for (name, feet) in [("single_support_chained2", &[0.0][..]), ("double_support_chained2", &[-0.1, 0.15][..])] {
+        g.bench_function(name, |b| b.iter(|| chain2(&model, black_box(&q), feet)));
     }
     g.finish();
 }
@@ -93,6 +103,24 @@ fn chain(model: &Model, q: &Body<f64>, feet: &[f64]) -> Body<f64> {
         x.phi = q.phi + 1e-12 * f[5];
     }
     x
+}
+
+/// `CHAIN` evaluations in two interleaved chains: each at `q` moved by
+/// `1e-12` times the accelerations of the evaluation two before it.
+fn chain2(model: &Model, q: &Body<f64>, feet: &[f64]) -> Body<f64> {
+    let (mut a, mut b) = (*q, *q);
+    for _ in 0..CHAIN / 2 {
+        let fa = model.rhs(&a, feet);
+        let fb = model.rhs(&b, feet);
+        a.x = q.x + 1e-12 * fa[3];
+        a.y = q.y + 1e-12 * fa[4];
+        a.phi = q.phi + 1e-12 * fa[5];
+        b.x = q.x + 1e-12 * fb[3];
+        b.y = q.y + 1e-12 * fb[4];
+        b.phi = q.phi + 1e-12 * fb[5];
+    }
+    a.x += b.x;
+    a
 }
 
 criterion_group!(benches, bench);
