@@ -15,7 +15,13 @@ event functions. It
    --no-cargo-bench), and prints the ratio,
 4. and, for information, the ratio at matched accuracy: scipy at the
    loosest tolerance (rtol and atol scaled together down a ladder) whose
-   next section state is at least as accurate as the Rust step's.
+   next section state is at least as accurate as the Rust step's;
+5. and the ratio timed interleaved (--interleave rounds, default 31): each
+   round times a batch of scipy steps and then a run of the Rust cold step
+   (`examples/step_loop N RTOL ATOL dop853 cold`, its start-up subtracted
+   by a run of 0 steps), so that both are timed in the same state of the
+   machine; its median ratio does not carry the drift between the
+   criterion run and the scipy timings.
 
 A benchmark, not part of CI (it needs numpy and scipy):
 
@@ -299,6 +305,29 @@ def machine():
     )
 
 
+# The interleaved timing: scipy steps per round (their median), and Rust
+# cold steps per run of examples/step_loop (about 0.1 s).
+INTERLEAVE_SCIPY = 21
+INTERLEAVE_STEPS = 12000
+
+
+def step_loop_binary() -> Path:
+    """examples/step_loop, built in release mode (the flags of the environment)."""
+    subprocess.run(["cargo", "build", "--release", "-q", "-p", "fmch-model", "--example", "step_loop"],
+                   cwd=REPO, check=True)
+    return TARGET / "release" / "examples" / "step_loop"
+
+
+def rust_loop_seconds(loop: Path, rtol: float, atol: float) -> float:
+    """Seconds per cold Rust step: a run of INTERLEAVE_STEPS steps less a run of 0 (start-up, the first step)."""
+    def wall(n):
+        t0 = time.perf_counter()
+        subprocess.run([str(loop), str(n), repr(rtol), repr(atol), "dop853", "cold"], check=True,
+                       stdout=subprocess.DEVNULL)
+        return time.perf_counter() - t0
+    return (wall(INTERLEAVE_STEPS) - wall(0)) / INTERLEAVE_STEPS
+
+
 def median_time(fn, repeats):
     fn()  # warm-up
     ts = []
@@ -315,7 +344,11 @@ def main():
     ap.add_argument("--repeats", type=int, default=30, help="timed scipy steps per case (default 30)")
     ap.add_argument("--no-cargo-bench", action="store_true", help="reuse target/criterion estimates, do not run cargo bench")
     ap.add_argument("--bench-args", default="", help="extra criterion arguments, e.g. '--measurement-time 3'")
+    ap.add_argument("--interleave", type=int, default=31,
+                    help="rounds of the interleaved timing (scipy batch, then a Rust run; default 31, 0: skip)")
     args = ap.parse_args()
+    if args.repeats < 1 or args.interleave < 0:
+        ap.error(f"--repeats must be >= 1 and --interleave >= 0 (got {args.repeats} and {args.interleave})")
 
     print(machine())
     exe = fmch_binary(args.fmch)
@@ -393,6 +426,26 @@ def main():
                   "as accurate")
         print(f"    scipy's error by factor: {'; '.join(tried)}")
 
+    # --- interleaved --------------------------------------------------------
+    interleaved = {}
+    if args.interleave:
+        loop = step_loop_binary()
+        print(f"\ninterleaved: {args.interleave} rounds of a batch of {INTERLEAVE_SCIPY} scipy steps (median) and "
+              f"`{loop.name} {INTERLEAVE_STEPS} RTOL ATOL dop853 cold` (wall time less a run of 0 steps), from z0")
+        for rtol, atol in TOLERANCES:
+            rounds = []
+            for _ in range(args.interleave):
+                s_t = median_time(lambda: w.step(z0, rtol, atol), INTERLEAVE_SCIPY)
+                r_t = rust_loop_seconds(loop, rtol, atol)
+                rounds.append((s_t, r_t, s_t / r_t))
+            ratios = sorted(r for _, _, r in rounds)
+            q = statistics.quantiles(ratios, n=4) if len(ratios) > 1 else [ratios[0]] * 3
+            interleaved[(rtol, atol)] = statistics.median(ratios)
+            print(f"  rtol {rtol:g} atol {atol:g}: scipy {statistics.median(s for s, _, _ in rounds) * 1e3:.2f} ms, "
+                  f"Rust cold {statistics.median(r for _, r, _ in rounds) * 1e6:.2f} us (medians); ratio by round: "
+                  f"median {interleaved[(rtol, atol)]:.0f}, quartiles {q[0]:.0f} / {q[2]:.0f}, "
+                  f"range {ratios[0]:.0f}-{ratios[-1]:.0f}")
+
     if not args.no_cargo_bench:
         cmd = ["cargo", "bench", "-p", "fmch-model", "--bench", "poincare_step", "--",
                f"^{GROUP_WARM}(_cold)?/", "--noplot", *args.bench_args.split()]
@@ -417,7 +470,7 @@ def main():
 
     print("\n" + machine())
     print(f"\n{'tolerance':<22} {'scipy [ms]':>10} {'Rust warm [us]':>15} {'Rust cold [us]':>15} {'ratio':>8}  "
-          f">= {REQUIRED_RATIO:g}   {'scipy matched [ms]':>18} {'ratio':>6}")
+          f">= {REQUIRED_RATIO:g}   {'scipy matched [ms]':>18} {'ratio':>6} {'interleaved':>12}")
     for rtol, atol, warm, cold in rows:
         s = scipy_s[(rtol, atol)]
         rust = cold if cold is not None else warm
@@ -428,11 +481,14 @@ def main():
         m = matched.get((rtol, atol))
         m_ms = f"{m[2] * 1e3:.2f}" if m else "n/a"
         m_ratio = f"{m[2] * 1e9 / rust:.0f}" if m and rust else "n/a"
+        il = interleaved.get((rtol, atol))
+        il_s = f"{il:.0f}" if il else "n/a"
         print(f"rtol {rtol:g} atol {atol:<8g} {s * 1e3:>10.2f} {fmt(warm):>15} {fmt(cold):>15} {ratio_s:>8}  {verdict:<6}"
-              f" {m_ms:>18} {m_ratio:>6}")
+              f" {m_ms:>18} {m_ratio:>6} {il_s:>12}")
     print("ratio = scipy / Rust cold (both choose the first step size from the field; warm starts from the "
           "previous step's size); the verdict is at the same tolerances, as the issue asks; 'matched' is scipy at "
-          "the loosest tolerance on the ladder that is as accurate as the Rust step (above)")
+          "the loosest tolerance on the ladder that is as accurate as the Rust step (above); 'interleaved' is the "
+          "median over rounds of scipy and the Rust cold step timed one after the other, at the same tolerance")
     if missing:
         print("benchmark cases needed in crates/fmch-model/benches/poincare_step.rs: " + "; ".join(missing))
     if not ok:
