@@ -76,7 +76,7 @@ fn bench(c: &mut Criterion) {
     // over CHAIN evaluations is the field's latency. That is a tighter
     // dependency than a step's stages have (below).
     for (name, feet) in [("single_support_chained", &[0.0][..]), ("double_support_chained", &[-0.1, 0.15][..])] {
-        g.bench_function(name, |b| b.iter(|| chain(&model, black_box(&q), feet)));
+        g.bench_function(name, |b| b.iter(|| chain::<1>(&model, black_box(&q), feet)));
     }
     // A Runge–Kutta stage's positions are `x + h sum a_ij v_j` with the
     // stage velocities `v_j = v + h sum a_jl acc_l`: the accelerations of
@@ -84,7 +84,7 @@ fn bench(c: &mut Criterion) {
     // reads only the positions. So a step's evaluations form two
     // interleaved chains, and two evaluations can be in flight at once.
     for (name, feet) in [("single_support_chained2", &[0.0][..]), ("double_support_chained2", &[-0.1, 0.15][..])] {
-        g.bench_function(name, |b| b.iter(|| chain2(&model, black_box(&q), feet)));
+        g.bench_function(name, |b| b.iter(|| chain::<2>(&model, black_box(&q), feet)));
     }
     g.finish();
 }
@@ -92,35 +92,20 @@ fn bench(c: &mut Criterion) {
 /// Evaluations per iteration of the chained field benchmarks.
 const CHAIN: usize = 100;
 
-/// `CHAIN` evaluations of the field, each at `q` moved by `1e-12` times the
-/// previous one's accelerations.
-fn chain(model: &Model, q: &Body<f64>, feet: &[f64]) -> Body<f64> {
-    let mut x = *q;
-    for _ in 0..CHAIN {
-        let f = model.rhs(&x, feet);
-        x.x = q.x + 1e-12 * f[3];
-        x.y = q.y + 1e-12 * f[4];
-        x.phi = q.phi + 1e-12 * f[5];
+/// `CHAIN` evaluations of the field in `LAG` interleaved chains: each at `q`
+/// moved by `1e-12` times the accelerations of the evaluation `LAG` before
+/// it.
+fn chain<const LAG: usize>(model: &Model, q: &Body<f64>, feet: &[f64]) -> [Body<f64>; LAG] {
+    let mut states = [*q; LAG];
+    for _ in 0..CHAIN / LAG {
+        for x in states.iter_mut() {
+            let f = model.rhs(x, feet);
+            x.x = q.x + 1e-12 * f[3];
+            x.y = q.y + 1e-12 * f[4];
+            x.phi = q.phi + 1e-12 * f[5];
+        }
     }
-    x
-}
-
-/// `CHAIN` evaluations in two interleaved chains: each at `q` moved by
-/// `1e-12` times the accelerations of the evaluation two before it.
-fn chain2(model: &Model, q: &Body<f64>, feet: &[f64]) -> Body<f64> {
-    let (mut a, mut b) = (*q, *q);
-    for _ in 0..CHAIN / 2 {
-        let fa = model.rhs(&a, feet);
-        let fb = model.rhs(&b, feet);
-        a.x = q.x + 1e-12 * fa[3];
-        a.y = q.y + 1e-12 * fa[4];
-        a.phi = q.phi + 1e-12 * fa[5];
-        b.x = q.x + 1e-12 * fb[3];
-        b.y = q.y + 1e-12 * fb[4];
-        b.phi = q.phi + 1e-12 * fb[5];
-    }
-    a.x += b.x;
-    a
+    states
 }
 
 criterion_group!(benches, bench);
