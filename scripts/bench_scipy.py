@@ -2,7 +2,7 @@
 """One Poincare step of the Table II gait with scipy, against the Rust tool.
 
 An independent implementation of the step (mid-stance -> touchdown ->
-takeoff -> mid-stance on the other leg, `shared/MODEL.md`) with
+takeoff -> mid-stance on the other leg, `docs/model.md`) with
 `scipy.integrate.solve_ivp(method="DOP853")` and terminal, direction-filtered
 event functions. It
 

@@ -33,7 +33,7 @@ fn fixed_point_json_has_the_documented_fields() {
     ] {
         assert!(v.get(key).is_some(), "missing {key}: {v}");
     }
-    // The Table II gait at 1 m/s (MODEL.md, the paper): converged, stable,
+    // The Table II gait at 1 m/s (docs/model.md, the paper): converged, stable,
     // symmetric, with a trivial multiplier at 1.
     assert_eq!(v["status"], "converged");
     assert_eq!(v["stable"], true);
@@ -68,7 +68,7 @@ fn fixed_point_flags_set_the_controller_and_speed() {
     // A rest angle breaks the family: the isolated formulation, and no
     // fake gait: none exists that the search finds (crates/fmch-poincare
     // tests/gaits.rs, broken symmetry), so the status says so, with the
-    // drifting walk as evidence (MODEL.md: the speed drifts down).
+    // drifting walk as evidence (docs/model.md: the speed drifts down).
     let v = json(&dir.0, &["fixed-point", "--json", "--psi0", "-0.02"]);
     assert_eq!(v["formulation"], "isolated");
     assert_eq!(v["status"], "exhausted", "{v}");
@@ -114,7 +114,7 @@ fn continue_writes_the_branch_table_and_plot() {
 
 #[test]
 fn a_point_where_nothing_walks_prints_no_nan() {
-    // A steep VBLA with a soft leg (MODEL.md): no seed completes a step,
+    // A steep VBLA with a soft leg (docs/model.md): no seed completes a step,
     // so there is no speed drift to print; the text says so, never NaN.
     let dir = TempDir::new("fp-nowalk");
     let o = fmch(&dir.0, &["fixed-point", "--mu", "0.9", "--k-n", "5"]);

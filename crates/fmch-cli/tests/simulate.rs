@@ -38,7 +38,7 @@ fn default_run_walks_twenty_steps() {
     for (i, r) in rows.iter().enumerate() {
         assert_eq!(r[0], i as f64);
         // Paper's Table II case: speed stays near the initial 1 m/s
-        // (shared/MODEL.md: walking continues indefinitely).
+        // (docs/model.md: walking continues indefinitely).
         assert!((r[5] - 1.0).abs() < 0.05, "speed {}", r[5]);
         // Step start times increase.
         if i > 0 {
@@ -160,7 +160,7 @@ fn parquet_trajectory_is_consistent_with_the_model() {
         assert!(phases.iter().any(|x| x == p), "phase {p}");
     }
 
-    // Independent checks against shared/MODEL.md with the defaults
+    // Independent checks against docs/model.md with the defaults
     // (m = 80, g = 9.81, l0 = 1, k_N = 40, r_h = 0.1, FMCH c = 0.26,
     // psi0 = 0).
     let (m, g, l0, k_n, r_h, c) = (80.0, 9.81, 1.0, 40.0, 0.1, 0.26);
@@ -341,7 +341,7 @@ fn other_hip_controllers_run() {
 fn a_failed_gait_is_reported_and_exits_0() {
     let dir = TempDir::new("fail");
     // A steep VBLA angle with a soft leg puts the touchdown height above the
-    // mid-stance hip height (shared/MODEL.md).
+    // mid-stance hip height (docs/model.md).
     let o = fmch(&dir.0, &["simulate", "--mu", "0.9", "--k-n", "10", "--plot", "f.png", "--out", "f.parquet"]);
     assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
     let out = stdout(&o);

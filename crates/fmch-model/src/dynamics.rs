@@ -1,5 +1,5 @@
 //! The equations of motion of the BTSLIP model (eq. 1–5 with the
-//! corrections of `shared/MODEL.md`), written once for any [`Scalar`] so that
+//! corrections of `docs/model.md`), written once for any [`Scalar`] so that
 //! the same code gives values and exact derivatives.
 //!
 //! The configuration state is a [`Body`]: CoM position (m), trunk angle
@@ -14,7 +14,7 @@ use nalgebra::Vector2;
 use std::f64::consts::PI;
 
 /// The body state `q = (x, y, phi, x', y', phi')`: the trunk's centre of
-/// mass and pitch, and their rates (`shared/MODEL.md`, "State").
+/// mass and pitch, and their rates (`docs/model.md`, "State").
 ///
 /// `#[repr(C)]` with six fields of one type, in the order of the
 /// integrator's state vector `[S; 6]` (and of the first six components of
@@ -177,7 +177,7 @@ impl Model {
     }
 
     /// The vector field `q' = f(q)` with the legs whose feet are given in
-    /// contact (eq. 3–4 with the corrections of MODEL.md), as the
+    /// contact (eq. 3–4 with the corrections of docs/model.md), as the
     /// integrator's array `[x', y', phi', x'', y'', phi'']`:
     ///
     /// ```text
@@ -309,7 +309,7 @@ impl Model {
 
     /// Unloading guard of a leg: `min(F, GRF_y)`; the leg leaves the ground
     /// (or, for a stance leg in single support, the model flies) where it
-    /// reaches zero (MODEL.md, takeoff rule).
+    /// reaches zero (docs/model.md, takeoff rule).
     #[inline]
     pub fn unloading<S: Scalar>(&self, q: &Body<S>, foot: S) -> S {
         self.leg(q, foot).unloading()
@@ -412,7 +412,7 @@ pub struct Leg<S> {
 }
 
 impl<S: Scalar> Leg<S> {
-    /// The unloading guard `min(F, GRF_y)` of this leg (MODEL.md, takeoff
+    /// The unloading guard `min(F, GRF_y)` of this leg (docs/model.md, takeoff
     /// rule): it leaves the ground where this reaches zero.
     #[inline]
     pub fn unloading(&self) -> S {

@@ -2,7 +2,7 @@
 //! dense output and located, direction-filtered events.
 //!
 //! Why it is written here and not taken from a crate is recorded in
-//! `shared/DEPENDENCIES.md`: the crates that fit either locate events on a
+//! `docs/dependencies.md`: the crates that fit either locate events on a
 //! low-order interpolant (event times off by up to 2e-4) or keep their state on
 //! the heap. This module does neither:
 //!

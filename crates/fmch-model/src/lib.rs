@@ -3,7 +3,7 @@
 //! A rigid trunk on two massless spring legs (BTSLIP), with the hip torque
 //! from FMCH (force-modulated compliant hip), a linear hip spring, VPP
 //! control or none, and the swing leg placed by VBLA or at a fixed angle of
-//! attack. The equations and conventions are those of `shared/MODEL.md`.
+//! attack. The equations and conventions are those of `docs/model.md`.
 //!
 //! ## Simulate a step
 //!

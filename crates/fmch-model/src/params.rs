@@ -3,7 +3,7 @@
 //!
 //! ## Reference
 //! M. A. Sharbafi and A. Seyfarth, "FMCH: a new model for human-like postural
-//! control in walking", Tables I and II; conventions of `shared/MODEL.md`.
+//! control in walking", Tables I and II; conventions of `docs/model.md`.
 
 use nalgebra::Vector2;
 use serde::{Deserialize, Serialize};

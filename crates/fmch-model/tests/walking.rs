@@ -34,7 +34,7 @@ impl WalkObserver for EnergyProbe {
 
 #[test]
 fn energy_is_conserved_without_hip_torque() {
-    // Conservation law (MODEL.md): with the controller `none` the total
+    // Conservation law (docs/model.md): with the controller `none` the total
     // energy is constant. Without a hip torque the trunk is not stabilised,
     // so the hip sits at the CoM (r_h = 0): the trunk then feels no moment
     // and the BSLIP walks on; 20 steps are required of it here.
@@ -71,7 +71,7 @@ fn energy_balance_with_hip_work() {
 
 #[test]
 fn table2_walks_100_steps_upright() {
-    // The paper (Sec. III-A, Table II) and MODEL.md: walking from z0
+    // The paper (Sec. III-A, Table II) and docs/model.md: walking from z0
     // continues indefinitely and the trunk stays near upright.
     let params = Params::default();
     let w = walk(&params, &SimOptions::default(), &SectionState::default(), 100, &mut NoObserver).unwrap();
@@ -116,7 +116,7 @@ impl StepObserver for TouchdownTorque {
 
 #[test]
 fn fmch_torque_vanishes_at_touchdown_linear_does_not() {
-    // MODEL.md: FMCH's torque is proportional to the leg force, which is
+    // docs/model.md: FMCH's torque is proportional to the leg force, which is
     // zero at touchdown (rest length); the linear spring's is k (psi - psi0)
     // with psi != psi0 there.
     for (hip, zero) in
@@ -327,7 +327,7 @@ mod properties {
         }
 
         /// Energy conservation with the hip torque off, from perturbed
-        /// section states (conservation law; MODEL.md).
+        /// section states (conservation law; docs/model.md).
         #[test]
         fn energy_conserved_over_a_step_without_hip_torque(
             dy in -0.01f64..0.005, dvx in -0.2f64..0.2, vy in -0.05f64..0.05, dphi in -0.2f64..0.2,

@@ -7,7 +7,7 @@
 //!
 //! ## Settling
 //!
-//! From `z_0` the step map `P` (mid-stance to mid-stance, `shared/MODEL.md`)
+//! From `z_0` the step map `P` (mid-stance to mid-stance, `docs/model.md`)
 //! is iterated, `z_{k+1} = P(z_k)`, for at most `steps` steps. The
 //! trajectory has **converged** at step `k + 1` when
 //! `max_i |z_{k+1,i} - z_{k,i}| < tol` (SI units: m, m/s, rad, rad/s; all of

@@ -7,7 +7,7 @@
 //!
 //! With a zero hip rest angle the gaits form a two-parameter set over
 //! (speed, model parameters): at each parameter point a one-parameter family
-//! in speed (`shared/MODEL.md`). A continuation follows a curve through it
+//! in speed (`docs/model.md`). A continuation follows a curve through it
 //! in one [`Parameter`] `lambda`:
 //!
 //! * [`Parameter::Speed`]: `lambda = v`, the section speed `x'`, at the

@@ -1,7 +1,7 @@
 //! Periodic gaits as fixed points `P(z*) = z*` of the step map, by damped
 //! Newton, and their Floquet multipliers.
 //!
-//! ## Why two formulations (`shared/MODEL.md`)
+//! ## Why two formulations (`docs/model.md`)
 //!
 //! With a zero hip rest angle the model is reversible and its symmetric
 //! gaits form a one-parameter family parametrised by speed; `DP - I` is then
@@ -324,7 +324,7 @@ pub fn family_tangent(dp: &Mat5) -> Option<[f64; 5]> {
 }
 
 /// A multiplier along the family counts as the trivial one only when it is
-/// within this of 1 (`MODEL.md`: about 1e-8 at the solver's tolerances).
+/// within this of 1 (`docs/model.md`: about 1e-8 at the solver's tolerances).
 /// Beyond it the gait is flagged ([`FixedPoint::trivial_suspect`]) and the
 /// stability verdict takes all five multipliers into account.
 pub const TRIVIAL_MULTIPLIER_TOL: f64 = 1e-6;

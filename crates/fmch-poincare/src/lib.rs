@@ -33,7 +33,7 @@
 //!
 //! ## Reference
 //! M. A. Sharbafi and A. Seyfarth, "FMCH: a new model for human-like postural
-//! control in walking"; `shared/MODEL.md` for what is known about the map.
+//! control in walking"; `docs/model.md` for what is known about the map.
 
 #![warn(missing_docs)]
 // Numerical kernels index several fixed-size arrays in lockstep; index

@@ -83,7 +83,7 @@ impl SeedSource {
 }
 
 /// The grid of seed states `(y_h, v, 0, pi/2, phi')`: symmetric gaits have
-/// `y' = 0` and `phi = pi/2` at mid-stance (`MODEL.md`), so the seeds span
+/// `y' = 0` and `phi = pi/2` at mid-stance (`docs/model.md`), so the seeds span
 /// the two remaining coordinates.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
@@ -142,7 +142,7 @@ pub struct SearchOptions {
     pub grid_starts: usize,
     /// Newton solves from grid seeds at most in the isolated formulation
     /// (`psi0 != 0`), where the symmetry is broken and gaits are rare
-    /// (`MODEL.md`); default 2.
+    /// (`docs/model.md`); default 2.
     pub grid_starts_isolated: usize,
     /// Relative (and absolute) integration tolerance of the one step that
     /// screens each grid seed (never tighter than `walk_rtol`): it decides

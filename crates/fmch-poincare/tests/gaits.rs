@@ -23,7 +23,7 @@ fn table2_gait_from_the_papers_initial_condition() {
     assert!(fp.residual < 1e-10, "{}", fp.residual);
     assert!(fp.residuals.iter().all(|r| r.abs() < 1e-10));
     assert!(fp.stable, "max nontrivial {}", fp.max_nontrivial);
-    // Symmetric gait (MODEL.md): y' = 0 and phi = pi/2 at mid-stance.
+    // Symmetric gait (docs/model.md): y' = 0 and phi = pi/2 at mid-stance.
     assert!(fp.z.vy.abs() < 1e-8 && (fp.z.phi - std::f64::consts::FRAC_PI_2).abs() < 1e-8, "{:?}", fp.z);
     // An independent check of P(z*) = z* with a map integrated 100x more
     // tightly than the solve: the difference is the solve's integration
@@ -62,7 +62,7 @@ fn newton_converges_quadratically() {
 
 #[test]
 fn trivial_multiplier_is_one_on_family_gaits() {
-    // MODEL.md: every fixed point of the family has a multiplier 1 along it.
+    // docs/model.md: every fixed point of the family has a multiplier 1 along it.
     for (hip, v) in [(HipKind::Fmch, 0.8), (HipKind::Fmch, 1.1), (HipKind::Linear, 1.0), (HipKind::Vpp, 0.9)] {
         let params = Params { hip, k_hip: 150.0, ..Default::default() };
         let fp = find_fixed_point(&params, v, &Seed::Paper, &opts()).unwrap();
@@ -173,7 +173,7 @@ fn variational_jacobian_matches_finite_differences_for_every_controller() {
 
 #[test]
 fn broken_symmetry_reports_drift_not_a_fake_gait() {
-    // MODEL.md: psi0 != 0 breaks the symmetry; the speed drifts by about
+    // docs/model.md: psi0 != 0 breaks the symmetry; the speed drifts by about
     // 0.008 m/s per step for psi0 = -0.02 (slowing down) and no fixed point
     // need exist. None is found at 1 m/s by the full search either (`fmch
     // fixed-point --psi0 -0.02 --grid-starts 10000`: exhausted, 64 seeds),
@@ -204,7 +204,7 @@ fn bad_input_is_an_error_naming_the_field() {
 
 #[test]
 fn no_walking_is_a_named_failure_with_evidence() {
-    // A steep VBLA with a soft leg: no walking at all (MODEL.md).
+    // A steep VBLA with a soft leg: no walking at all (docs/model.md).
     let params = Params { mu: 0.9, k_n: 10.0, ..Default::default() };
     let fp = find_fixed_point(&params, 1.0, &Seed::Paper, &opts()).unwrap();
     assert_eq!(fp.status, NewtonStatus::StepFailed(fmch_model::FailureReason::SwingFootBelowGround));

@@ -40,7 +40,7 @@ fn the_gait_the_single_walk_missed_is_found() {
 #[test]
 fn no_gait_where_the_model_cannot_step() {
     // A steep VBLA with a soft leg puts touchdown above the mid-stance hip
-    // height (MODEL.md): no seed survives one step.
+    // height (docs/model.md): no seed survives one step.
     let p = Params { mu: 0.9, k_n: 5.0, ..Params::default() };
     let s = search_gaits(&p, 1.0, &[], &SearchOptions::default()).unwrap();
     assert!(s.gaits.is_empty());

@@ -46,7 +46,7 @@ pub struct Sample {
     /// Time, s (only used to split single-support phases for plots).
     pub t: f64,
     /// Hip angle `psi` between the stance leg and the trunk axis, rad
-    /// (`shared/MODEL.md`: 0 when collinear, < 0 with the foot behind the
+    /// (`docs/model.md`: 0 when collinear, < 0 with the foot behind the
     /// hip and the trunk upright).
     pub psi: f64,
     /// Hip torque `tau` on the trunk from the stance leg, N m.
@@ -523,7 +523,7 @@ pub fn fmch_for_vpp(r_vpp: f64, gamma: f64, r_h: f64, l_mean: f64) -> (f64, f64)
 
 /// The VPP in the trunk frame: origin at the CoM, `y` up the trunk axis
 /// (from hip to CoM), `x` forward (perpendicular, in the walking
-/// direction when upright). With `shared/MODEL.md`'s eq. 10 and angles
+/// direction when upright). With `docs/model.md`'s eq. 10 and angles
 /// counter-clockwise, the VPP is at `(-r_vpp sin gamma, r_vpp cos gamma)`:
 /// a positive `gamma` puts it behind the trunk axis.
 pub fn vpp_point(r_vpp: f64, gamma: f64) -> (f64, f64) {
@@ -895,7 +895,7 @@ mod tests {
 
     #[test]
     fn grf_rays_of_the_vpp_controller_pass_through_the_vpp() {
-        // Independent: the torque from eq. 10 (MODEL.md form) makes the GRF
+        // Independent: the torque from eq. 10 (docs/model.md form) makes the GRF
         // point at the VPP; the ray's distance from vpp_point must vanish.
         let (r_h, r_vpp, gamma) = (0.1, 0.35, 0.09);
         let (vx, vy) = vpp_point(r_vpp, gamma);

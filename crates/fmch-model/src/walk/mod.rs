@@ -1,7 +1,7 @@
 //! The hybrid walking cycle: one step from mid-stance to the next mid-stance
 //! on the other leg, and walks of many steps.
 //!
-//! One step (`shared/MODEL.md`, "Gait cycle, events, section"):
+//! One step (`docs/model.md`, "Gait cycle, events, section"):
 //!
 //! 1. **SS1**, single support on leg A (its foot at `x = 0`), from the
 //!    mid-stance section until **touchdown** of leg B: the swing foot height
