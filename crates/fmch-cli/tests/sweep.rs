@@ -324,3 +324,44 @@ fn a_closed_stdout_pipe_is_not_a_panic() {
     assert!(o.status.success(), "{:?}: {err}", o.status);
     assert!(!err.contains("panicked"), "{err}");
 }
+
+#[test]
+fn the_portable_and_the_wide_kernels_write_the_same_tables() {
+    // `FMCH_ISA=portable` runs the integrator's portable kernels instead of
+    // its x86-64-v3 ones (fmch_model::integrator::isa); the two must give
+    // the same bits, so the same part files byte for byte, through the gait
+    // search, Newton, multipliers and descriptors. On a processor without
+    // x86-64-v3 both runs are portable and this compares a run with itself.
+    let base = scratch("isa");
+    let spec = write_spec(
+        &base,
+        r#"
+name = "isa"
+analysis = "fixed-points"
+hips = ["fmch", "linear"]
+[[axis]]
+name = "psi0"
+values = [0.0, 0.05]
+[[axis]]
+name = "speed"
+values = [0.9, 1.1]
+"#,
+    );
+    let run = |dir: &str, portable: bool| {
+        let out = base.join(dir);
+        let mut c = Command::new(FMCH);
+        c.args(["sweep", s(&spec), "--out", s(&out), "--threads", "1", "--no-plots"]).stdin(Stdio::null());
+        if portable {
+            c.env("FMCH_ISA", "portable");
+        } else {
+            c.env_remove("FMCH_ISA");
+        }
+        let o = c.output().unwrap();
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        part_files(&out.join("isa"))
+    };
+    let portable = run("portable", true);
+    let wide = run("wide", false);
+    assert!(!portable.is_empty());
+    assert!(portable == wide, "the part files differ between FMCH_ISA=portable and the default");
+}

@@ -785,6 +785,82 @@ where
     }
 }
 
+/// Which instruction set the integrator's two vector kernels run on.
+///
+/// The DOP853 trial step (twelve stages and their sums) and its continuous
+/// extension are built twice: for any x86-64 processor (SSE2, the default
+/// target) and for x86-64-v3 (AVX2, FMA, BMI1/2, LZCNT, MOVBE, F16C; most
+/// x86-64 processors since about 2015). Each call picks the second when the
+/// processor has those features. The two do the same operations in the same
+/// order: Rust fuses no multiplication and addition into an FMA and reorders
+/// no floating-point sum unless the code asks, and this code does not, so
+/// both round alike and give the same bits (`tests/isa.rs` checks walks,
+/// metrics and failures; `fmch-poincare`'s checks the variational
+/// Jacobian). The wider one is faster (README, Speed).
+pub mod isa {
+    use std::sync::atomic::{AtomicU8, Ordering};
+
+    /// 0: not decided yet; 1: portable (SSE2); 2: x86-64-v3.
+    static CHOICE: AtomicU8 = AtomicU8::new(0);
+
+    /// Whether the kernels run their x86-64-v3 versions: on a processor
+    /// that has the features ([`available`]), unless the environment
+    /// variable `FMCH_ISA` is `portable` when first asked, or
+    /// [`use_portable`] says otherwise.
+    #[inline]
+    pub fn wide() -> bool {
+        match CHOICE.load(Ordering::Relaxed) {
+            1 => false,
+            2 => true,
+            _ => {
+                let wide = available() && std::env::var_os("FMCH_ISA").is_none_or(|v| v != "portable");
+                CHOICE.store(if wide { 2 } else { 1 }, Ordering::Relaxed);
+                wide
+            }
+        }
+    }
+
+    /// `x86-64-v3` or `portable`: what [`wide`] chooses.
+    pub fn name() -> &'static str {
+        if wide() { "x86-64-v3" } else { "portable" }
+    }
+
+    /// Runs the portable kernels from now on in this process (`true`), or
+    /// the x86-64-v3 ones where [`available`] (`false`). For comparing the
+    /// two, which give the same bits; threads integrating meanwhile switch
+    /// at their next trial step.
+    pub fn use_portable(portable: bool) {
+        let wide = !portable && available();
+        CHOICE.store(if wide { 2 } else { 1 }, Ordering::Relaxed);
+    }
+
+    /// Whether this processor has every x86-64-v3 feature the kernels are
+    /// built for.
+    pub fn available() -> bool {
+        #[cfg(target_arch = "x86_64")]
+        {
+            // Exactly the `target_feature` list of the kernels.
+            std::arch::is_x86_feature_detected!("avx")
+                && std::arch::is_x86_feature_detected!("avx2")
+                && std::arch::is_x86_feature_detected!("fma")
+                && std::arch::is_x86_feature_detected!("bmi1")
+                && std::arch::is_x86_feature_detected!("bmi2")
+                && std::arch::is_x86_feature_detected!("lzcnt")
+                && std::arch::is_x86_feature_detected!("movbe")
+                && std::arch::is_x86_feature_detected!("f16c")
+                && std::arch::is_x86_feature_detected!("popcnt")
+                && std::arch::is_x86_feature_detected!("sse3")
+                && std::arch::is_x86_feature_detected!("ssse3")
+                && std::arch::is_x86_feature_detected!("sse4.1")
+                && std::arch::is_x86_feature_detected!("sse4.2")
+        }
+        #[cfg(not(target_arch = "x86_64"))]
+        {
+            false
+        }
+    }
+}
+
 #[allow(clippy::too_many_arguments)]
 fn run<A: Pair<N>, const N: usize, const M: usize, P, O>(
     p: &P,

@@ -13,7 +13,7 @@
 
 #![allow(clippy::excessive_precision, clippy::unreadable_literal)]
 
-use super::{IntegratorOptions, Pair, Pending, Problem, Stats};
+use super::{IntegratorOptions, Pair, Pending, Problem, Stats, isa};
 
 /// `y + h sum_m w_m k_m`, the state at which a stage (or the new point)
 /// evaluates the field, with the stages `k_m` in the order they were
@@ -460,60 +460,13 @@ impl<const N: usize> Pair<N> for Dop853 {
         t_new: f64,
         k: &mut [[f64; N]; 11],
     ) -> [f64; N] {
-        // Small states (the walking model's 6) stay in registers when each
-        // stage is a value; the 42-state variational flow writes each stage
-        // state into one buffer and each stage's field in place, without
-        // the temporaries and copies (16% of a Jacobian's time).
-        // The constant tail (`Problem::varying_dims`) is copied once.
-        let mut yt = *y;
-        let nv = p.varying_dims().min(N);
-        macro_rules! stage {
-            ($j:expr, $t:expr, $w:expr, $k:expr) => {
-                if N <= SMALL_N {
-                    k[$j] = p.rhs($t, &stage(y, h, $w, $k));
-                } else {
-                    stage_into(&mut yt, y, h, $w, $k, nv);
-                    p.rhs_into($t, &yt, &mut k[$j]);
-                }
-            };
+        #[cfg(target_arch = "x86_64")]
+        if isa::wide() {
+            // SAFETY: `isa::wide` has checked at run time that the
+            // processor has the features `trial_x86_64_v3` is built for.
+            return unsafe { trial_x86_64_v3(p, t, y, k1, h, t_new, k) };
         }
-        stage!(0, t + C[1] * h, [A[1][0]], [k1]);
-        stage!(1, t + C[2] * h, [A[2][0], A[2][1]], [k1, &k[0]]);
-        stage!(2, t + C[3] * h, [A[3][0], A[3][2]], [k1, &k[1]]);
-        stage!(3, t + C[4] * h, [A[4][0], A[4][2], A[4][3]], [k1, &k[1], &k[2]]);
-        stage!(4, t + C[5] * h, [A[5][0], A[5][3], A[5][4]], [k1, &k[2], &k[3]]);
-        stage!(5, t + C[6] * h, [A[6][0], A[6][3], A[6][4], A[6][5]], [k1, &k[2], &k[3], &k[4]]);
-        stage!(6, t + C[7] * h, [A[7][0], A[7][3], A[7][4], A[7][5], A[7][6]], [k1, &k[2], &k[3], &k[4], &k[5]]);
-        stage!(
-            7,
-            t + C[8] * h,
-            [A[8][0], A[8][3], A[8][4], A[8][5], A[8][6], A[8][7]],
-            [k1, &k[2], &k[3], &k[4], &k[5], &k[6]]
-        );
-        stage!(
-            8,
-            t + C[9] * h,
-            [A[9][0], A[9][3], A[9][4], A[9][5], A[9][6], A[9][7], A[9][8]],
-            [k1, &k[2], &k[3], &k[4], &k[5], &k[6], &k[7]]
-        );
-        stage!(
-            9,
-            t + C[10] * h,
-            [A[10][0], A[10][3], A[10][4], A[10][5], A[10][6], A[10][7], A[10][8], A[10][9]],
-            [k1, &k[2], &k[3], &k[4], &k[5], &k[6], &k[7], &k[8]]
-        );
-        stage!(
-            10,
-            t_new,
-            [A[11][0], A[11][3], A[11][4], A[11][5], A[11][6], A[11][7], A[11][8], A[11][9], A[11][10]],
-            [k1, &k[2], &k[3], &k[4], &k[5], &k[6], &k[7], &k[8], &k[9]]
-        );
-        stage(
-            y,
-            h,
-            [B[0], B[5], B[6], B[7], B[8], B[9], B[10], B[11]],
-            [k1, &k[4], &k[5], &k[6], &k[7], &k[8], &k[9], &k[10]],
-        )
+        trial(p, t, y, k1, h, t_new, k)
     }
     #[inline]
     fn error(
@@ -586,106 +539,233 @@ impl<const N: usize> Pair<N> for Dop853 {
         k: &[[f64; N]; 11],
         stats: &mut Stats,
     ) -> [[f64; N]; 8] {
-        let mut x = [[0.0; N]; 3];
-        let mut yt = [0.0; N];
-        for i in 0..N {
-            yt[i] = y[i]
-                + h * (A[13][0] * k1[i]
-                    + A[13][6] * k[5][i]
-                    + A[13][7] * k[6][i]
-                    + A[13][8] * k[7][i]
-                    + A[13][9] * k[8][i]
-                    + A[13][10] * k[9][i]
-                    + A[13][11] * k[10][i]
-                    + A[13][12] * k_new[i]);
+        #[cfg(target_arch = "x86_64")]
+        if isa::wide() {
+            // SAFETY: `isa::wide` has checked at run time that the
+            // processor has the features `dense_x86_64_v3` is built for.
+            return unsafe { dense_x86_64_v3(p, t, y, k1, h, y_new, k_new, k, stats) };
         }
-        p.rhs_into(t + C[13] * h, &yt, &mut x[0]);
-        for i in 0..N {
-            yt[i] = y[i]
-                + h * (A[14][0] * k1[i]
-                    + A[14][5] * k[4][i]
-                    + A[14][6] * k[5][i]
-                    + A[14][7] * k[6][i]
-                    + A[14][10] * k[9][i]
-                    + A[14][11] * k[10][i]
-                    + A[14][12] * k_new[i]
-                    + A[14][13] * x[0][i]);
-        }
-        p.rhs_into(t + C[14] * h, &yt, &mut x[1]);
-        for i in 0..N {
-            yt[i] = y[i]
-                + h * (A[15][0] * k1[i]
-                    + A[15][5] * k[4][i]
-                    + A[15][6] * k[5][i]
-                    + A[15][7] * k[6][i]
-                    + A[15][8] * k[7][i]
-                    + A[15][12] * k_new[i]
-                    + A[15][13] * x[0][i]
-                    + A[15][14] * x[1][i]);
-        }
-        p.rhs_into(t + C[15] * h, &yt, &mut x[2]);
-        stats.rhs_evals += 3;
-        let mut r = [[0.0; N]; 8];
-        for i in 0..N {
-            let ydiff = y_new[i] - y[i];
-            let bspl = h * k1[i] - ydiff;
-            r[0][i] = y[i];
-            r[1][i] = ydiff;
-            r[2][i] = bspl;
-            r[3][i] = ydiff - h * k_new[i] - bspl;
-            r[4][i] = h
-                * (D[0][0] * k1[i]
-                    + D[0][5] * k[4][i]
-                    + D[0][6] * k[5][i]
-                    + D[0][7] * k[6][i]
-                    + D[0][8] * k[7][i]
-                    + D[0][9] * k[8][i]
-                    + D[0][10] * k[9][i]
-                    + D[0][11] * k[10][i]
-                    + D[0][12] * k_new[i]
-                    + D[0][13] * x[0][i]
-                    + D[0][14] * x[1][i]
-                    + D[0][15] * x[2][i]);
-            r[5][i] = h
-                * (D[1][0] * k1[i]
-                    + D[1][5] * k[4][i]
-                    + D[1][6] * k[5][i]
-                    + D[1][7] * k[6][i]
-                    + D[1][8] * k[7][i]
-                    + D[1][9] * k[8][i]
-                    + D[1][10] * k[9][i]
-                    + D[1][11] * k[10][i]
-                    + D[1][12] * k_new[i]
-                    + D[1][13] * x[0][i]
-                    + D[1][14] * x[1][i]
-                    + D[1][15] * x[2][i]);
-            r[6][i] = h
-                * (D[2][0] * k1[i]
-                    + D[2][5] * k[4][i]
-                    + D[2][6] * k[5][i]
-                    + D[2][7] * k[6][i]
-                    + D[2][8] * k[7][i]
-                    + D[2][9] * k[8][i]
-                    + D[2][10] * k[9][i]
-                    + D[2][11] * k[10][i]
-                    + D[2][12] * k_new[i]
-                    + D[2][13] * x[0][i]
-                    + D[2][14] * x[1][i]
-                    + D[2][15] * x[2][i]);
-            r[7][i] = h
-                * (D[3][0] * k1[i]
-                    + D[3][5] * k[4][i]
-                    + D[3][6] * k[5][i]
-                    + D[3][7] * k[6][i]
-                    + D[3][8] * k[7][i]
-                    + D[3][9] * k[8][i]
-                    + D[3][10] * k[9][i]
-                    + D[3][11] * k[10][i]
-                    + D[3][12] * k_new[i]
-                    + D[3][13] * x[0][i]
-                    + D[3][14] * x[1][i]
-                    + D[3][15] * x[2][i]);
-        }
-        r
+        dense(p, t, y, k1, h, y_new, k_new, k, stats)
     }
+}
+
+/// [`Dop853::trial`]'s body built for x86-64-v3 (AVX2, FMA, BMI2): the same
+/// operations in the same order, so the same bits (see [`isa`]).
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx,avx2,fma,bmi1,bmi2,lzcnt,movbe,popcnt,sse3,ssse3,sse4.1,sse4.2,f16c")]
+fn trial_x86_64_v3<const N: usize, const M: usize, P: Problem<N, M>>(
+    p: &P,
+    t: f64,
+    y: &[f64; N],
+    k1: &[f64; N],
+    h: f64,
+    t_new: f64,
+    k: &mut [[f64; N]; 11],
+) -> [f64; N] {
+    trial(p, t, y, k1, h, t_new, k)
+}
+
+/// One trial step of DOP853 from `(t, y)` with `k1 = f(t, y)`: the twelve
+/// stages (the last at `t_new`) written to `k`, the 8th-order new state
+/// returned.
+#[inline(always)]
+fn trial<const N: usize, const M: usize, P: Problem<N, M>>(
+    p: &P,
+    t: f64,
+    y: &[f64; N],
+    k1: &[f64; N],
+    h: f64,
+    t_new: f64,
+    k: &mut [[f64; N]; 11],
+) -> [f64; N] {
+    // Small states (the walking model's 6) stay in registers when each
+    // stage is a value; the 42-state variational flow writes each stage
+    // state into one buffer and each stage's field in place, without
+    // the temporaries and copies (16% of a Jacobian's time).
+    // The constant tail (`Problem::varying_dims`) is copied once.
+    let mut yt = *y;
+    let nv = p.varying_dims().min(N);
+    macro_rules! stage {
+        ($j:expr, $t:expr, $w:expr, $k:expr) => {
+            if N <= SMALL_N {
+                k[$j] = p.rhs($t, &stage(y, h, $w, $k));
+            } else {
+                stage_into(&mut yt, y, h, $w, $k, nv);
+                p.rhs_into($t, &yt, &mut k[$j]);
+            }
+        };
+    }
+    stage!(0, t + C[1] * h, [A[1][0]], [k1]);
+    stage!(1, t + C[2] * h, [A[2][0], A[2][1]], [k1, &k[0]]);
+    stage!(2, t + C[3] * h, [A[3][0], A[3][2]], [k1, &k[1]]);
+    stage!(3, t + C[4] * h, [A[4][0], A[4][2], A[4][3]], [k1, &k[1], &k[2]]);
+    stage!(4, t + C[5] * h, [A[5][0], A[5][3], A[5][4]], [k1, &k[2], &k[3]]);
+    stage!(5, t + C[6] * h, [A[6][0], A[6][3], A[6][4], A[6][5]], [k1, &k[2], &k[3], &k[4]]);
+    stage!(6, t + C[7] * h, [A[7][0], A[7][3], A[7][4], A[7][5], A[7][6]], [k1, &k[2], &k[3], &k[4], &k[5]]);
+    stage!(
+        7,
+        t + C[8] * h,
+        [A[8][0], A[8][3], A[8][4], A[8][5], A[8][6], A[8][7]],
+        [k1, &k[2], &k[3], &k[4], &k[5], &k[6]]
+    );
+    stage!(
+        8,
+        t + C[9] * h,
+        [A[9][0], A[9][3], A[9][4], A[9][5], A[9][6], A[9][7], A[9][8]],
+        [k1, &k[2], &k[3], &k[4], &k[5], &k[6], &k[7]]
+    );
+    stage!(
+        9,
+        t + C[10] * h,
+        [A[10][0], A[10][3], A[10][4], A[10][5], A[10][6], A[10][7], A[10][8], A[10][9]],
+        [k1, &k[2], &k[3], &k[4], &k[5], &k[6], &k[7], &k[8]]
+    );
+    stage!(
+        10,
+        t_new,
+        [A[11][0], A[11][3], A[11][4], A[11][5], A[11][6], A[11][7], A[11][8], A[11][9], A[11][10]],
+        [k1, &k[2], &k[3], &k[4], &k[5], &k[6], &k[7], &k[8], &k[9]]
+    );
+    stage(
+        y,
+        h,
+        [B[0], B[5], B[6], B[7], B[8], B[9], B[10], B[11]],
+        [k1, &k[4], &k[5], &k[6], &k[7], &k[8], &k[9], &k[10]],
+    )
+}
+
+/// [`Dop853::dense`]'s body built for x86-64-v3 (see [`trial_x86_64_v3`]).
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx,avx2,fma,bmi1,bmi2,lzcnt,movbe,popcnt,sse3,ssse3,sse4.1,sse4.2,f16c")]
+#[allow(clippy::too_many_arguments)]
+fn dense_x86_64_v3<const N: usize, const M: usize, P: Problem<N, M>>(
+    p: &P,
+    t: f64,
+    y: &[f64; N],
+    k1: &[f64; N],
+    h: f64,
+    y_new: &[f64; N],
+    k_new: &[f64; N],
+    k: &[[f64; N]; 11],
+    stats: &mut Stats,
+) -> [[f64; N]; 8] {
+    dense(p, t, y, k1, h, y_new, k_new, k, stats)
+}
+
+/// The continuous extension of one accepted DOP853 step: three more stages
+/// and the eight coefficient vectors.
+#[inline(always)]
+#[allow(clippy::too_many_arguments)]
+fn dense<const N: usize, const M: usize, P: Problem<N, M>>(
+    p: &P,
+    t: f64,
+    y: &[f64; N],
+    k1: &[f64; N],
+    h: f64,
+    y_new: &[f64; N],
+    k_new: &[f64; N],
+    k: &[[f64; N]; 11],
+    stats: &mut Stats,
+) -> [[f64; N]; 8] {
+    let mut x = [[0.0; N]; 3];
+    let mut yt = [0.0; N];
+    for i in 0..N {
+        yt[i] = y[i]
+            + h * (A[13][0] * k1[i]
+                + A[13][6] * k[5][i]
+                + A[13][7] * k[6][i]
+                + A[13][8] * k[7][i]
+                + A[13][9] * k[8][i]
+                + A[13][10] * k[9][i]
+                + A[13][11] * k[10][i]
+                + A[13][12] * k_new[i]);
+    }
+    p.rhs_into(t + C[13] * h, &yt, &mut x[0]);
+    for i in 0..N {
+        yt[i] = y[i]
+            + h * (A[14][0] * k1[i]
+                + A[14][5] * k[4][i]
+                + A[14][6] * k[5][i]
+                + A[14][7] * k[6][i]
+                + A[14][10] * k[9][i]
+                + A[14][11] * k[10][i]
+                + A[14][12] * k_new[i]
+                + A[14][13] * x[0][i]);
+    }
+    p.rhs_into(t + C[14] * h, &yt, &mut x[1]);
+    for i in 0..N {
+        yt[i] = y[i]
+            + h * (A[15][0] * k1[i]
+                + A[15][5] * k[4][i]
+                + A[15][6] * k[5][i]
+                + A[15][7] * k[6][i]
+                + A[15][8] * k[7][i]
+                + A[15][12] * k_new[i]
+                + A[15][13] * x[0][i]
+                + A[15][14] * x[1][i]);
+    }
+    p.rhs_into(t + C[15] * h, &yt, &mut x[2]);
+    stats.rhs_evals += 3;
+    let mut r = [[0.0; N]; 8];
+    for i in 0..N {
+        let ydiff = y_new[i] - y[i];
+        let bspl = h * k1[i] - ydiff;
+        r[0][i] = y[i];
+        r[1][i] = ydiff;
+        r[2][i] = bspl;
+        r[3][i] = ydiff - h * k_new[i] - bspl;
+        r[4][i] = h
+            * (D[0][0] * k1[i]
+                + D[0][5] * k[4][i]
+                + D[0][6] * k[5][i]
+                + D[0][7] * k[6][i]
+                + D[0][8] * k[7][i]
+                + D[0][9] * k[8][i]
+                + D[0][10] * k[9][i]
+                + D[0][11] * k[10][i]
+                + D[0][12] * k_new[i]
+                + D[0][13] * x[0][i]
+                + D[0][14] * x[1][i]
+                + D[0][15] * x[2][i]);
+        r[5][i] = h
+            * (D[1][0] * k1[i]
+                + D[1][5] * k[4][i]
+                + D[1][6] * k[5][i]
+                + D[1][7] * k[6][i]
+                + D[1][8] * k[7][i]
+                + D[1][9] * k[8][i]
+                + D[1][10] * k[9][i]
+                + D[1][11] * k[10][i]
+                + D[1][12] * k_new[i]
+                + D[1][13] * x[0][i]
+                + D[1][14] * x[1][i]
+                + D[1][15] * x[2][i]);
+        r[6][i] = h
+            * (D[2][0] * k1[i]
+                + D[2][5] * k[4][i]
+                + D[2][6] * k[5][i]
+                + D[2][7] * k[6][i]
+                + D[2][8] * k[7][i]
+                + D[2][9] * k[8][i]
+                + D[2][10] * k[9][i]
+                + D[2][11] * k[10][i]
+                + D[2][12] * k_new[i]
+                + D[2][13] * x[0][i]
+                + D[2][14] * x[1][i]
+                + D[2][15] * x[2][i]);
+        r[7][i] = h
+            * (D[3][0] * k1[i]
+                + D[3][5] * k[4][i]
+                + D[3][6] * k[5][i]
+                + D[3][7] * k[6][i]
+                + D[3][8] * k[7][i]
+                + D[3][9] * k[8][i]
+                + D[3][10] * k[9][i]
+                + D[3][11] * k[10][i]
+                + D[3][12] * k_new[i]
+                + D[3][13] * x[0][i]
+                + D[3][14] * x[1][i]
+                + D[3][15] * x[2][i]);
+    }
+    r
 }
