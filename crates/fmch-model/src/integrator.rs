@@ -812,12 +812,14 @@ pub mod isa {
         match CHOICE.load(Ordering::Relaxed) {
             1 => false,
             2 => true,
-            _ => {
-                let wide = available() && std::env::var_os("FMCH_ISA").is_none_or(|v| v != "portable");
-                CHOICE.store(if wide { 2 } else { 1 }, Ordering::Relaxed);
-                wide
-            }
+            _ => choose(available() && std::env::var_os("FMCH_ISA").is_none_or(|v| v != "portable")),
         }
+    }
+
+    /// Records the choice for every later call of [`wide`], and returns it.
+    fn choose(wide: bool) -> bool {
+        CHOICE.store(if wide { 2 } else { 1 }, Ordering::Relaxed);
+        wide
     }
 
     /// `x86-64-v3` or `portable`: what [`wide`] chooses.
@@ -830,8 +832,7 @@ pub mod isa {
     /// two, which give the same bits; threads integrating meanwhile switch
     /// at their next trial step.
     pub fn use_portable(portable: bool) {
-        let wide = !portable && available();
-        CHOICE.store(if wide { 2 } else { 1 }, Ordering::Relaxed);
+        choose(!portable && available());
     }
 
     /// Whether this processor has every x86-64-v3 feature the kernels are
@@ -839,7 +840,7 @@ pub mod isa {
     pub fn available() -> bool {
         #[cfg(target_arch = "x86_64")]
         {
-            // Exactly the `target_feature` list of the kernels.
+            // Exactly the list of `x86_64_v3_kernel!` below.
             std::arch::is_x86_feature_detected!("avx")
                 && std::arch::is_x86_feature_detected!("avx2")
                 && std::arch::is_x86_feature_detected!("fma")
@@ -860,6 +861,18 @@ pub mod isa {
         }
     }
 }
+
+/// Builds the function it wraps for x86-64-v3 (on x86-64 only): the
+/// features [`isa::available`] checks, in one place. Calling the result
+/// is `unsafe` unless [`isa::wide`] has returned true.
+macro_rules! x86_64_v3_kernel {
+    ($kernel:item) => {
+        #[cfg(target_arch = "x86_64")]
+        #[target_feature(enable = "avx,avx2,fma,bmi1,bmi2,lzcnt,movbe,popcnt,sse3,ssse3,sse4.1,sse4.2,f16c")]
+        $kernel
+    };
+}
+pub(crate) use x86_64_v3_kernel;
 
 #[allow(clippy::too_many_arguments)]
 fn run<A: Pair<N>, const N: usize, const M: usize, P, O>(

@@ -13,7 +13,7 @@
 
 #![allow(clippy::excessive_precision, clippy::unreadable_literal)]
 
-use super::{IntegratorOptions, Pair, Pending, Problem, Stats, isa};
+use super::{IntegratorOptions, Pair, Pending, Problem, Stats, isa, x86_64_v3_kernel};
 
 /// `y + h sum_m w_m k_m`, the state at which a stage (or the new point)
 /// evaluates the field, with the stages `k_m` in the order they were
@@ -466,7 +466,7 @@ impl<const N: usize> Pair<N> for Dop853 {
             // processor has the features `trial_x86_64_v3` is built for.
             return unsafe { trial_x86_64_v3(p, t, y, k1, h, t_new, k) };
         }
-        trial(p, t, y, k1, h, t_new, k)
+        trial_kernel(p, t, y, k1, h, t_new, k)
     }
     #[inline]
     fn error(
@@ -545,31 +545,31 @@ impl<const N: usize> Pair<N> for Dop853 {
             // processor has the features `dense_x86_64_v3` is built for.
             return unsafe { dense_x86_64_v3(p, t, y, k1, h, y_new, k_new, k, stats) };
         }
-        dense(p, t, y, k1, h, y_new, k_new, k, stats)
+        dense_kernel(p, t, y, k1, h, y_new, k_new, k, stats)
     }
 }
 
-/// [`Dop853::trial`]'s body built for x86-64-v3 (AVX2, FMA, BMI2): the same
-/// operations in the same order, so the same bits (see [`isa`]).
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx,avx2,fma,bmi1,bmi2,lzcnt,movbe,popcnt,sse3,ssse3,sse4.1,sse4.2,f16c")]
-fn trial_x86_64_v3<const N: usize, const M: usize, P: Problem<N, M>>(
-    p: &P,
-    t: f64,
-    y: &[f64; N],
-    k1: &[f64; N],
-    h: f64,
-    t_new: f64,
-    k: &mut [[f64; N]; 11],
-) -> [f64; N] {
-    trial(p, t, y, k1, h, t_new, k)
+x86_64_v3_kernel! {
+    /// [`trial_kernel`] built for x86-64-v3 (AVX2, FMA, BMI2): the same
+    /// operations in the same order, so the same bits (see [`isa`]).
+    fn trial_x86_64_v3<const N: usize, const M: usize, P: Problem<N, M>>(
+        p: &P,
+        t: f64,
+        y: &[f64; N],
+        k1: &[f64; N],
+        h: f64,
+        t_new: f64,
+        k: &mut [[f64; N]; 11],
+    ) -> [f64; N] {
+        trial_kernel(p, t, y, k1, h, t_new, k)
+    }
 }
 
 /// One trial step of DOP853 from `(t, y)` with `k1 = f(t, y)`: the twelve
 /// stages (the last at `t_new`) written to `k`, the 8th-order new state
 /// returned.
 #[inline(always)]
-fn trial<const N: usize, const M: usize, P: Problem<N, M>>(
+fn trial_kernel<const N: usize, const M: usize, P: Problem<N, M>>(
     p: &P,
     t: f64,
     y: &[f64; N],
@@ -634,29 +634,29 @@ fn trial<const N: usize, const M: usize, P: Problem<N, M>>(
     )
 }
 
-/// [`Dop853::dense`]'s body built for x86-64-v3 (see [`trial_x86_64_v3`]).
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx,avx2,fma,bmi1,bmi2,lzcnt,movbe,popcnt,sse3,ssse3,sse4.1,sse4.2,f16c")]
-#[allow(clippy::too_many_arguments)]
-fn dense_x86_64_v3<const N: usize, const M: usize, P: Problem<N, M>>(
-    p: &P,
-    t: f64,
-    y: &[f64; N],
-    k1: &[f64; N],
-    h: f64,
-    y_new: &[f64; N],
-    k_new: &[f64; N],
-    k: &[[f64; N]; 11],
-    stats: &mut Stats,
-) -> [[f64; N]; 8] {
-    dense(p, t, y, k1, h, y_new, k_new, k, stats)
+x86_64_v3_kernel! {
+    /// [`dense_kernel`] built for x86-64-v3 (see [`trial_x86_64_v3`]).
+    #[allow(clippy::too_many_arguments)]
+    fn dense_x86_64_v3<const N: usize, const M: usize, P: Problem<N, M>>(
+        p: &P,
+        t: f64,
+        y: &[f64; N],
+        k1: &[f64; N],
+        h: f64,
+        y_new: &[f64; N],
+        k_new: &[f64; N],
+        k: &[[f64; N]; 11],
+        stats: &mut Stats,
+    ) -> [[f64; N]; 8] {
+        dense_kernel(p, t, y, k1, h, y_new, k_new, k, stats)
+    }
 }
 
 /// The continuous extension of one accepted DOP853 step: three more stages
 /// and the eight coefficient vectors.
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
-fn dense<const N: usize, const M: usize, P: Problem<N, M>>(
+fn dense_kernel<const N: usize, const M: usize, P: Problem<N, M>>(
     p: &P,
     t: f64,
     y: &[f64; N],
