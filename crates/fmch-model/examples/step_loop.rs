@@ -39,8 +39,9 @@ fn main() {
     }
     let per = |x: u64| x as f64 / (n + 1) as f64;
     println!(
-        "{n} steps, {:.1} rhs evaluations, {:.1} accepted + {:.1} rejected steps per step, checksum {sum:.12e}",
+        "{n} steps, {:.1} rhs evaluations, {:.1} event evaluations, {:.1} accepted + {:.1} rejected steps per step, checksum {sum:.12e}",
         per(stats.rhs_evals),
+        per(stats.event_evals),
         per(stats.accepted),
         per(stats.rejected)
     );

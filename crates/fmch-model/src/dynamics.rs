@@ -9,7 +9,7 @@
 //! `nalgebra::Vector2<S>`.
 
 use crate::params::{HipController, LegPlacement, Params};
-use crate::scalar::Scalar;
+use crate::scalar::{F64x2, Scalar};
 use nalgebra::Vector2;
 use std::f64::consts::PI;
 
@@ -277,6 +277,90 @@ impl Model {
         ([q.vx, q.vy, q.dphi, ddx, ddy, ddphi], hip)
     }
 
+    /// [`Model::rhs`] in double support on values, feet `[A, B]`: the two
+    /// legs side by side in the two lanes of a packed pair of `f64` (one
+    /// packed division, square root, multiplication… for both on x86-64),
+    /// which takes about a tenth off a Table II step. The same operations
+    /// in the same order as [`Model::rhs`], so the same bits (test).
+    #[inline(always)]
+    pub fn rhs_double_support(&self, q: &Body<f64>, feet: [f64; 2]) -> [f64; 6] {
+        match self.double_support_lanes(q, feet) {
+            Some(ds) => ds.field,
+            None => self.rhs(q, &feet),
+        }
+    }
+
+    /// [`Model::rhs_double_support`], each leg's unloading guard
+    /// ([`Leg::unloading`]) and the hip height, m: what the double-support
+    /// phase's events need with its field ([`Model::rhs_with_legs`], bit
+    /// for bit).
+    #[inline(always)]
+    pub fn rhs_double_support_guards(&self, q: &Body<f64>, feet: [f64; 2]) -> ([f64; 6], [f64; 2], f64) {
+        match self.double_support_lanes(q, feet) {
+            Some(ds) => (ds.field, ds.unloading, ds.hip_y),
+            None => {
+                let (f, legs, hip) = self.rhs_with_legs(q, &feet);
+                (f, [legs[0].unloading(), legs[1].unloading()], hip.y)
+            }
+        }
+    }
+
+    /// [`Model::field`] (short chain) for two legs in two lanes, `None`
+    /// where the lanes would not give its bits: a leg outside the hip
+    /// angle's fast range ([`crate::scalar::hip_angle_near_vertical`] uses
+    /// libm there), or a hip controller other than FMCH and the linear
+    /// spring (VPP's torque takes sines and cosines). Each lane is one
+    /// leg's [`Model::leg_terms`] and short-chain terms; the accelerations
+    /// are then summed leg A first, as the loop of [`Model::field`] does.
+    #[inline(always)]
+    fn double_support_lanes(&self, q: &Body<f64>, feet: [f64; 2]) -> Option<DoubleSupportLanes> {
+        let (s, c) = crate::scalar::sin_cos_near_upright(q.phi);
+        let y = q.y - s * self.r_h;
+        let (xa, xb) = ((q.x - feet[0]) - c * self.r_h, (q.x - feet[1]) - c * self.r_h);
+        let w = crate::scalar::from_upright(q.phi);
+        if !(y > 0.0 && xa.abs() <= 0.5 * y && xb.abs() <= 0.5 * y && w.abs() < 2.0) {
+            return None;
+        }
+        // tau = (F c) (psi - psi0) (FMCH) or (psi - psi0) k_hip, as
+        // `HipController::torque`.
+        let (psi0, gain, times_force) = match self.hip {
+            HipController::Fmch { c, psi0 } => (psi0, c, true),
+            HipController::Linear { k_hip, psi0 } => (psi0, k_hip, false),
+            HipController::Vpp { .. } | HipController::None => return None,
+        };
+        let v = F64x2::splat;
+        let (dx, dy) = (F64x2::new(xa, xb), v(y));
+        let l2 = dx * dx + dy * dy;
+        let inv_l2 = v(1.0) / l2;
+        let l = l2.sqrt();
+        let inv_l = l * inv_l2;
+        let f = (v(self.l0) - l) * v(self.k);
+        let t = dx / dy;
+        let psi = -((t + v(w)) + crate::scalar::atan_correction_in(t));
+        let tau = if times_force { (f * v(gain)) * (psi - v(psi0)) } else { (psi - v(psi0)) * v(gain) };
+        let a = f * inv_l;
+        let grf_y = a * dy - (tau * inv_l2) * dx;
+        let along = (dx * v(c) + dy * v(s)) * v(self.r_h);
+        let across = (dx * v(s) - dy * v(c)) * v(self.r_h);
+        let kx = (dy * inv_l2) * v(self.inv_m);
+        let ky = (dx * inv_l2) * v(self.inv_m);
+        let kphi = (v(1.0) + along * inv_l2) * v(self.inv_j);
+        // (`array::map` here was not inlined: a call per evaluation.)
+        let (fx, fy, fphi) = ((a * dx) * v(self.inv_m), (a * dy) * v(self.inv_m), (a * across) * v(self.inv_j));
+        let (fx, fy, fphi) = (fx.to_array(), fy.to_array(), fphi.to_array());
+        let (tx, ty, tphi) = ((tau * kx).to_array(), (tau * ky).to_array(), (tau * kphi).to_array());
+        let (mut ddx, mut ddy, mut ddphi) = (0.0, -self.g, 0.0);
+        for k in 0..2 {
+            ddx = (ddx + fx[k]) + tx[k];
+            ddy = (ddy + fy[k]) - ty[k];
+            ddphi = (ddphi + fphi[k]) + tphi[k];
+        }
+        let (f, grf_y) = (f.to_array(), grf_y.to_array());
+        let unload = |k: usize| if f[k] < grf_y[k] { f[k] } else { grf_y[k] };
+        let unloading = [unload(0), unload(1)];
+        Some(DoubleSupportLanes { field: [q.vx, q.vy, q.dphi, ddx, ddy, ddphi], unloading, hip_y: y })
+    }
+
     /// Touchdown guard (eq. 6): the height of the swing foot,
     /// `y_h + l0 O_y / |O|`; touchdown where it crosses zero downwards.
     #[inline]
@@ -391,6 +475,17 @@ struct LegTerms<S> {
     a: S,
     /// `1 / l^2`, 1/m^2.
     inv_l2: S,
+}
+
+/// What [`Model::double_support_lanes`] computes.
+#[derive(Debug, Clone, Copy)]
+struct DoubleSupportLanes {
+    /// The vector field.
+    field: [f64; 6],
+    /// [`Leg::unloading`] of legs A and B, N.
+    unloading: [f64; 2],
+    /// Hip height, m.
+    hip_y: f64,
 }
 
 /// The state of one leg in contact.
@@ -517,6 +612,43 @@ mod tests {
                 }
             }
         }
+    }
+
+    #[test]
+    fn double_support_lanes_give_the_fields_bits() {
+        // The two-lane double-support field and guards against the generic
+        // field (`rhs`, `rhs_with_legs`), bit for bit, for every hip
+        // controller: trunks and legs within the hip angle's fast range,
+        // at its edges and beyond it (where the lanes hand over to the
+        // generic field), the legs in either order.
+        let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+        let mut lanes = 0;
+        for hip in [HipKind::Fmch, HipKind::Linear, HipKind::Vpp, HipKind::None] {
+            let m = model(hip);
+            for i in 0..=40 {
+                let s = i as f64 / 40.0;
+                for phi in [1.2, 1.45 + 0.25 * s, PI / 2.0, 1.7, -0.5, 3.8] {
+                    let q = Body::from([0.05 * s, 0.9 + 0.15 * s, phi, 1.1 - 0.3 * s, -0.2 + 0.3 * s, 0.4 - s]);
+                    for feet in [[-0.35 + 0.3 * s, 0.1 + 0.4 * s], [0.3 - 0.5 * s, -0.25], [-0.6, 0.55], [-0.41, 0.5]] {
+                        let want = m.rhs(&q, &feet);
+                        assert_eq!(bits(&m.rhs_double_support(&q, feet)), bits(&want), "{hip:?} {q:?} {feet:?}");
+                        let (f, legs, hip_at) = m.rhs_with_legs(&q, &feet);
+                        let (g, unloading, yh) = m.rhs_double_support_guards(&q, feet);
+                        assert_eq!(bits(&g), bits(&f));
+                        assert_eq!(
+                            bits(&unloading),
+                            bits(&[legs[0].unloading(), legs[1].unloading()]),
+                            "{hip:?} {q:?} {feet:?}"
+                        );
+                        assert_eq!(yh.to_bits(), hip_at.y.to_bits());
+                        lanes += usize::from(m.double_support_lanes(&q, feet).is_some());
+                    }
+                }
+            }
+        }
+        // Both paths were taken: the lanes (FMCH and the linear spring in
+        // range) and the hand-over.
+        assert!(lanes > 500 && lanes < 2 * 41 * 6 * 4, "{lanes} evaluations in lanes");
     }
 
     #[test]

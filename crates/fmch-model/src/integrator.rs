@@ -1201,7 +1201,8 @@ fn hermite_midpoint<const N: usize>(h: f64, y0: &[f64; N], f0: &[f64; N], y1: &[
 /// the step to `find_dip` on the dense output, as before.
 #[inline]
 fn hermite_clears(s: f64, g3: [f64; 3]) -> bool {
-    let [u0, um, u1] = g3.map(|g| s * g);
+    // (Not `g3.map`: that was a call, not inlined, 1% of a step.)
+    let [u0, um, u1] = [s * g3[0], s * g3[1], s * g3[2]];
     let second = (u0 + u1 - 2.0 * um).abs();
     let um = um - (1e-3 * u0.max(um).max(u1) + 0.1 * second);
     if !(um > 0.0 && u0 > 0.0 && u1 > 0.0) {

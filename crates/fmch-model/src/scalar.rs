@@ -281,6 +281,15 @@ impl<const D: usize> Scalar for Dual<D> {
     }
 }
 
+/// `phi - pi/2` with `pi/2` in two parts, so that the difference is exact
+/// to well below an ulp of it.
+#[inline(always)]
+pub(crate) fn from_upright(phi: f64) -> f64 {
+    const PI_2_HI: f64 = std::f64::consts::FRAC_PI_2;
+    const PI_2_LO: f64 = 6.123_233_995_736_766e-17;
+    (phi - PI_2_HI) - PI_2_LO
+}
+
 /// `(sin phi, cos phi)` for a trunk angle: near upright (`|phi - pi/2| <
 /// 1/8`, where a walking trunk spends its time) by the Taylor series of
 /// `cos u` and `sin u` in `u = phi - pi/2` (truncation below 1e-20
@@ -289,10 +298,7 @@ impl<const D: usize> Scalar for Dual<D> {
 /// every evaluation, and the polynomial is about three times cheaper.
 #[inline]
 pub fn sin_cos_near_upright(phi: f64) -> (f64, f64) {
-    // pi/2 in two parts, so that u is exact to well below an ulp of u.
-    const PI_2_HI: f64 = std::f64::consts::FRAC_PI_2;
-    const PI_2_LO: f64 = 6.123_233_995_736_766e-17;
-    let u = (phi - PI_2_HI) - PI_2_LO;
+    let u = from_upright(phi);
     if u.abs() >= 0.125 {
         return phi.sin_cos();
     }
@@ -352,16 +358,23 @@ pub fn atan2_near_vertical(y: f64, x: f64) -> f64 {
 /// `ATAN_G`.
 #[inline(always)]
 fn atan_correction(t: f64) -> f64 {
+    atan_correction_in(t)
+}
+
+/// [`atan_correction`] on any [`Lanes`] type: the same operations in the
+/// same order in each lane.
+#[inline(always)]
+pub(crate) fn atan_correction_in<T: Lanes>(t: T) -> T {
     let u = t * t;
     // Estrin's scheme: three dependent multiply-adds after `u^4` instead of
     // Horner's eleven. The vector field's evaluations depend on each other
     // through the Runge–Kutta stages, so its latency, not its throughput, is
     // what a step waits for.
-    let g = ATAN_G;
+    let g = |k: usize| T::splat(ATAN_G[k]);
     let u2 = u * u;
     let u4 = u2 * u2;
     let u8 = u4 * u4;
-    let pair = |k: usize| g[k] + u * g[k + 1];
+    let pair = |k: usize| g(k) + u * g(k + 1);
     let q0 = pair(0) + u2 * pair(2);
     let q1 = pair(4) + u2 * pair(6);
     let q2 = pair(8) + u2 * pair(10);
@@ -385,9 +398,7 @@ fn atan_correction(t: f64) -> f64 {
 /// it is `atan2(y, x) - phi` by libm, wrapped.
 #[inline]
 pub fn hip_angle_near_vertical(y: f64, x: f64, phi: f64) -> f64 {
-    const PI_2_HI: f64 = std::f64::consts::FRAC_PI_2;
-    const PI_2_LO: f64 = 6.123_233_995_736_766e-17;
-    let w = (phi - PI_2_HI) - PI_2_LO;
+    let w = from_upright(phi);
     if !(y > 0.0 && x.abs() <= 0.5 * y && w.abs() < 2.0) {
         let a = y.atan2(x) - phi;
         let two_pi = 2.0 * std::f64::consts::PI;
@@ -401,6 +412,163 @@ pub fn hip_angle_near_vertical(y: f64, x: f64, phi: f64) -> f64 {
     }
     let t = x / y;
     -((t + w) + atan_correction(t))
+}
+
+/// Element-wise arithmetic: `f64` itself, or [`F64x2`], two values side by
+/// side (the two legs of double support).
+pub(crate) trait Lanes:
+    Copy + Add<Output = Self> + Sub<Output = Self> + Mul<Output = Self> + Div<Output = Self> + Neg<Output = Self>
+{
+    /// Every lane `v`.
+    fn splat(v: f64) -> Self;
+}
+
+impl Lanes for f64 {
+    #[inline(always)]
+    fn splat(v: f64) -> Self {
+        v
+    }
+}
+
+/// Two `f64` lanes; each operation is the `f64` operation in each lane (so
+/// the same bits: IEEE 754 packed and scalar arithmetic round alike), as one
+/// packed SSE2 instruction on x86-64 (part of its baseline; the compiler
+/// did not pair the scalar operations by itself).
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct F64x2(
+    #[cfg(target_arch = "x86_64")] std::arch::x86_64::__m128d,
+    #[cfg(not(target_arch = "x86_64"))] [f64; 2],
+);
+
+#[cfg(target_arch = "x86_64")]
+mod lanes_x86_64 {
+    use super::F64x2;
+    use std::arch::x86_64::*;
+    use std::ops::{Add, Div, Mul, Neg, Sub};
+
+    /// An SSE2 intrinsic called outside a `#[target_feature]` function.
+    macro_rules! sse2 {
+        ($e:expr) => {
+            // SAFETY: SSE2 is part of the x86-64 baseline: every x86-64
+            // processor has it, and these intrinsics only compute on
+            // registers.
+            unsafe { $e }
+        };
+    }
+
+    impl F64x2 {
+        /// `[a, b]`.
+        #[inline(always)]
+        pub(crate) fn new(a: f64, b: f64) -> Self {
+            Self(sse2!(_mm_set_pd(b, a)))
+        }
+        /// Both lanes `v`.
+        #[inline(always)]
+        pub(crate) fn splat(v: f64) -> Self {
+            Self(sse2!(_mm_set1_pd(v)))
+        }
+        /// The lanes.
+        #[inline(always)]
+        pub(crate) fn to_array(self) -> [f64; 2] {
+            sse2!([_mm_cvtsd_f64(self.0), _mm_cvtsd_f64(_mm_unpackhi_pd(self.0, self.0))])
+        }
+        /// The square root of each lane.
+        #[inline(always)]
+        pub(crate) fn sqrt(self) -> Self {
+            Self(sse2!(_mm_sqrt_pd(self.0)))
+        }
+    }
+    impl Add for F64x2 {
+        type Output = Self;
+        #[inline(always)]
+        fn add(self, o: Self) -> Self {
+            Self(sse2!(_mm_add_pd(self.0, o.0)))
+        }
+    }
+    impl Sub for F64x2 {
+        type Output = Self;
+        #[inline(always)]
+        fn sub(self, o: Self) -> Self {
+            Self(sse2!(_mm_sub_pd(self.0, o.0)))
+        }
+    }
+    impl Mul for F64x2 {
+        type Output = Self;
+        #[inline(always)]
+        fn mul(self, o: Self) -> Self {
+            Self(sse2!(_mm_mul_pd(self.0, o.0)))
+        }
+    }
+    impl Div for F64x2 {
+        type Output = Self;
+        #[inline(always)]
+        fn div(self, o: Self) -> Self {
+            Self(sse2!(_mm_div_pd(self.0, o.0)))
+        }
+    }
+    impl Neg for F64x2 {
+        type Output = Self;
+        #[inline(always)]
+        fn neg(self) -> Self {
+            // The sign bit flipped, as `-x` on f64.
+            Self(sse2!(_mm_xor_pd(self.0, _mm_set1_pd(-0.0))))
+        }
+    }
+}
+
+#[cfg(not(target_arch = "x86_64"))]
+mod lanes_portable {
+    use super::F64x2;
+    use std::ops::{Add, Div, Mul, Neg, Sub};
+
+    impl F64x2 {
+        /// `[a, b]`.
+        #[inline(always)]
+        pub(crate) fn new(a: f64, b: f64) -> Self {
+            Self([a, b])
+        }
+        /// Both lanes `v`.
+        #[inline(always)]
+        pub(crate) fn splat(v: f64) -> Self {
+            Self([v, v])
+        }
+        /// The lanes.
+        #[inline(always)]
+        pub(crate) fn to_array(self) -> [f64; 2] {
+            self.0
+        }
+        /// The square root of each lane.
+        #[inline(always)]
+        pub(crate) fn sqrt(self) -> Self {
+            Self(self.0.map(f64::sqrt))
+        }
+    }
+    macro_rules! lanes_binary {
+        ($($Op:ident $op:ident),*) => {$(
+            impl $Op for F64x2 {
+                type Output = Self;
+                #[inline(always)]
+                fn $op(self, o: Self) -> Self {
+                    Self([self.0[0].$op(o.0[0]), self.0[1].$op(o.0[1])])
+                }
+            }
+        )*};
+    }
+    lanes_binary!(Add add, Sub sub, Mul mul, Div div);
+    impl Neg for F64x2 {
+        type Output = Self;
+        #[inline(always)]
+        fn neg(self) -> Self {
+            Self(self.0.map(|v| -v))
+        }
+    }
+}
+
+impl Lanes for F64x2 {
+    #[inline(always)]
+    fn splat(v: f64) -> Self {
+        F64x2::splat(v)
+    }
 }
 
 #[cfg(test)]

@@ -13,7 +13,9 @@
 
 #![allow(clippy::excessive_precision, clippy::unreadable_literal)]
 
-use super::{IntegratorOptions, Pair, Pending, Problem, Stats, isa, x86_64_v3_kernel};
+#[cfg(target_arch = "x86_64")]
+use super::isa;
+use super::{IntegratorOptions, Pair, Pending, Problem, Stats, x86_64_v3_kernel};
 
 /// `y + h sum_m w_m k_m`, the state at which a stage (or the new point)
 /// evaluates the field, with the stages `k_m` in the order they were

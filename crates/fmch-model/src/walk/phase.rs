@@ -92,7 +92,7 @@ impl Problem<6, 5> for PhaseProblem<'_> {
         let q = &Body::from(*q);
         match self.phase {
             Phase::SingleSupportA => self.model.rhs(q, &[self.foot_a]),
-            Phase::DoubleSupport => self.model.rhs(q, &[self.foot_a, self.foot_b]),
+            Phase::DoubleSupport => self.model.rhs_double_support(q, [self.foot_a, self.foot_b]),
             Phase::SingleSupportB => self.model.rhs(q, &[self.foot_b]),
         }
     }
@@ -124,17 +124,19 @@ impl Problem<6, 5> for PhaseProblem<'_> {
     fn rhs_and_events(&self, _t: f64, q: &[f64; 6]) -> ([f64; 6], [f64; 5]) {
         let q = &Body::from(*q);
         let m = self.model;
+        if self.phase == Phase::DoubleSupport {
+            let (f, [unload_a, unload_b], yh) = m.rhs_double_support_guards(q, [self.foot_a, self.foot_b]);
+            return (f, self.guards(unload_a, unload_b, yh, q));
+        }
         let (f, legs, hip) = match self.phase {
             Phase::SingleSupportA => m.rhs_with_legs(q, &[self.foot_a]),
-            Phase::DoubleSupport => m.rhs_with_legs(q, &[self.foot_a, self.foot_b]),
-            Phase::SingleSupportB => m.rhs_with_legs(q, &[self.foot_b]),
+            _ => m.rhs_with_legs(q, &[self.foot_b]),
         };
-        let (primary, unloading) = match self.phase {
-            Phase::SingleSupportA => (m.swing_foot_height_at(q, hip.y), legs[0].unloading()),
-            Phase::DoubleSupport => (legs[0].unloading(), legs[1].unloading()),
-            Phase::SingleSupportB => (hip.x - self.foot_b, legs[0].unloading()),
+        let primary = match self.phase {
+            Phase::SingleSupportA => m.swing_foot_height_at(q, hip.y),
+            _ => hip.x - self.foot_b,
         };
-        (f, self.guards(primary, unloading, hip.y, q))
+        (f, self.guards(primary, legs[0].unloading(), hip.y, q))
     }
     fn directions(&self) -> [Direction; 5] {
         let primary = match self.phase {
