@@ -9,7 +9,7 @@
 //! `nalgebra::Vector2<S>`.
 
 use crate::params::{HipController, LegPlacement, Params};
-use crate::scalar::{F64x2, Scalar};
+use crate::scalar::{Dual, DualX2, F64x2, Scalar};
 use nalgebra::Vector2;
 use std::f64::consts::PI;
 
@@ -282,12 +282,67 @@ impl Model {
     /// packed division, square root, multiplication… for both on x86-64),
     /// which takes about a tenth off a Table II step. The same operations
     /// in the same order as [`Model::rhs`], so the same bits (test).
+    /// On dual numbers (the variational equations) likewise, each lane a
+    /// leg's dual numbers ([`Scalar::double_support_in_lanes`]).
     #[inline(always)]
-    pub fn rhs_double_support(&self, q: &Body<f64>, feet: [f64; 2]) -> [f64; 6] {
-        match self.double_support_lanes(q, feet) {
-            Some(ds) => ds.field,
+    pub fn rhs_double_support<S: Scalar>(&self, q: &Body<S>, feet: [S; 2]) -> [S; 6] {
+        match S::double_support_in_lanes(self, q, feet) {
+            Some(field) => field,
             None => self.rhs(q, &feet),
         }
+    }
+
+    /// [`Model::double_support_lanes`]' field.
+    #[inline(always)]
+    pub(crate) fn double_support_lanes_f64(&self, q: &Body<f64>, feet: [f64; 2]) -> Option<[f64; 6]> {
+        self.double_support_lanes(q, feet).map(|ds| ds.field)
+    }
+
+    /// [`Model::field`] on dual numbers (the few-operations grouping) for
+    /// two legs in two lanes ([`DualX2`]), `None` where
+    /// [`Model::double_support_lanes`] is: each lane one leg's
+    /// [`Model::leg_terms`] and GRF, then the GRFs and torques summed leg A
+    /// first, as the loop of [`Model::field`] does, so the same bits.
+    #[inline(always)]
+    pub(crate) fn double_support_lanes_dual<const D: usize>(
+        &self,
+        q: &Body<Dual<D>>,
+        feet: [Dual<D>; 2],
+    ) -> Option<[Dual<D>; 6]> {
+        let (s, c) = q.phi.sin_cos();
+        let y = q.y - s.scale(self.r_h);
+        let (xa, xb) = ((q.x - feet[0]) - c.scale(self.r_h), (q.x - feet[1]) - c.scale(self.r_h));
+        let w = crate::scalar::from_upright(q.phi.v);
+        if !(y.v > 0.0 && xa.v.abs() <= 0.5 * y.v && xb.v.abs() <= 0.5 * y.v && w.abs() < 2.0) {
+            return None;
+        }
+        let (psi0, gain, times_force) = match self.hip {
+            HipController::Fmch { c, psi0 } => (psi0, c, true),
+            HipController::Linear { k_hip, psi0 } => (psi0, k_hip, false),
+            HipController::Vpp { .. } | HipController::None => return None,
+        };
+        let v = |x: f64| DualX2::splat(Dual::cst(x));
+        let (dx, dy, phi) = (DualX2::new(xa, xb), DualX2::splat(y), DualX2::splat(q.phi));
+        let l2 = dx * dx + dy * dy;
+        let inv_l2 = v(1.0) / l2;
+        let l = l2.sqrt_with_inv(inv_l2);
+        let inv_l = l * inv_l2;
+        let f = (v(self.l0) - l).scale(self.k);
+        // The hip angle's value as `hip_angle_near_vertical`'s fast path.
+        let t = dx.v / dy.v;
+        let psi = dy.hip_angle_with(dx, phi, inv_l2, -((t + F64x2::splat(w)) + crate::scalar::atan_correction_in(t)));
+        let tau = if times_force { f.scale(gain) * (psi - v(psi0)) } else { (psi - v(psi0)).scale(gain) };
+        let a = f * inv_l;
+        let b = tau * inv_l2;
+        let [gxa, gxb] = (a * dx + b * dy).to_array();
+        let [gya, gyb] = (a * dy - b * dx).to_array();
+        let [ta, tb] = tau.to_array();
+        let z = Dual::cst(0.0);
+        let (grf_x, grf_y, tau) = ((z + gxa) + gxb, (z + gya) + gyb, (z + ta) + tb);
+        let ddx = grf_x.scale(self.inv_m);
+        let ddy = grf_y.scale(self.inv_m) - Dual::cst(self.g);
+        let ddphi = (tau + (grf_x * s - grf_y * c).scale(self.r_h)).scale(self.inv_j);
+        Some([q.vx, q.vy, q.dphi, ddx, ddy, ddphi])
     }
 
     /// [`Model::rhs_double_support`], each leg's unloading guard
@@ -648,6 +703,37 @@ mod tests {
         }
         // Both paths were taken: the lanes (FMCH and the linear spring in
         // range) and the hand-over.
+        assert!(lanes > 500 && lanes < 2 * 41 * 6 * 4, "{lanes} evaluations in lanes");
+    }
+
+    #[test]
+    fn double_support_lanes_give_the_dual_fields_bits() {
+        // The same on dual numbers (the variational equations: every state
+        // and foot B carry a row of sensitivities), values and derivative
+        // parts bit for bit against the generic field.
+        use crate::scalar::Dual;
+        let bits = |v: &[Dual<5>; 6]| {
+            v.iter().flat_map(|x| std::iter::once(x.v).chain(x.d)).map(f64::to_bits).collect::<Vec<_>>()
+        };
+        let row = |seed: f64| std::array::from_fn::<f64, 5, _>(|j| (seed * (j as f64 + 1.3)).sin());
+        let mut lanes = 0;
+        for hip in [HipKind::Fmch, HipKind::Linear, HipKind::Vpp, HipKind::None] {
+            let m = model(hip);
+            for i in 0..=40 {
+                let s = i as f64 / 40.0;
+                for phi in [1.2, 1.45 + 0.25 * s, PI / 2.0, 1.7, -0.5, 3.8] {
+                    let st = [0.05 * s, 0.9 + 0.15 * s, phi, 1.1 - 0.3 * s, -0.2 + 0.3 * s, 0.4 - s];
+                    let q = Body::from(std::array::from_fn::<Dual<5>, 6, _>(|k| Dual::new(st[k], row(k as f64 + s))));
+                    for [a, b] in [[-0.35 + 0.3 * s, 0.1 + 0.4 * s], [0.3 - 0.5 * s, -0.25], [-0.6, 0.55], [-0.41, 0.5]]
+                    {
+                        let feet = [Dual::cst(a), Dual::new(b, row(7.0 + s))];
+                        let want = m.rhs(&q, &feet);
+                        assert_eq!(bits(&m.rhs_double_support(&q, feet)), bits(&want), "{hip:?} {st:?} {a} {b}");
+                        lanes += usize::from(m.double_support_lanes_dual(&q, feet).is_some());
+                    }
+                }
+            }
+        }
         assert!(lanes > 500 && lanes < 2 * 41 * 6 * 4, "{lanes} evaluations in lanes");
     }
 

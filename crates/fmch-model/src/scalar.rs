@@ -3,6 +3,7 @@
 //! ([`Dual`]), which the Poincaré crate uses for the variational equations
 //! and the saltation matrices.
 
+use crate::dynamics::{Body, Model};
 use std::ops::{Add, AddAssign, Div, DivAssign, Mul, MulAssign, Neg, Sub, SubAssign};
 
 /// The operations the model's formulas need. The `Debug`, `PartialEq`,
@@ -67,6 +68,14 @@ pub trait Scalar:
     fn scale(self, k: f64) -> Self {
         self * Self::cst(k)
     }
+    /// The vector field of double support (feet `[A, B]`) with the two legs
+    /// side by side in two lanes, where this scalar has such a form and it
+    /// gives [`Model::rhs`]'s bits; `None` (the default) where not, and the
+    /// caller takes [`Model::rhs`].
+    #[inline(always)]
+    fn double_support_in_lanes(_model: &Model, _q: &Body<Self>, _feet: [Self; 2]) -> Option<[Self; 6]> {
+        None
+    }
 }
 
 impl Scalar for f64 {
@@ -106,6 +115,10 @@ impl Scalar for f64 {
     #[inline]
     fn scale(self, k: f64) -> Self {
         self * k
+    }
+    #[inline(always)]
+    fn double_support_in_lanes(model: &Model, q: &Body<f64>, feet: [f64; 2]) -> Option<[f64; 6]> {
+        model.double_support_lanes_f64(q, feet)
     }
 }
 
@@ -278,6 +291,10 @@ impl<const D: usize> Scalar for Dual<D> {
             *x *= k;
         }
         Self { v: self.v * k, d }
+    }
+    #[inline(always)]
+    fn double_support_in_lanes(model: &Model, q: &Body<Self>, feet: [Self; 2]) -> Option<[Self; 6]> {
+        model.double_support_lanes_dual(q, feet)
     }
 }
 
@@ -568,6 +585,122 @@ impl Lanes for F64x2 {
     #[inline(always)]
     fn splat(v: f64) -> Self {
         F64x2::splat(v)
+    }
+}
+
+/// Two [`Dual`] numbers side by side: value and each derivative part as an
+/// [`F64x2`]. Each operation is [`Dual`]'s formula in each lane, so the
+/// same bits as two [`Dual`] operations.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct DualX2<const D: usize> {
+    /// Values.
+    pub(crate) v: F64x2,
+    /// Derivative parts.
+    pub(crate) d: [F64x2; D],
+}
+
+impl<const D: usize> DualX2<D> {
+    /// `a` in the first lane, `b` in the second.
+    #[inline(always)]
+    pub(crate) fn new(a: Dual<D>, b: Dual<D>) -> Self {
+        let mut d = [F64x2::splat(0.0); D];
+        for k in 0..D {
+            d[k] = F64x2::new(a.d[k], b.d[k]);
+        }
+        Self { v: F64x2::new(a.v, b.v), d }
+    }
+    /// `a` in both lanes.
+    #[inline(always)]
+    pub(crate) fn splat(a: Dual<D>) -> Self {
+        Self::new(a, a)
+    }
+    /// The two dual numbers.
+    #[inline(always)]
+    pub(crate) fn to_array(self) -> [Dual<D>; 2] {
+        let [va, vb] = self.v.to_array();
+        let (mut a, mut b) = (Dual { v: va, d: [0.0; D] }, Dual { v: vb, d: [0.0; D] });
+        for k in 0..D {
+            [a.d[k], b.d[k]] = self.d[k].to_array();
+        }
+        [a, b]
+    }
+    /// As [`Dual`]'s `scale`.
+    #[inline(always)]
+    pub(crate) fn scale(self, k: f64) -> Self {
+        let k = F64x2::splat(k);
+        let mut d = self.d;
+        for x in d.iter_mut() {
+            *x = *x * k;
+        }
+        Self { v: self.v * k, d }
+    }
+    /// As [`Dual`]'s `sqrt_with_inv`.
+    #[inline(always)]
+    pub(crate) fn sqrt_with_inv(self, inv: Self) -> Self {
+        let r = self.v.sqrt();
+        let dfdv = F64x2::splat(0.5) * r * inv.v;
+        let mut d = self.d;
+        for x in d.iter_mut() {
+            *x = *x * dfdv;
+        }
+        Self { v: r, d }
+    }
+    /// The derivative parts of [`Dual`]'s `hip_angle` (`self` the leg
+    /// vector's `y`), with the value `psi` given.
+    #[inline(always)]
+    pub(crate) fn hip_angle_with(self, x: Self, phi: Self, inv_r2: Self, psi: F64x2) -> Self {
+        let mut d = self.d;
+        for k in 0..D {
+            d[k] = (x.v * self.d[k] - self.v * x.d[k]) * inv_r2.v - phi.d[k];
+        }
+        Self { v: psi, d }
+    }
+}
+
+impl<const D: usize> Add for DualX2<D> {
+    type Output = Self;
+    #[inline(always)]
+    fn add(self, o: Self) -> Self {
+        let mut d = self.d;
+        for k in 0..D {
+            d[k] = d[k] + o.d[k];
+        }
+        Self { v: self.v + o.v, d }
+    }
+}
+impl<const D: usize> Sub for DualX2<D> {
+    type Output = Self;
+    #[inline(always)]
+    fn sub(self, o: Self) -> Self {
+        let mut d = self.d;
+        for k in 0..D {
+            d[k] = d[k] - o.d[k];
+        }
+        Self { v: self.v - o.v, d }
+    }
+}
+impl<const D: usize> Mul for DualX2<D> {
+    type Output = Self;
+    #[inline(always)]
+    fn mul(self, o: Self) -> Self {
+        let mut d = self.d;
+        for k in 0..D {
+            d[k] = self.d[k] * o.v + self.v * o.d[k];
+        }
+        Self { v: self.v * o.v, d }
+    }
+}
+impl<const D: usize> Div for DualX2<D> {
+    type Output = Self;
+    #[inline(always)]
+    fn div(self, o: Self) -> Self {
+        let inv = F64x2::splat(1.0) / o.v;
+        let q = self.v * inv;
+        let mut d = self.d;
+        for k in 0..D {
+            d[k] = (self.d[k] - q * o.d[k]) * inv;
+        }
+        Self { v: q, d }
     }
 }
 

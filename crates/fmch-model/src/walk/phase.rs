@@ -32,7 +32,7 @@ impl PhaseProblem<'_> {
         let a = S::cst(self.foot_a);
         match self.phase {
             Phase::SingleSupportA => self.model.rhs(q, &[a]),
-            Phase::DoubleSupport => self.model.rhs(q, &[a, foot_b]),
+            Phase::DoubleSupport => self.model.rhs_double_support(q, [a, foot_b]),
             Phase::SingleSupportB => self.model.rhs(q, &[foot_b]),
         }
     }
