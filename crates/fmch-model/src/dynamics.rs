@@ -292,12 +292,6 @@ impl Model {
         }
     }
 
-    /// [`Model::double_support_lanes`]' field.
-    #[inline(always)]
-    pub(crate) fn double_support_lanes_f64(&self, q: &Body<f64>, feet: [f64; 2]) -> Option<[f64; 6]> {
-        self.double_support_lanes(q, feet).map(|ds| ds.field)
-    }
-
     /// [`Model::field`] on dual numbers (the few-operations grouping) for
     /// two legs in two lanes ([`DualX2`]), `None` where
     /// [`Model::double_support_lanes`] is: each lane one leg's
@@ -311,16 +305,10 @@ impl Model {
     ) -> Option<[Dual<D>; 6]> {
         let (s, c) = q.phi.sin_cos();
         let y = q.y - s.scale(self.r_h);
-        let (xa, xb) = ((q.x - feet[0]) - c.scale(self.r_h), (q.x - feet[1]) - c.scale(self.r_h));
+        let rc = c.scale(self.r_h);
+        let (xa, xb) = ((q.x - feet[0]) - rc, (q.x - feet[1]) - rc);
         let w = crate::scalar::from_upright(q.phi.v);
-        if !(y.v > 0.0 && xa.v.abs() <= 0.5 * y.v && xb.v.abs() <= 0.5 * y.v && w.abs() < 2.0) {
-            return None;
-        }
-        let (psi0, gain, times_force) = match self.hip {
-            HipController::Fmch { c, psi0 } => (psi0, c, true),
-            HipController::Linear { k_hip, psi0 } => (psi0, k_hip, false),
-            HipController::Vpp { .. } | HipController::None => return None,
-        };
+        let (psi0, gain, times_force) = self.lanes_torque(y.v, [xa.v, xb.v], w)?;
         let v = |x: f64| DualX2::splat(Dual::cst(x));
         let (dx, dy, phi) = (DualX2::new(xa, xb), DualX2::splat(y), DualX2::splat(q.phi));
         let l2 = dx * dx + dy * dy;
@@ -330,7 +318,7 @@ impl Model {
         let f = (v(self.l0) - l).scale(self.k);
         // The hip angle's value as `hip_angle_near_vertical`'s fast path.
         let t = dx.v / dy.v;
-        let psi = dy.hip_angle_with(dx, phi, inv_l2, -((t + F64x2::splat(w)) + crate::scalar::atan_correction_in(t)));
+        let psi = dy.hip_angle_with(dx, phi, inv_l2, crate::scalar::hip_angle_fast(t, w));
         let tau = if times_force { f.scale(gain) * (psi - v(psi0)) } else { (psi - v(psi0)).scale(gain) };
         let a = f * inv_l;
         let b = tau * inv_l2;
@@ -368,21 +356,13 @@ impl Model {
     /// leg's [`Model::leg_terms`] and short-chain terms; the accelerations
     /// are then summed leg A first, as the loop of [`Model::field`] does.
     #[inline(always)]
-    fn double_support_lanes(&self, q: &Body<f64>, feet: [f64; 2]) -> Option<DoubleSupportLanes> {
+    pub(crate) fn double_support_lanes(&self, q: &Body<f64>, feet: [f64; 2]) -> Option<DoubleSupportLanes> {
         let (s, c) = crate::scalar::sin_cos_near_upright(q.phi);
         let y = q.y - s * self.r_h;
-        let (xa, xb) = ((q.x - feet[0]) - c * self.r_h, (q.x - feet[1]) - c * self.r_h);
+        let rc = c * self.r_h;
+        let (xa, xb) = ((q.x - feet[0]) - rc, (q.x - feet[1]) - rc);
         let w = crate::scalar::from_upright(q.phi);
-        if !(y > 0.0 && xa.abs() <= 0.5 * y && xb.abs() <= 0.5 * y && w.abs() < 2.0) {
-            return None;
-        }
-        // tau = (F c) (psi - psi0) (FMCH) or (psi - psi0) k_hip, as
-        // `HipController::torque`.
-        let (psi0, gain, times_force) = match self.hip {
-            HipController::Fmch { c, psi0 } => (psi0, c, true),
-            HipController::Linear { k_hip, psi0 } => (psi0, k_hip, false),
-            HipController::Vpp { .. } | HipController::None => return None,
-        };
+        let (psi0, gain, times_force) = self.lanes_torque(y, [xa, xb], w)?;
         let v = F64x2::splat;
         let (dx, dy) = (F64x2::new(xa, xb), v(y));
         let l2 = dx * dx + dy * dy;
@@ -390,8 +370,7 @@ impl Model {
         let l = l2.sqrt();
         let inv_l = l * inv_l2;
         let f = (v(self.l0) - l) * v(self.k);
-        let t = dx / dy;
-        let psi = -((t + v(w)) + crate::scalar::atan_correction_in(t));
+        let psi = crate::scalar::hip_angle_fast(dx / dy, w);
         let tau = if times_force { (f * v(gain)) * (psi - v(psi0)) } else { (psi - v(psi0)) * v(gain) };
         let a = f * inv_l;
         let grf_y = a * dy - (tau * inv_l2) * dx;
@@ -414,6 +393,27 @@ impl Model {
         let unload = |k: usize| if f[k] < grf_y[k] { f[k] } else { grf_y[k] };
         let unloading = [unload(0), unload(1)];
         Some(DoubleSupportLanes { field: [q.vx, q.vy, q.dphi, ddx, ddy, ddphi], unloading, hip_y: y })
+    }
+
+    /// Whether the two-lane double-support fields apply, and the hip
+    /// torque's law there: both legs (hip height `y`, leg vectors' `x`
+    /// parts `xs`) in the hip angle's fast range for the trunk `w = phi -
+    /// pi/2` ([`crate::scalar::hip_angle_is_fast`]), and a torque affine in
+    /// the hip angle, `tau = (F gain) (psi - psi0)` (FMCH, `times_force`)
+    /// or `(psi - psi0) gain` (the linear spring), as
+    /// [`HipController::torque`] computes it. `None` elsewhere (VPP's
+    /// torque takes sines and cosines; no torque is the generic field's).
+    #[inline(always)]
+    fn lanes_torque(&self, y: f64, xs: [f64; 2], w: f64) -> Option<(f64, f64, bool)> {
+        use crate::scalar::hip_angle_is_fast;
+        if !(hip_angle_is_fast(y, xs[0], w) && hip_angle_is_fast(y, xs[1], w)) {
+            return None;
+        }
+        match self.hip {
+            HipController::Fmch { c, psi0 } => Some((psi0, c, true)),
+            HipController::Linear { k_hip, psi0 } => Some((psi0, k_hip, false)),
+            HipController::Vpp { .. } | HipController::None => None,
+        }
     }
 
     /// Touchdown guard (eq. 6): the height of the swing foot,
@@ -534,9 +534,9 @@ struct LegTerms<S> {
 
 /// What [`Model::double_support_lanes`] computes.
 #[derive(Debug, Clone, Copy)]
-struct DoubleSupportLanes {
+pub(crate) struct DoubleSupportLanes {
     /// The vector field.
-    field: [f64; 6],
+    pub(crate) field: [f64; 6],
     /// [`Leg::unloading`] of legs A and B, N.
     unloading: [f64; 2],
     /// Hip height, m.
@@ -669,41 +669,52 @@ mod tests {
         }
     }
 
-    #[test]
-    fn double_support_lanes_give_the_fields_bits() {
-        // The two-lane double-support field and guards against the generic
-        // field (`rhs`, `rhs_with_legs`), bit for bit, for every hip
-        // controller: trunks and legs within the hip angle's fast range,
-        // at its edges and beyond it (where the lanes hand over to the
-        // generic field), the legs in either order.
-        let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+    /// The double-support cases of the lane tests, handed to `each(model,
+    /// s, state, feet)` with `s` in [0, 1]: every hip controller; trunks
+    /// and legs within the hip angle's fast range, at its edges and beyond
+    /// it (where the lanes hand over to the generic field), the legs in
+    /// either order. `each` says whether the lanes took the case; both
+    /// paths must be taken.
+    fn double_support_cases(mut each: impl FnMut(&Model, f64, [f64; 6], [f64; 2]) -> bool) {
         let mut lanes = 0;
         for hip in [HipKind::Fmch, HipKind::Linear, HipKind::Vpp, HipKind::None] {
             let m = model(hip);
             for i in 0..=40 {
                 let s = i as f64 / 40.0;
                 for phi in [1.2, 1.45 + 0.25 * s, PI / 2.0, 1.7, -0.5, 3.8] {
-                    let q = Body::from([0.05 * s, 0.9 + 0.15 * s, phi, 1.1 - 0.3 * s, -0.2 + 0.3 * s, 0.4 - s]);
+                    let state = [0.05 * s, 0.9 + 0.15 * s, phi, 1.1 - 0.3 * s, -0.2 + 0.3 * s, 0.4 - s];
                     for feet in [[-0.35 + 0.3 * s, 0.1 + 0.4 * s], [0.3 - 0.5 * s, -0.25], [-0.6, 0.55], [-0.41, 0.5]] {
-                        let want = m.rhs(&q, &feet);
-                        assert_eq!(bits(&m.rhs_double_support(&q, feet)), bits(&want), "{hip:?} {q:?} {feet:?}");
-                        let (f, legs, hip_at) = m.rhs_with_legs(&q, &feet);
-                        let (g, unloading, yh) = m.rhs_double_support_guards(&q, feet);
-                        assert_eq!(bits(&g), bits(&f));
-                        assert_eq!(
-                            bits(&unloading),
-                            bits(&[legs[0].unloading(), legs[1].unloading()]),
-                            "{hip:?} {q:?} {feet:?}"
-                        );
-                        assert_eq!(yh.to_bits(), hip_at.y.to_bits());
-                        lanes += usize::from(m.double_support_lanes(&q, feet).is_some());
+                        lanes += usize::from(each(&m, s, state, feet));
                     }
                 }
             }
         }
-        // Both paths were taken: the lanes (FMCH and the linear spring in
-        // range) and the hand-over.
+        // FMCH and the linear spring in range take the lanes; the rest
+        // hands over.
         assert!(lanes > 500 && lanes < 2 * 41 * 6 * 4, "{lanes} evaluations in lanes");
+    }
+
+    #[test]
+    fn double_support_lanes_give_the_fields_bits() {
+        // The two-lane double-support field and guards against the generic
+        // field (`rhs`, `rhs_with_legs`), bit for bit.
+        let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+        double_support_cases(|m, _, state, feet| {
+            let q = Body::from(state);
+            let want = m.rhs(&q, &feet);
+            assert_eq!(bits(&m.rhs_double_support(&q, feet)), bits(&want), "{:?} {q:?} {feet:?}", m.hip);
+            let (f, legs, hip_at) = m.rhs_with_legs(&q, &feet);
+            let (g, unloading, yh) = m.rhs_double_support_guards(&q, feet);
+            assert_eq!(bits(&g), bits(&f));
+            assert_eq!(
+                bits(&unloading),
+                bits(&[legs[0].unloading(), legs[1].unloading()]),
+                "{:?} {q:?} {feet:?}",
+                m.hip
+            );
+            assert_eq!(yh.to_bits(), hip_at.y.to_bits());
+            m.double_support_lanes(&q, feet).is_some()
+        });
     }
 
     #[test]
@@ -716,25 +727,13 @@ mod tests {
             v.iter().flat_map(|x| std::iter::once(x.v).chain(x.d)).map(f64::to_bits).collect::<Vec<_>>()
         };
         let row = |seed: f64| std::array::from_fn::<f64, 5, _>(|j| (seed * (j as f64 + 1.3)).sin());
-        let mut lanes = 0;
-        for hip in [HipKind::Fmch, HipKind::Linear, HipKind::Vpp, HipKind::None] {
-            let m = model(hip);
-            for i in 0..=40 {
-                let s = i as f64 / 40.0;
-                for phi in [1.2, 1.45 + 0.25 * s, PI / 2.0, 1.7, -0.5, 3.8] {
-                    let st = [0.05 * s, 0.9 + 0.15 * s, phi, 1.1 - 0.3 * s, -0.2 + 0.3 * s, 0.4 - s];
-                    let q = Body::from(std::array::from_fn::<Dual<5>, 6, _>(|k| Dual::new(st[k], row(k as f64 + s))));
-                    for [a, b] in [[-0.35 + 0.3 * s, 0.1 + 0.4 * s], [0.3 - 0.5 * s, -0.25], [-0.6, 0.55], [-0.41, 0.5]]
-                    {
-                        let feet = [Dual::cst(a), Dual::new(b, row(7.0 + s))];
-                        let want = m.rhs(&q, &feet);
-                        assert_eq!(bits(&m.rhs_double_support(&q, feet)), bits(&want), "{hip:?} {st:?} {a} {b}");
-                        lanes += usize::from(m.double_support_lanes_dual(&q, feet).is_some());
-                    }
-                }
-            }
-        }
-        assert!(lanes > 500 && lanes < 2 * 41 * 6 * 4, "{lanes} evaluations in lanes");
+        double_support_cases(|m, s, state, [a, b]| {
+            let q = Body::from(std::array::from_fn::<Dual<5>, 6, _>(|k| Dual::new(state[k], row(k as f64 + s))));
+            let feet = [Dual::cst(a), Dual::new(b, row(7.0 + s))];
+            let want = m.rhs(&q, &feet);
+            assert_eq!(bits(&m.rhs_double_support(&q, feet)), bits(&want), "{:?} {state:?} {a} {b}", m.hip);
+            m.double_support_lanes_dual(&q, feet).is_some()
+        });
     }
 
     #[test]

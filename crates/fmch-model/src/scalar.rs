@@ -118,7 +118,7 @@ impl Scalar for f64 {
     }
     #[inline(always)]
     fn double_support_in_lanes(model: &Model, q: &Body<f64>, feet: [f64; 2]) -> Option<[f64; 6]> {
-        model.double_support_lanes_f64(q, feet)
+        model.double_support_lanes(q, feet).map(|ds| ds.field)
     }
 }
 
@@ -416,7 +416,7 @@ pub(crate) fn atan_correction_in<T: Lanes>(t: T) -> T {
 #[inline]
 pub fn hip_angle_near_vertical(y: f64, x: f64, phi: f64) -> f64 {
     let w = from_upright(phi);
-    if !(y > 0.0 && x.abs() <= 0.5 * y && w.abs() < 2.0) {
+    if !hip_angle_is_fast(y, x, w) {
         let a = y.atan2(x) - phi;
         let two_pi = 2.0 * std::f64::consts::PI;
         return if a > std::f64::consts::PI {
@@ -427,8 +427,24 @@ pub fn hip_angle_near_vertical(y: f64, x: f64, phi: f64) -> f64 {
             a
         };
     }
-    let t = x / y;
-    -((t + w) + atan_correction(t))
+    hip_angle_fast(x / y, w)
+}
+
+/// Whether [`hip_angle_near_vertical`] takes its fast path for the leg
+/// vector `(x, y)` and the trunk `w = phi - pi/2` ([`from_upright`]): leg
+/// within 26.6 degrees of vertical, trunk within 2 rad of upright (false for
+/// NaN). The two-lane double-support fields take theirs exactly where both
+/// legs pass.
+#[inline(always)]
+pub(crate) fn hip_angle_is_fast(y: f64, x: f64, w: f64) -> bool {
+    y > 0.0 && x.abs() <= 0.5 * y && w.abs() < 2.0
+}
+
+/// [`hip_angle_near_vertical`]'s fast path, `psi = -(atan t + w)` with `t =
+/// x / y`, in each lane.
+#[inline(always)]
+pub(crate) fn hip_angle_fast<T: Lanes>(t: T, w: f64) -> T {
+    -((t + T::splat(w)) + atan_correction_in(t))
 }
 
 /// Element-wise arithmetic: `f64` itself, or [`F64x2`], two values side by
