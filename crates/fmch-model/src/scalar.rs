@@ -311,13 +311,15 @@ pub(crate) fn from_upright(phi: f64) -> f64 {
 /// 1/8`, where a walking trunk spends its time) by the Taylor series of
 /// `cos u` and `sin u` in `u = phi - pi/2` (truncation below 1e-20
 /// relative, so the result is as accurate as `f64::sin_cos`, to within an
-/// ulp or two), elsewhere by `f64::sin_cos`. The vector field needs it at
-/// every evaluation, and the polynomial is about three times cheaper.
-#[inline]
+/// ulp or two); from 1/8 to 1/2 by longer series (`sin_cos_leaning`);
+/// beyond that by `f64::sin_cos`. The vector field needs it at every
+/// evaluation, and the near-upright polynomial is about three times
+/// cheaper.
+#[inline(always)]
 pub fn sin_cos_near_upright(phi: f64) -> (f64, f64) {
     let u = from_upright(phi);
     if u.abs() >= 0.125 {
-        return phi.sin_cos();
+        return sin_cos_leaning(phi, u);
     }
     // Estrin's scheme in u^2 (see `atan2_near_vertical`: latency matters).
     let u2 = u * u;
@@ -329,6 +331,58 @@ pub fn sin_cos_near_upright(phi: f64) -> (f64, f64) {
     let cos_u = ((1.0 + u2 * -0.5) + u4 * (1.0 / 24.0 + u2 * (-1.0 / 720.0)))
         + u8 * ((1.0 / 40_320.0 + u2 * (-1.0 / 3_628_800.0)) + u4 * (1.0 / 479_001_600.0));
     // sin(pi/2 + u) = cos u, cos(pi/2 + u) = -sin u.
+    (cos_u, -sin_u)
+}
+
+/// `(sin phi, cos phi) = (cos u, -sin u)` for a trunk leaning `|u| >=
+/// 1/8` rad from upright (`u = phi - pi/2`), where a failing walk's trunk
+/// spends much of its time: a quarter of the calls in the paper-table2
+/// sweep fell there, and `f64::sin_cos` took 4% of the sweep's time
+/// (perf, one thread). The series take about half of libm's instructions
+/// (callgrind) and are plain additions and multiplications, so they give
+/// the same bits on every x86-64 processor, where libm picks an FMA
+/// version at run time (README, Reproducibility).
+///
+/// Up to `|u| = 1/2` the Taylor series to `u^15` (sine) and `u^14`
+/// (cosine), whose first omitted terms are below 5e-20 relative there,
+/// written `cos u = 1 + x C(x)` and `sin u = u + u x S(x)` with `x = u^2`
+/// and `C`, `S` by Estrin's scheme, so that the leading term is added last
+/// and rounds once: within 0.71 ulp (cosine) and 0.60 ulp (sine) of the
+/// exact values at 80,000 points of the range against mpmath at 40 digits
+/// (the same operations in numpy, `scripts/check_sin_cos.py`), where
+/// libm's `sin_cos` is within 0.51 ulp. Beyond `|u| = 1/2`,
+/// `f64::sin_cos`. Out of line, one call where `f64::sin_cos` was one: the
+/// near-upright path inlined into the field stays as short.
+#[inline(never)]
+fn sin_cos_leaning(phi: f64, u: f64) -> (f64, f64) {
+    if u.abs() >= 0.5 {
+        return phi.sin_cos();
+    }
+    // 1/n! with alternating signs, from the second term on.
+    const C: [f64; 7] = [
+        -1.0 / 2.0,
+        1.0 / 24.0,
+        -1.0 / 720.0,
+        1.0 / 40_320.0,
+        -1.0 / 3_628_800.0,
+        1.0 / 479_001_600.0,
+        -1.0 / 87_178_291_200.0,
+    ];
+    const S: [f64; 7] = [
+        -1.0 / 6.0,
+        1.0 / 120.0,
+        -1.0 / 5040.0,
+        1.0 / 362_880.0,
+        -1.0 / 39_916_800.0,
+        1.0 / 6_227_020_800.0,
+        -1.0 / 1_307_674_368_000.0,
+    ];
+    let x = u * u;
+    let x2 = x * x;
+    let x4 = x2 * x2;
+    let estrin = |c: &[f64; 7]| ((c[0] + c[1] * x) + x2 * (c[2] + c[3] * x)) + x4 * ((c[4] + c[5] * x) + x2 * c[6]);
+    let cos_u = 1.0 + x * estrin(&C);
+    let sin_u = u + (u * x) * estrin(&S);
     (cos_u, -sin_u)
 }
 
@@ -726,16 +780,28 @@ mod tests {
 
     #[test]
     fn fast_sin_cos_matches_libm() {
-        // Against the correctly rounded libm values, across the polynomial
-        // range and beyond it (where libm itself is used).
-        for k in -20_000..=20_000 {
+        // Against libm's values (within about half an ulp of the exact
+        // ones), across both polynomials' ranges (|u| < 1/8 and 1/8 to 1/2,
+        // u = phi - pi/2) and beyond them (where libm itself is used).
+        let ulp = |v: f64| f64::EPSILON * 2f64.powi(v.abs().log2().floor() as i32);
+        let mut worst: f64 = 0.0;
+        for k in -70_000..=70_000 {
             let phi = std::f64::consts::FRAC_PI_2 + k as f64 * 1e-5;
             let (s, c) = sin_cos_near_upright(phi);
             let (s0, c0) = phi.sin_cos();
             assert!((s - s0).abs() <= 2.0 * f64::EPSILON, "sin at {phi}");
             // Relative to |cos| (which vanishes at upright), floor 1e-3.
             assert!((c - c0).abs() <= 2.0 * f64::EPSILON * c0.abs().max(1e-3), "cos at {phi}: {c} vs {c0}");
+            let u = from_upright(phi).abs();
+            if (0.125..0.5).contains(&u) {
+                // The longer series: within 0.71 / 0.60 ulp of the exact
+                // values (docs of `sin_cos_leaning`), libm within 0.51.
+                let e = ((s - s0).abs() / ulp(s0)).max((c - c0).abs() / ulp(c0));
+                worst = worst.max(e);
+                assert!(e <= 1.25, "leaning trunk at u = {u}: ({s}, {c}) against libm's ({s0}, {c0})");
+            }
         }
+        eprintln!("sin_cos, 1/8 <= |u| < 1/2: at most {worst} ulp from libm");
         let d = Dual::<1>::var(1.6, 0).sin_cos();
         assert!((d.0.d[0] - 1.6f64.cos()).abs() < 1e-15 && (d.1.d[0] + 1.6f64.sin()).abs() < 1e-15);
     }
