@@ -307,6 +307,31 @@ pub(crate) fn from_upright(phi: f64) -> f64 {
     (phi - PI_2_HI) - PI_2_LO
 }
 
+/// The Taylor coefficients of `cos u` after its leading 1: `(-1)^n /
+/// (2n)!` for n = 1..7 (`u^2` to `u^14`). The near-upright series uses the
+/// first six, [`sin_cos_leaning`]'s all seven.
+const COS_TAYLOR: [f64; 7] = [
+    -1.0 / 2.0,
+    1.0 / 24.0,
+    -1.0 / 720.0,
+    1.0 / 40_320.0,
+    -1.0 / 3_628_800.0,
+    1.0 / 479_001_600.0,
+    -1.0 / 87_178_291_200.0,
+];
+/// The Taylor coefficients of `sin u / u` after its leading 1: `(-1)^n /
+/// (2n+1)!` for n = 1..7 (`u^2` to `u^14`). The near-upright series uses
+/// the first five, [`sin_cos_leaning`]'s all seven.
+const SIN_TAYLOR: [f64; 7] = [
+    -1.0 / 6.0,
+    1.0 / 120.0,
+    -1.0 / 5040.0,
+    1.0 / 362_880.0,
+    -1.0 / 39_916_800.0,
+    1.0 / 6_227_020_800.0,
+    -1.0 / 1_307_674_368_000.0,
+];
+
 /// `(sin phi, cos phi)` for a trunk angle: near upright (`|phi - pi/2| <
 /// 1/8`, where a walking trunk spends its time) by the Taylor series of
 /// `cos u` and `sin u` in `u = phi - pi/2` (truncation below 1e-20
@@ -325,11 +350,9 @@ pub fn sin_cos_near_upright(phi: f64) -> (f64, f64) {
     let u2 = u * u;
     let u4 = u2 * u2;
     let u8 = u4 * u4;
-    let sin_u = u
-        * ((1.0 + u2 * (-1.0 / 6.0))
-            + u4 * ((1.0 / 120.0 + u2 * (-1.0 / 5040.0)) + u4 * (1.0 / 362_880.0 + u2 * (-1.0 / 39_916_800.0))));
-    let cos_u = ((1.0 + u2 * -0.5) + u4 * (1.0 / 24.0 + u2 * (-1.0 / 720.0)))
-        + u8 * ((1.0 / 40_320.0 + u2 * (-1.0 / 3_628_800.0)) + u4 * (1.0 / 479_001_600.0));
+    let (c, s) = (&COS_TAYLOR, &SIN_TAYLOR);
+    let sin_u = u * ((1.0 + u2 * s[0]) + u4 * ((s[1] + u2 * s[2]) + u4 * (s[3] + u2 * s[4])));
+    let cos_u = ((1.0 + u2 * c[0]) + u4 * (c[1] + u2 * c[2])) + u8 * ((c[3] + u2 * c[4]) + u4 * c[5]);
     // sin(pi/2 + u) = cos u, cos(pi/2 + u) = -sin u.
     (cos_u, -sin_u)
 }
@@ -358,31 +381,12 @@ fn sin_cos_leaning(phi: f64, u: f64) -> (f64, f64) {
     if u.abs() >= 0.5 {
         return phi.sin_cos();
     }
-    // 1/n! with alternating signs, from the second term on.
-    const C: [f64; 7] = [
-        -1.0 / 2.0,
-        1.0 / 24.0,
-        -1.0 / 720.0,
-        1.0 / 40_320.0,
-        -1.0 / 3_628_800.0,
-        1.0 / 479_001_600.0,
-        -1.0 / 87_178_291_200.0,
-    ];
-    const S: [f64; 7] = [
-        -1.0 / 6.0,
-        1.0 / 120.0,
-        -1.0 / 5040.0,
-        1.0 / 362_880.0,
-        -1.0 / 39_916_800.0,
-        1.0 / 6_227_020_800.0,
-        -1.0 / 1_307_674_368_000.0,
-    ];
     let x = u * u;
     let x2 = x * x;
     let x4 = x2 * x2;
     let estrin = |c: &[f64; 7]| ((c[0] + c[1] * x) + x2 * (c[2] + c[3] * x)) + x4 * ((c[4] + c[5] * x) + x2 * c[6]);
-    let cos_u = 1.0 + x * estrin(&C);
-    let sin_u = u + (u * x) * estrin(&S);
+    let cos_u = 1.0 + x * estrin(&COS_TAYLOR);
+    let sin_u = u + (u * x) * estrin(&SIN_TAYLOR);
     (cos_u, -sin_u)
 }
 
