@@ -62,6 +62,21 @@ impl<S: Scalar> Body<S> {
     }
 }
 
+impl<S: Scalar> Body<S> {
+    /// The values, without derivative parts.
+    #[inline(always)]
+    pub fn re(&self) -> Body<f64> {
+        Body {
+            x: self.x.re(),
+            y: self.y.re(),
+            phi: self.phi.re(),
+            vx: self.vx.re(),
+            vy: self.vy.re(),
+            dphi: self.dphi.re(),
+        }
+    }
+}
+
 impl Body<f64> {
     /// Whether every component is finite.
     #[inline]
@@ -192,7 +207,7 @@ impl Model {
 
     /// [`Model::rhs`], the legs it computed (up to two; unused entries are
     /// copies of the first) and the hip position, for event functions.
-    #[inline]
+    #[inline(always)]
     pub fn rhs_with_legs<S: Scalar>(&self, q: &Body<S>, feet: &[S]) -> ([S; 6], [Leg<S>; 2], Vector2<S>) {
         let z = S::cst(0.0);
         let mut legs = [Leg { l: z, f: z, theta: z, psi: z, tau: z, grf: Vector2::new(z, z) }; 2];
@@ -287,7 +302,7 @@ impl Model {
     #[inline(always)]
     pub fn rhs_double_support<S: Scalar>(&self, q: &Body<S>, feet: [S; 2]) -> [S; 6] {
         match S::double_support_in_lanes(self, q, feet) {
-            Some(field) => field,
+            Some((field, _, _)) => field,
             None => self.rhs(q, &feet),
         }
     }
@@ -296,13 +311,16 @@ impl Model {
     /// two legs in two lanes ([`DualX2`]), `None` where
     /// [`Model::double_support_lanes`] is: each lane one leg's
     /// [`Model::leg_terms`] and GRF, then the GRFs and torques summed leg A
-    /// first, as the loop of [`Model::field`] does, so the same bits.
+    /// first, as the loop of [`Model::field`] does, so the same bits. With
+    /// the values of the legs' unloading guards and of the hip height, as
+    /// [`Model::double_support_lanes`] gives them (the same operations on
+    /// the values, so the same bits).
     #[inline(always)]
     pub(crate) fn double_support_lanes_dual<const D: usize>(
         &self,
         q: &Body<Dual<D>>,
         feet: [Dual<D>; 2],
-    ) -> Option<[Dual<D>; 6]> {
+    ) -> Option<([Dual<D>; 6], [f64; 2], f64)> {
         let (s, c) = q.phi.sin_cos();
         let y = q.y - s.scale(self.r_h);
         let rc = c.scale(self.r_h);
@@ -325,25 +343,30 @@ impl Model {
         let [gxa, gxb] = (a * dx + b * dy).to_array();
         let [gya, gyb] = (a * dy - b * dx).to_array();
         let [ta, tb] = tau.to_array();
+        let [fa, fb] = f.to_array();
+        let unload = |f: Dual<D>, grf_y: Dual<D>| if f.v < grf_y.v { f.v } else { grf_y.v };
+        let unloading = [unload(fa, gya), unload(fb, gyb)];
         let z = Dual::cst(0.0);
         let (grf_x, grf_y, tau) = ((z + gxa) + gxb, (z + gya) + gyb, (z + ta) + tb);
         let ddx = grf_x.scale(self.inv_m);
         let ddy = grf_y.scale(self.inv_m) - Dual::cst(self.g);
         let ddphi = (tau + (grf_x * s - grf_y * c).scale(self.r_h)).scale(self.inv_j);
-        Some([q.vx, q.vy, q.dphi, ddx, ddy, ddphi])
+        Some(([q.vx, q.vy, q.dphi, ddx, ddy, ddphi], unloading, y.v))
     }
 
     /// [`Model::rhs_double_support`], each leg's unloading guard
     /// ([`Leg::unloading`]) and the hip height, m: what the double-support
     /// phase's events need with its field ([`Model::rhs_with_legs`], bit
     /// for bit).
+    /// On dual numbers the field carries its derivative parts and the
+    /// guards are the values (the variational flow's events).
     #[inline(always)]
-    pub fn rhs_double_support_guards(&self, q: &Body<f64>, feet: [f64; 2]) -> ([f64; 6], [f64; 2], f64) {
-        match self.double_support_lanes(q, feet) {
-            Some(ds) => (ds.field, ds.unloading, ds.hip_y),
+    pub fn rhs_double_support_guards<S: Scalar>(&self, q: &Body<S>, feet: [S; 2]) -> ([S; 6], [f64; 2], f64) {
+        match S::double_support_in_lanes(self, q, feet) {
+            Some(lanes) => lanes,
             None => {
                 let (f, legs, hip) = self.rhs_with_legs(q, &feet);
-                (f, [legs[0].unloading(), legs[1].unloading()], hip.y)
+                (f, [legs[0].unloading().re(), legs[1].unloading().re()], hip.y.re())
             }
         }
     }
@@ -538,9 +561,9 @@ pub(crate) struct DoubleSupportLanes {
     /// The vector field.
     pub(crate) field: [f64; 6],
     /// [`Leg::unloading`] of legs A and B, N.
-    unloading: [f64; 2],
+    pub(crate) unloading: [f64; 2],
     /// Hip height, m.
-    hip_y: f64,
+    pub(crate) hip_y: f64,
 }
 
 /// The state of one leg in contact.

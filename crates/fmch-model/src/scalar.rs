@@ -70,10 +70,16 @@ pub trait Scalar:
     }
     /// The vector field of double support (feet `[A, B]`) with the two legs
     /// side by side in two lanes, where this scalar has such a form and it
-    /// gives [`Model::rhs`]'s bits; `None` (the default) where not, and the
-    /// caller takes [`Model::rhs`].
+    /// gives [`Model::rhs`]'s bits, with the values of the two legs'
+    /// unloading guards ([`crate::Leg::unloading`], N) and of the hip
+    /// height (m) for the phase's events; `None` (the default) where not,
+    /// and the caller takes [`Model::rhs`].
     #[inline(always)]
-    fn double_support_in_lanes(_model: &Model, _q: &Body<Self>, _feet: [Self; 2]) -> Option<[Self; 6]> {
+    fn double_support_in_lanes(
+        _model: &Model,
+        _q: &Body<Self>,
+        _feet: [Self; 2],
+    ) -> Option<([Self; 6], [f64; 2], f64)> {
         None
     }
 }
@@ -117,8 +123,8 @@ impl Scalar for f64 {
         self * k
     }
     #[inline(always)]
-    fn double_support_in_lanes(model: &Model, q: &Body<f64>, feet: [f64; 2]) -> Option<[f64; 6]> {
-        model.double_support_lanes(q, feet).map(|ds| ds.field)
+    fn double_support_in_lanes(model: &Model, q: &Body<f64>, feet: [f64; 2]) -> Option<([f64; 6], [f64; 2], f64)> {
+        model.double_support_lanes(q, feet).map(|ds| (ds.field, ds.unloading, ds.hip_y))
     }
 }
 
@@ -293,7 +299,7 @@ impl<const D: usize> Scalar for Dual<D> {
         Self { v: self.v * k, d }
     }
     #[inline(always)]
-    fn double_support_in_lanes(model: &Model, q: &Body<Self>, feet: [Self; 2]) -> Option<[Self; 6]> {
+    fn double_support_in_lanes(model: &Model, q: &Body<Self>, feet: [Self; 2]) -> Option<([Self; 6], [f64; 2], f64)> {
         model.double_support_lanes_dual(q, feet)
     }
 }

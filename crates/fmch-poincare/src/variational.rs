@@ -76,42 +76,59 @@ fn phi_row<const NZ: usize, const NA: usize>(y: &[f64; NA], i: usize) -> [f64; N
     r
 }
 
+/// The state `(q, x_B)` of the augmented state as dual numbers, each with
+/// its sensitivity row.
+#[inline(always)]
+fn duals<const NZ: usize, const NA: usize>(y: &[f64; NA]) -> (Body<Dual<NZ>>, Dual<NZ>) {
+    let mut q = [Dual::<NZ>::cst(0.0); 6];
+    for (i, qi) in q.iter_mut().enumerate() {
+        *qi = Dual::new(y[i], phi_row(y, i));
+    }
+    (Body::from(q), Dual::new(y[6], phi_row(y, 6)))
+}
+
+/// Writes the field `f` on dual numbers as `(q', 0, DF Phi)`: every
+/// component, so the integrator's stages need neither zeroing nor a copy.
+#[inline(always)]
+fn store_field<const NZ: usize, const NA: usize>(f: &[Dual<NZ>; 6], dy: &mut [f64; NA]) {
+    for i in 0..6 {
+        dy[i] = f[i].v;
+        for j in 0..NZ {
+            dy[NQ + NZ * i + j] = f[i].d[j];
+        }
+    }
+    // The foot of leg B and its sensitivity row are constant in time.
+    dy[6] = 0.0;
+    for j in 0..NZ {
+        dy[NQ + NZ * 6 + j] = 0.0;
+    }
+}
+
 impl<const NZ: usize, const NA: usize> Problem<NA, 5> for VarProblem<'_, NZ, NA> {
     fn rhs(&self, t: f64, y: &[f64; NA]) -> [f64; NA] {
         let mut dy = [0.0; NA];
         self.rhs_into(t, y, &mut dy);
         dy
     }
-    /// `(q', 0, DF Phi)`: every component written, so the integrator's
-    /// stages need neither zeroing nor a copy.
+    /// `(q', 0, DF Phi)`.
     #[inline]
     fn rhs_into(&self, _t: f64, y: &[f64; NA], dy: &mut [f64; NA]) {
-        let mut q = [Dual::<NZ>::cst(0.0); 6];
-        for (i, qi) in q.iter_mut().enumerate() {
-            *qi = Dual::new(y[i], phi_row(y, i));
-        }
-        let foot_b = Dual::new(y[6], phi_row(y, 6));
-        let f = self.phase.rhs_generic(&Body::from(q), foot_b);
-        for i in 0..6 {
-            dy[i] = f[i].v;
-            for j in 0..NZ {
-                dy[NQ + NZ * i + j] = f[i].d[j];
-            }
-        }
-        // The foot of leg B and its sensitivity row are constant in time.
-        dy[6] = 0.0;
-        for j in 0..NZ {
-            dy[NQ + NZ * 6 + j] = 0.0;
-        }
+        let (q, foot_b) = duals::<NZ, NA>(y);
+        store_field(&self.phase.rhs_generic(&q, foot_b), dy);
     }
     fn events(&self, t: f64, y: &[f64; NA]) -> [f64; 5] {
         let q: [f64; 6] = y[..6].try_into().expect("6 states");
         self.phase.events(t, &q)
     }
+    /// The field and the events from the legs it computes (the FSAL stage),
+    /// as the plain map's phases do: the event values are the plain
+    /// [`Problem::rhs_and_events`]'s bits at the same state.
     #[inline]
-    fn rhs_and_events_into(&self, t: f64, y: &[f64; NA], dy: &mut [f64; NA]) -> [f64; 5] {
-        self.rhs_into(t, y, dy);
-        self.events(t, y)
+    fn rhs_and_events_into(&self, _t: f64, y: &[f64; NA], dy: &mut [f64; NA]) -> [f64; 5] {
+        let (q, foot_b) = duals::<NZ, NA>(y);
+        let (f, g) = self.phase.rhs_and_events_generic(&q, foot_b);
+        store_field(&f, dy);
+        g
     }
     fn event(&self, k: usize, t: f64, y: &[f64; NA]) -> f64 {
         let q: [f64; 6] = y[..6].try_into().expect("6 states");
@@ -442,5 +459,65 @@ mod tests {
         assert_eq!(saltation_denominator(&[0.0; 6], &f), Err(FailureReason::Grazing));
         let nan = [f64::NAN, 0.0, 0.0, 0.0, 0.0, 0.0];
         assert_eq!(saltation_denominator(&dg, &nan), Err(FailureReason::NonFinite));
+    }
+
+    /// The variational flow's FSAL stage takes its event values from the
+    /// dual field's legs (`rhs_and_events_into`); they must be the plain
+    /// phase's fused event values bit for bit, and its field the stages'
+    /// field (`rhs_into`) bit for bit, at any state of any phase, for every
+    /// controller. The expected values come from the `f64` code, which
+    /// computes them without dual numbers.
+    #[test]
+    fn the_fused_events_are_the_plain_phases_bits() {
+        use fmch_model::{HipKind, Limits, Model};
+        const NA: usize = augmented(5);
+        let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+        let limits = Limits::default();
+        let mut fast_ds = 0;
+        for hip in HipKind::ALL {
+            let params = Params { hip, k_hip: 150.0, ..Params::default() };
+            let model = Model::new(&params);
+            for phase in [Phase::SingleSupportA, Phase::DoubleSupport, Phase::SingleSupportB] {
+                let p = PhaseProblem { model: &model, limits: &limits, phase, foot_a: 0.0, foot_b: 0.55 };
+                let var = VarProblem::<5, NA> { phase: p };
+                for k in 0..40 {
+                    // States around the paper's mid-stance state, hip from
+                    // behind foot A to beyond foot B (both legs within the
+                    // hip angle's fast range for some, outside for others).
+                    let s = k as f64 / 39.0;
+                    let z = SectionState {
+                        y_h: 0.93 + 0.06 * s,
+                        vx: 0.8 + 0.4 * s,
+                        vy: 0.05 * (7.0 * s).sin(),
+                        phi: std::f64::consts::FRAC_PI_2 + 0.1 * (5.0 * s).cos(),
+                        dphi: 0.3 * (3.0 * s).sin(),
+                    };
+                    let q: [f64; 6] = z.to_q(params.r_h, -0.2 + 0.9 * s).into();
+                    let mut y = [0.0; NA];
+                    y[..6].copy_from_slice(&q);
+                    y[6] = p.foot_b;
+                    for (j, v) in y[NQ..].iter_mut().enumerate() {
+                        *v = (0.37 * j as f64 + s).sin();
+                    }
+                    let (mut f_fused, mut f_stage) = ([0.0; NA], [0.0; NA]);
+                    let g = var.rhs_and_events_into(0.0, &y, &mut f_fused);
+                    var.rhs_into(0.0, &y, &mut f_stage);
+                    let (_, g_plain) = p.rhs_and_events(0.0, &q);
+                    assert_eq!(bits(&g), bits(&g_plain), "{hip:?} {phase:?} {q:?}");
+                    assert_eq!(bits(&f_fused), bits(&f_stage), "{hip:?} {phase:?} {q:?}");
+                    let hip_y = q[1] - params.r_h * q[2].sin();
+                    let fast = |foot: f64| {
+                        let x = q[0] - params.r_h * q[2].cos() - foot;
+                        hip_y > 0.0 && x.abs() <= 0.45 * hip_y
+                    };
+                    if phase == Phase::DoubleSupport && fast(p.foot_a) && fast(p.foot_b) {
+                        fast_ds += 1;
+                    }
+                }
+            }
+        }
+        // Some double-support states take the two-lane fields (legs near
+        // vertical), so that both of their codings are compared.
+        assert!(fast_ds > 10, "{fast_ds} double-support states in the two-lane range");
     }
 }

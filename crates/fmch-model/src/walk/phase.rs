@@ -27,7 +27,7 @@ pub struct PhaseProblem<'a> {
 impl PhaseProblem<'_> {
     /// The vector field of this phase on any scalar, with the foot of leg B
     /// given as a scalar too (it depends on the touchdown state).
-    #[inline]
+    #[inline(always)]
     pub fn rhs_generic<S: crate::Scalar>(&self, q: &Body<S>, foot_b: S) -> [S; 6] {
         let a = S::cst(self.foot_a);
         match self.phase {
@@ -35,6 +35,34 @@ impl PhaseProblem<'_> {
             Phase::DoubleSupport => self.model.rhs_double_support(q, [a, foot_b]),
             Phase::SingleSupportB => self.model.rhs(q, &[foot_b]),
         }
+    }
+
+    /// [`PhaseProblem::rhs_generic`] and the five event values at the
+    /// values of `q`, from the legs the field computes (the FSAL stage of
+    /// every integration step; `events` computes the legs again). On
+    /// `f64` this is [`Problem::rhs_and_events`]; on dual numbers (the
+    /// variational flow) the event values are the same bits as on the
+    /// values alone, because a dual number's value is computed by the same
+    /// operations.
+    #[inline(always)]
+    pub fn rhs_and_events_generic<S: crate::Scalar>(&self, q: &Body<S>, foot_b: S) -> ([S; 6], [f64; 5]) {
+        let m = self.model;
+        let qv = q.re();
+        let a = S::cst(self.foot_a);
+        if self.phase == Phase::DoubleSupport {
+            let (f, [unload_a, unload_b], yh) = m.rhs_double_support_guards(q, [a, foot_b]);
+            return (f, self.guards(unload_a, unload_b, yh, &qv));
+        }
+        let (f, legs, hip) = match self.phase {
+            Phase::SingleSupportA => m.rhs_with_legs(q, &[a]),
+            _ => m.rhs_with_legs(q, &[foot_b]),
+        };
+        let (hip_x, hip_y) = (hip.x.re(), hip.y.re());
+        let primary = match self.phase {
+            Phase::SingleSupportA => m.swing_foot_height_at(&qv, hip_y),
+            _ => hip_x - self.foot_b,
+        };
+        (f, self.guards(primary, legs[0].unloading().re(), hip_y, &qv))
     }
 
     /// The guard whose zero ends this phase normally (touchdown, takeoff,
@@ -122,21 +150,7 @@ impl Problem<6, 5> for PhaseProblem<'_> {
     }
     #[inline]
     fn rhs_and_events(&self, _t: f64, q: &[f64; 6]) -> ([f64; 6], [f64; 5]) {
-        let q = &Body::from(*q);
-        let m = self.model;
-        if self.phase == Phase::DoubleSupport {
-            let (f, [unload_a, unload_b], yh) = m.rhs_double_support_guards(q, [self.foot_a, self.foot_b]);
-            return (f, self.guards(unload_a, unload_b, yh, q));
-        }
-        let (f, legs, hip) = match self.phase {
-            Phase::SingleSupportA => m.rhs_with_legs(q, &[self.foot_a]),
-            _ => m.rhs_with_legs(q, &[self.foot_b]),
-        };
-        let primary = match self.phase {
-            Phase::SingleSupportA => m.swing_foot_height_at(q, hip.y),
-            _ => hip.x - self.foot_b,
-        };
-        (f, self.guards(primary, legs[0].unloading(), hip.y, q))
+        self.rhs_and_events_generic(&Body::from(*q), self.foot_b)
     }
     fn directions(&self) -> [Direction; 5] {
         let primary = match self.phase {
