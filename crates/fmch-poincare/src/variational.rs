@@ -466,7 +466,10 @@ mod tests {
     /// phase's fused event values bit for bit, and its field the stages'
     /// field (`rhs_into`) bit for bit, at any state of any phase, for every
     /// controller. The expected values come from the `f64` code, which
-    /// computes them without dual numbers.
+    /// computes them without dual numbers. Both go through
+    /// `PhaseProblem::rhs_and_events_generic`; a fault in it that both
+    /// share is for `fmch-model`'s `the_three_event_codings_and_the_field_agree`
+    /// to find, which holds it to the separately coded `events`.
     #[test]
     fn the_fused_events_are_the_plain_phases_bits() {
         use fmch_model::{HipKind, Limits, Model};
@@ -480,19 +483,22 @@ mod tests {
             for phase in [Phase::SingleSupportA, Phase::DoubleSupport, Phase::SingleSupportB] {
                 let p = PhaseProblem { model: &model, limits: &limits, phase, foot_a: 0.0, foot_b: 0.55 };
                 let var = VarProblem::<5, NA> { phase: p };
+                // A grid of hip positions, from behind foot A to beyond
+                // foot B (both legs within the hip angle's fast range for
+                // some, outside for others), and of trunk angles and hip
+                // heights around the paper's mid-stance state.
                 for k in 0..40 {
-                    // States around the paper's mid-stance state, hip from
-                    // behind foot A to beyond foot B (both legs within the
-                    // hip angle's fast range for some, outside for others).
-                    let s = k as f64 / 39.0;
+                    let (i, j) = ((k % 8) as f64, (k / 8) as f64);
+                    let z0 = SectionState::default();
                     let z = SectionState {
-                        y_h: 0.93 + 0.06 * s,
-                        vx: 0.8 + 0.4 * s,
-                        vy: 0.05 * (7.0 * s).sin(),
-                        phi: std::f64::consts::FRAC_PI_2 + 0.1 * (5.0 * s).cos(),
-                        dphi: 0.3 * (3.0 * s).sin(),
+                        y_h: z0.y_h - 0.015 * j,
+                        vy: 0.1 * (j - 2.0),
+                        phi: z0.phi + 0.06 * (j - 2.0),
+                        dphi: 0.1 * (i - 3.5),
+                        ..z0
                     };
-                    let q: [f64; 6] = z.to_q(params.r_h, -0.2 + 0.9 * s).into();
+                    let s = k as f64 / 39.0;
+                    let q: [f64; 6] = z.to_q(params.r_h, -0.2 + 0.9 * i / 7.0).into();
                     let mut y = [0.0; NA];
                     y[..6].copy_from_slice(&q);
                     y[6] = p.foot_b;
