@@ -60,9 +60,7 @@ impl<S: Scalar> Body<S> {
     pub fn velocity(&self) -> Vector2<S> {
         Vector2::new(self.vx, self.vy)
     }
-}
 
-impl<S: Scalar> Body<S> {
     /// The values, without derivative parts.
     #[inline(always)]
     pub fn re(&self) -> Body<f64> {
@@ -378,8 +376,11 @@ impl Model {
     /// spring (VPP's torque takes sines and cosines). Each lane is one
     /// leg's [`Model::leg_terms`] and short-chain terms; the accelerations
     /// are then summed leg A first, as the loop of [`Model::field`] does.
+    /// With the field, the legs' unloading guards ([`Leg::unloading`], N,
+    /// legs A and B) and the hip height (m), as
+    /// [`Scalar::double_support_in_lanes`] gives them.
     #[inline(always)]
-    pub(crate) fn double_support_lanes(&self, q: &Body<f64>, feet: [f64; 2]) -> Option<DoubleSupportLanes> {
+    pub(crate) fn double_support_lanes(&self, q: &Body<f64>, feet: [f64; 2]) -> Option<([f64; 6], [f64; 2], f64)> {
         let (s, c) = crate::scalar::sin_cos_near_upright(q.phi);
         let y = q.y - s * self.r_h;
         let rc = c * self.r_h;
@@ -415,7 +416,7 @@ impl Model {
         let (f, grf_y) = (f.to_array(), grf_y.to_array());
         let unload = |k: usize| if f[k] < grf_y[k] { f[k] } else { grf_y[k] };
         let unloading = [unload(0), unload(1)];
-        Some(DoubleSupportLanes { field: [q.vx, q.vy, q.dphi, ddx, ddy, ddphi], unloading, hip_y: y })
+        Some(([q.vx, q.vy, q.dphi, ddx, ddy, ddphi], unloading, y))
     }
 
     /// Whether the two-lane double-support fields apply, and the hip
@@ -553,17 +554,6 @@ struct LegTerms<S> {
     a: S,
     /// `1 / l^2`, 1/m^2.
     inv_l2: S,
-}
-
-/// What [`Model::double_support_lanes`] computes.
-#[derive(Debug, Clone, Copy)]
-pub(crate) struct DoubleSupportLanes {
-    /// The vector field.
-    pub(crate) field: [f64; 6],
-    /// [`Leg::unloading`] of legs A and B, N.
-    pub(crate) unloading: [f64; 2],
-    /// Hip height, m.
-    pub(crate) hip_y: f64,
 }
 
 /// The state of one leg in contact.

@@ -124,7 +124,7 @@ impl Scalar for f64 {
     }
     #[inline(always)]
     fn double_support_in_lanes(model: &Model, q: &Body<f64>, feet: [f64; 2]) -> Option<([f64; 6], [f64; 2], f64)> {
-        model.double_support_lanes(q, feet).map(|ds| (ds.field, ds.unloading, ds.hip_y))
+        model.double_support_lanes(q, feet)
     }
 }
 
@@ -788,12 +788,16 @@ impl<const D: usize> Div for DualX2<D> {
 mod tests {
     use super::*;
 
+    /// One ulp of `v` (the spacing of the doubles of its binade).
+    fn ulp(v: f64) -> f64 {
+        f64::EPSILON * 2f64.powi(v.abs().log2().floor() as i32)
+    }
+
     #[test]
     fn fast_sin_cos_matches_libm() {
         // Against libm's values (within about half an ulp of the exact
         // ones), across both polynomials' ranges (|u| < 1/8 and 1/8 to 1/2,
         // u = phi - pi/2) and beyond them (where libm itself is used).
-        let ulp = |v: f64| f64::EPSILON * 2f64.powi(v.abs().log2().floor() as i32);
         let mut worst: f64 = 0.0;
         for k in -70_000..=70_000 {
             let phi = std::f64::consts::FRAC_PI_2 + k as f64 * 1e-5;
@@ -822,8 +826,6 @@ mod tests {
         // polynomial's range, its edges and beyond (where libm is used):
         // leg vectors of length 1 at angles from 0 to pi from the
         // horizontal, and hip heights down to 0.01 m.
-        // One ulp of the libm value b (b > 0 here).
-        let ulp = |b: f64| f64::EPSILON * 2f64.powi(b.log2().floor() as i32);
         let mut worst: f64 = 0.0;
         for k in 0..=200_000 {
             let theta = std::f64::consts::PI * k as f64 / 200_000.0;
