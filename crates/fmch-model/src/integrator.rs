@@ -993,7 +993,7 @@ where
                             let gc = g_mid_cheap.get_or_insert_with(|| {
                                 let tm = 0.5 * (t + t_new);
                                 stats.event_evals += 1;
-                                p.events(tm, &hermite_midpoint(h, &y, &k1, &y_new, &k_new))
+                                p.events(tm, &hermite_midpoint(h, p.event_dims(), &y, &k1, &y_new, &k_new))
                             });
                             hermite_clears(s, [g_prev[k], gc[k], g_new[k]])
                         }
@@ -1182,11 +1182,24 @@ fn may_dip(s: f64, prev: Option<(f64, f64)>, (t0, g0): (f64, f64), (t1, g1): (f6
 
 /// The midpoint `(y0 + y1)/2 + h (f0 - f1)/8` of the cubic Hermite
 /// interpolant through the ends of a step of length `h` (values `y0`, `y1`,
-/// derivatives `f0`, `f1`); its error is `h^4 y''''/384`.
+/// derivatives `f0`, `f1`); its error is `h^4 y''''/384`. Only the leading
+/// `n` components, those the event functions read
+/// ([`Problem::event_dims`]), are formed; the rest are zero.
 #[inline]
-fn hermite_midpoint<const N: usize>(h: f64, y0: &[f64; N], f0: &[f64; N], y1: &[f64; N], f1: &[f64; N]) -> [f64; N] {
+fn hermite_midpoint<const N: usize>(
+    h: f64,
+    n: usize,
+    y0: &[f64; N],
+    f0: &[f64; N],
+    y1: &[f64; N],
+    f1: &[f64; N],
+) -> [f64; N] {
     let q = 0.125 * h;
-    std::array::from_fn(|i| 0.5 * (y0[i] + y1[i]) + q * (f0[i] - f1[i]))
+    let mut m = [0.0; N];
+    for i in 0..n.min(N) {
+        m[i] = 0.5 * (y0[i] + y1[i]) + q * (f0[i] - f1[i]);
+    }
+    m
 }
 
 /// The screen between [`may_dip`] and the dense output: does the oriented

@@ -35,7 +35,7 @@ use fmch_model::{
 
 use crate::linalg::Mat5;
 use crate::map::StepMap;
-use nalgebra::{SMatrix, SMatrixView, SMatrixViewMut, SVector};
+use nalgebra::{SMatrix, SVector};
 
 /// The smallest `|Dg F| / (|Dg| |F|)` (the cosine between the guard's
 /// gradient and the flow, norms over the six states) at which a saltation
@@ -71,7 +71,7 @@ fn phi_row<const NZ: usize, const NA: usize>(y: &[f64; NA], i: usize) -> [f64; N
     // registers (a slice copy is a call to memcpy, twelve per evaluation).
     let mut r = [0.0; NZ];
     for (j, rj) in r.iter_mut().enumerate() {
-        *rj = y[NQ + NZ * i + j];
+        *rj = y[phi_index::<NZ>(i, j)];
     }
     r
 }
@@ -94,13 +94,13 @@ fn store_field<const NZ: usize, const NA: usize>(f: &[Dual<NZ>; 6], dy: &mut [f6
     for i in 0..6 {
         dy[i] = f[i].v;
         for j in 0..NZ {
-            dy[NQ + NZ * i + j] = f[i].d[j];
+            dy[phi_index::<NZ>(i, j)] = f[i].d[j];
         }
     }
     // The foot of leg B and its sensitivity row are constant in time.
     dy[6] = 0.0;
     for j in 0..NZ {
-        dy[NQ + NZ * 6 + j] = 0.0;
+        dy[phi_index::<NZ>(6, j)] = 0.0;
     }
 }
 
@@ -150,32 +150,50 @@ impl<const NZ: usize, const NA: usize> Problem<NA, 5> for VarProblem<'_, NZ, NA>
 }
 
 /// The sensitivity block `Phi = dQ/dz` (7 x NZ: the columns of the
-/// requested section coordinates).
-type Phi<const NZ: usize> = SMatrix<f64, NQ, NZ>;
-/// A gradient over the extended state `Q = (q, x_B)`.
-type Grad = SVector<f64, NQ>;
-
-/// `Phi` from the augmented state, where it is stored row by row after `Q`
-/// (so that row `i`, the sensitivity of `Q_i`, is contiguous for the dual
-/// numbers of the vector field); nalgebra, column-major, sees that memory as
-/// `Phi^T`.
-fn phi_of<const NZ: usize, const NA: usize>(y: &[f64; NA]) -> Phi<NZ> {
-    SMatrixView::<f64, NZ, NQ>::from_slice(&y[NQ..]).transpose()
+/// requested section coordinates) is stored row by row after `Q`, so that
+/// row `i`, the sensitivity of `Q_i`, is contiguous for the dual numbers of
+/// the vector field. The saltation updates below work on that storage in
+/// place, with plain loops: the nalgebra products they were written with
+/// stayed calls in builds with less inlining (CI's flags), about 3% of a
+/// Jacobian there, and they sum in the same order (the first term, then
+/// the next added to it), so the bits are the same.
+#[inline(always)]
+fn phi_index<const NZ: usize>(i: usize, k: usize) -> usize {
+    NQ + NZ * i + k
 }
 
-/// Stores `phi` into the augmented state (the layout of [`phi_of`]).
-fn store_phi<const NZ: usize, const NA: usize>(y: &mut [f64; NA], phi: &Phi<NZ>) {
-    SMatrixViewMut::<f64, NZ, NQ>::from_slice(&mut y[NQ..]).copy_from(&phi.transpose());
+/// `w^T Phi` (1 x NZ) for a gradient `w` over `Q`, summed over the rows in
+/// order.
+fn row_times_phi<const NZ: usize, const NA: usize>(w: &[f64; NQ], y: &[f64; NA]) -> [f64; NZ] {
+    let mut r = [0.0; NZ];
+    for (k, rk) in r.iter_mut().enumerate() {
+        let mut acc = w[0] * y[phi_index::<NZ>(0, k)];
+        for (i, wi) in w.iter().enumerate().skip(1) {
+            acc += wi * y[phi_index::<NZ>(i, k)];
+        }
+        *rk = acc;
+    }
+    r
 }
 
 /// Gradient of a scalar function of `(q, x_B)` by dual numbers.
-fn gradient<F: Fn(&Body<Dual<NQ>>, Dual<NQ>) -> Dual<NQ>>(q: &Body<f64>, foot_b: f64, f: F) -> Grad {
+fn gradient<F: Fn(&Body<Dual<NQ>>, Dual<NQ>) -> Dual<NQ>>(q: &Body<f64>, foot_b: f64, f: F) -> [f64; NQ] {
     let q = <[f64; 6]>::from(*q);
     let mut qd = [Dual::<NQ>::cst(0.0); 6];
     for (i, qi) in qd.iter_mut().enumerate() {
         *qi = Dual::var(q[i], i);
     }
-    Grad::from(f(&Body::from(qd), Dual::var(foot_b, 6)).d)
+    f(&Body::from(qd), Dual::var(foot_b, 6)).d
+}
+
+/// `a . b` over the six states, summed in order from zero (as nalgebra's
+/// `dot` sums a vector of this length, so the bits are its bits).
+fn dot6(a: &[f64], b: &[f64; 6]) -> f64 {
+    let mut acc = 0.0;
+    for i in 0..6 {
+        acc += a[i] * b[i];
+    }
+    acc
 }
 
 /// The saltation denominator `Dg F` of a guard gradient `dg` (over the six
@@ -219,7 +237,7 @@ impl<const NZ: usize, const NA: usize> HybridFlow<NA> for Variational<'_, NZ> {
         y[..6].copy_from_slice(&<[f64; 6]>::from(*q0));
         let (s, c) = q0.phi.sin_cos();
         #[rustfmt::skip]
-        let all = Phi::<5>::from_row_slice(&[
+        let all = SMatrix::<f64, NQ, 5>::from_row_slice(&[
             0.0, 0.0, 0.0, -r_h * s, 0.0,
             1.0, 0.0, 0.0, r_h * c, 0.0,
             0.0, 0.0, 0.0, 1.0, 0.0,
@@ -228,8 +246,11 @@ impl<const NZ: usize, const NA: usize> HybridFlow<NA> for Variational<'_, NZ> {
             0.0, 0.0, 0.0, 0.0, 1.0,
             0.0, 0.0, 0.0, 0.0, 0.0,
         ]);
-        let phi0 = Phi::<NZ>::from_fn(|i, k| all[(i, self.cols[k])]);
-        store_phi(&mut y, &phi0);
+        for i in 0..NQ {
+            for (k, &c) in self.cols.iter().enumerate() {
+                y[phi_index::<NZ>(i, k)] = all[(i, c)];
+            }
+        }
         y
     }
     /// The saltation update `Phi+ = DR Phi- + (F+ - DR F-) (Dg Phi-) / (Dg
@@ -242,31 +263,38 @@ impl<const NZ: usize, const NA: usize> HybridFlow<NA> for Variational<'_, NZ> {
     ) -> Result<(), FailureReason> {
         let qv = body(y);
         let fb = y[6];
-        let mut phi = phi_of::<NZ, NA>(y);
-        let f_minus = SVector::from(before.rhs_generic(&qv, fb));
+        let f_minus = before.rhs_generic(&qv, fb);
         let g = gradient(&qv, fb, |q, b| before.primary_guard(q, b));
-        let dg_f = saltation_denominator(&g.fixed_rows::<6>(0).into(), &f_minus.into())?;
-        let dg_phi = g.transpose() * phi;
+        let dg_f = saltation_denominator(&g[..6].try_into().expect("6 states"), &f_minus)?;
+        let dg_phi = row_times_phi::<NZ, NA>(&g, y);
         // The jump of the field across the event (F+ - F- on q; at the
         // section, where the flow stops, -F-).
-        let jump = match (before.phase, after) {
+        let f_plus = match (before.phase, after) {
             (Phase::SingleSupportA, Some(next)) => {
                 // The driver has placed the foot: x_B = touchdown_foot(q),
                 // whose row is Dfoot Phi - (Dfoot F-) (Dg Phi) / (Dg F-).
                 let foot = next.foot_b;
                 let dfoot = gradient(&qv, 0.0, |q, _| self.model.touchdown_foot(q));
-                let dfoot_f = dfoot.fixed_rows::<6>(0).dot(&f_minus);
-                let row = dfoot.transpose() * phi - dg_phi * (dfoot_f / dg_f);
-                phi.set_row(6, &row);
+                let c = dot6(&dfoot, &f_minus) / dg_f;
+                let row = row_times_phi::<NZ, NA>(&dfoot, y);
+                for k in 0..NZ {
+                    y[phi_index::<NZ>(6, k)] = row[k] - dg_phi[k] * c;
+                }
                 y[6] = foot;
-                SVector::from(next.rhs_generic(&qv, foot)) - f_minus
+                Some(next.rhs_generic(&qv, foot))
             }
-            (_, Some(next)) => SVector::from(next.rhs_generic(&qv, fb)) - f_minus,
-            (_, None) => -f_minus,
+            (_, Some(next)) => Some(next.rhs_generic(&qv, fb)),
+            (_, None) => None,
         };
-        let mut phi_q = phi.fixed_rows_mut::<6>(0);
-        phi_q += jump * dg_phi / dg_f;
-        store_phi(y, &phi);
+        let jump: [f64; 6] = match f_plus {
+            Some(f) => std::array::from_fn(|i| f[i] - f_minus[i]),
+            None => f_minus.map(|f| -f),
+        };
+        for (i, ji) in jump.iter().enumerate() {
+            for (k, dk) in dg_phi.iter().enumerate() {
+                y[phi_index::<NZ>(i, k)] += ji * dk / dg_f;
+            }
+        }
         Ok(())
     }
 }
@@ -307,12 +335,11 @@ impl StepMap {
         let next = SectionState::from_q(&q_end, model.r_h).to_array();
         let (_, c_end) = q_end.phi.sin_cos();
         // z = (y - r_h sin phi, x', y', phi, phi') of Q.
-        let phi = phi_of::<NZ, NA>(&y);
-        let mut dp = SMatrix::<f64, 5, NZ>::zeros();
-        dp.set_row(0, &(phi.row(1) - phi.row(2) * (model.r_h * c_end)));
-        for (k, i) in [(1, 3), (2, 4), (3, 2), (4, 5)] {
-            dp.set_row(k, &phi.row(i));
-        }
+        let r_c = model.r_h * c_end;
+        let dp = SMatrix::<f64, 5, NZ>::from_fn(|r, k| match r {
+            0 => y[phi_index::<NZ>(1, k)] - y[phi_index::<NZ>(2, k)] * r_c,
+            _ => y[phi_index::<NZ>([3, 4, 2, 5][r - 1], k)],
+        });
         if !dp.iter().chain(&next).all(|v| v.is_finite()) {
             return Err(StepFailure {
                 reason: FailureReason::NonFinite,
