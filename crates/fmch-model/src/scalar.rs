@@ -102,7 +102,7 @@ impl Scalar for f64 {
     fn cos(self) -> Self {
         f64::cos(self)
     }
-    #[inline]
+    #[inline(always)]
     fn sin_cos(self) -> (Self, Self) {
         sin_cos_near_upright(self)
     }
