@@ -102,6 +102,9 @@ impl Scalar for f64 {
     fn cos(self) -> Self {
         f64::cos(self)
     }
+    // Always: with `#[inline]` the compiler kept this wrapper as a call
+    // from the x86-64-v3 trial kernel (4.4% of a Table II step's
+    // instructions).
     #[inline(always)]
     fn sin_cos(self) -> (Self, Self) {
         sin_cos_near_upright(self)

@@ -186,9 +186,10 @@ fn gradient<F: Fn(&Body<Dual<NQ>>, Dual<NQ>) -> Dual<NQ>>(q: &Body<f64>, foot_b:
     f(&Body::from(qd), Dual::var(foot_b, 6)).d
 }
 
-/// `a . b` over the six states, summed in order from zero (as nalgebra's
-/// `dot` sums a vector of this length, so the bits are its bits).
-fn dot6(a: &[f64], b: &[f64; 6]) -> f64 {
+/// `a . b` over the six states (the first six entries of the gradient
+/// `a` over `Q`), summed in order from zero (as nalgebra's `dot` sums a
+/// vector of this length, so the bits are its bits).
+fn dot6(a: &[f64; NQ], b: &[f64; 6]) -> f64 {
     let mut acc = 0.0;
     for i in 0..6 {
         acc += a[i] * b[i];
