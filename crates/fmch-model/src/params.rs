@@ -528,6 +528,20 @@ pub fn param_info(name: &str) -> Option<&'static ParamInfo> {
     PARAMS.iter().find(|p| p.name == name)
 }
 
+/// The order in which [`Params::validate`] checks the parameters: those
+/// that bound others (l0) first, so that a bad l0 is reported as l0, not as
+/// the r_h it makes look wrong; then the rest in [`PARAMS`]' order. Found
+/// once: it compares every parameter's name with every range's bounds, and
+/// the gait search validates parameters each time it builds a map (5 times
+/// a point on a sweep, where that was 0.5% of the instructions).
+fn validation_order() -> &'static [&'static ParamInfo] {
+    static ORDER: std::sync::OnceLock<Vec<&'static ParamInfo>> = std::sync::OnceLock::new();
+    ORDER.get_or_init(|| {
+        let is_bound = |p: &&ParamInfo| PARAMS.iter().any(|q| q.range.refers_to(p.name));
+        PARAMS.iter().filter(is_bound).chain(PARAMS.iter().filter(|p| !is_bound(p))).collect()
+    })
+}
+
 impl Params {
     /// Leg spring stiffness `K = k_N m g / l0`, N/m.
     pub fn leg_stiffness(&self) -> f64 {
@@ -554,11 +568,7 @@ impl Params {
     /// Checks every numeric field against its [`Range`]; the first violation
     /// is returned, naming the field, its value and the allowed range.
     pub fn validate(&self) -> Result<(), ParamError> {
-        // The parameters that bound others (l0) first: a bad l0 must be
-        // reported as l0, not as the r_h it makes look wrong.
-        let is_bound = |p: &&ParamInfo| PARAMS.iter().any(|q| q.range.refers_to(p.name));
-        let order = PARAMS.iter().filter(is_bound).chain(PARAMS.iter().filter(|p| !is_bound(p)));
-        for p in order {
+        for p in validation_order() {
             let v = p.value(self);
             if !p.range.contains(v, self) {
                 return Err(ParamError {
