@@ -342,8 +342,7 @@ impl Model {
         let [gya, gyb] = (a * dy - b * dx).to_array();
         let [ta, tb] = tau.to_array();
         let [fa, fb] = f.to_array();
-        let unload = |f: Dual<D>, grf_y: Dual<D>| if f.v < grf_y.v { f.v } else { grf_y.v };
-        let unloading = [unload(fa, gya), unload(fb, gyb)];
+        let unloading = [unloading_guard(fa, gya).re(), unloading_guard(fb, gyb).re()];
         let z = Dual::cst(0.0);
         let (grf_x, grf_y, tau) = ((z + gxa) + gxb, (z + gya) + gyb, (z + ta) + tb);
         let ddx = grf_x.scale(self.inv_m);
@@ -414,8 +413,7 @@ impl Model {
             ddphi = (ddphi + fphi[k]) + tphi[k];
         }
         let (f, grf_y) = (f.to_array(), grf_y.to_array());
-        let unload = |k: usize| if f[k] < grf_y[k] { f[k] } else { grf_y[k] };
-        let unloading = [unload(0), unload(1)];
+        let unloading = [unloading_guard(f[0], grf_y[0]), unloading_guard(f[1], grf_y[1])];
         Some(([q.vx, q.vy, q.dphi, ddx, ddy, ddphi], unloading, y))
     }
 
@@ -579,8 +577,17 @@ impl<S: Scalar> Leg<S> {
     /// rule): it leaves the ground where this reaches zero.
     #[inline]
     pub fn unloading(&self) -> S {
-        if self.f < self.grf.y { self.f } else { self.grf.y }
+        unloading_guard(self.f, self.grf.y)
     }
+}
+
+/// The unloading guard `min(F, GRF_y)` of a leg with spring force `F` and
+/// vertical GRF `GRF_y` ([`Leg::unloading`]; the two-lane double-support
+/// fields take it per lane). On dual numbers the comparison is of the
+/// values.
+#[inline(always)]
+fn unloading_guard<S: Scalar>(f: S, grf_y: S) -> S {
+    if f < grf_y { f } else { grf_y }
 }
 
 /// Wraps an angle to (-pi, pi].
