@@ -779,9 +779,33 @@ where
     P: Problem<N, M>,
     O: SegmentObserver<N>,
 {
+    integrate_with_events(p, t0, y0, None, t_end, h0, opts, stats, observe)
+}
+
+/// [`integrate`] with the event values at the start, `g0 = p.events(t0,
+/// &y0)`, already known (`None`: computed here), so that a caller that
+/// has checked them (the walk's entry guards) does not have them computed
+/// twice. They must be that function's values; the results are then
+/// [`integrate`]'s bits.
+#[allow(clippy::too_many_arguments)]
+pub fn integrate_with_events<const N: usize, const M: usize, P, O>(
+    p: &P,
+    t0: f64,
+    y0: [f64; N],
+    g0: Option<[f64; M]>,
+    t_end: f64,
+    h0: Option<f64>,
+    opts: &IntegratorOptions,
+    stats: &mut Stats,
+    observe: O,
+) -> Result<Stop<N>, IntegratorError>
+where
+    P: Problem<N, M>,
+    O: SegmentObserver<N>,
+{
     match opts.method {
-        Method::Dopri5 => run::<Dopri5, N, M, P, O>(p, t0, y0, t_end, h0, opts, stats, observe),
-        Method::Dop853 => run::<Dop853, N, M, P, O>(p, t0, y0, t_end, h0, opts, stats, observe),
+        Method::Dopri5 => run::<Dopri5, N, M, P, O>(p, t0, y0, g0, t_end, h0, opts, stats, observe),
+        Method::Dop853 => run::<Dop853, N, M, P, O>(p, t0, y0, g0, t_end, h0, opts, stats, observe),
     }
 }
 
@@ -879,6 +903,7 @@ fn run<A: Pair<N>, const N: usize, const M: usize, P, O>(
     p: &P,
     t0: f64,
     y0: [f64; N],
+    g0: Option<[f64; M]>,
     t_end: f64,
     h0: Option<f64>,
     opts: &IntegratorOptions,
@@ -907,7 +932,7 @@ where
     if !all_finite(&k1) {
         return Err(IntegratorError::NonFinite { t });
     }
-    let mut g_prev = p.events(t, &y);
+    let mut g_prev = g0.unwrap_or_else(|| p.events(t, &y));
     stats.event_evals += 1;
     let mut h = match (opts.fixed_step, h0) {
         (Some(hf), _) => hf,
@@ -1392,6 +1417,27 @@ mod tests {
             assert!((a.y[2 * i] - (w * a.t).sin() / w).abs() < 1e-8, "oscillator {i}");
         }
         assert_eq!(&a.y[10..], &y0[10..]);
+    }
+
+    #[test]
+    fn given_start_events_give_the_same_bits() {
+        // `integrate_with_events` starts from the event values it is handed
+        // instead of computing them: handed `events(t0, y0)`, every result
+        // must be `integrate`'s, to the bit (the walk's phases rely on it).
+        for method in METHODS {
+            let opts = IntegratorOptions { rtol: 1e-9, atol: 1e-9, method, ..Default::default() };
+            let (mut s1, mut s2) = (Stats::default(), Stats::default());
+            let y0 = [0.0, 1.0];
+            let a = integrate(&Oscillator, 0.0, y0, 10.0, None, &opts, &mut s1, NoSegments).unwrap();
+            let g0 = Oscillator.events(0.0, &y0);
+            let b =
+                integrate_with_events(&Oscillator, 0.0, y0, Some(g0), 10.0, None, &opts, &mut s2, NoSegments).unwrap();
+            assert_eq!(a.event, Some(0), "{method:?}");
+            assert_eq!((a.t, a.y, a.event, a.h_next, a.h_first), (b.t, b.y, b.event, b.h_next, b.h_first));
+            assert_eq!((s1.rhs_evals, s1.event_evals, s1.accepted), (s2.rhs_evals, s2.event_evals, s2.accepted));
+            // The crossing of y0 = 1/2 upwards is at t = asin(1/2) = pi/6.
+            assert!((a.t - std::f64::consts::FRAC_PI_6).abs() < 1e-8, "{method:?}: {}", a.t);
+        }
     }
 
     /// The harmonic oscillator without events.

@@ -55,7 +55,7 @@ pub mod walk;
 pub use dynamics::{Body, Leg, Model, wrap_angle};
 pub use integrator::{
     Direction, IntegratorError, IntegratorOptions, Method, NoSegments, Problem, Segment, SegmentObserver, Stats, Stop,
-    integrate,
+    integrate, integrate_with_events,
 };
 pub use params::{
     HipController, HipKind, LegKind, LegPlacement, Limit, N_PARAMS, PARAM_NAMES, PARAMS, ParamError, ParamInfo, Params,

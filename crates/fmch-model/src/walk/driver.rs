@@ -12,7 +12,9 @@
 use super::phase::{EV_PRIMARY, check_entry, event_failure, fail};
 use super::{FailureReason, Phase, PhaseProblem, SectionState, SimOptions, StepFailure};
 use crate::dynamics::{Body, Model};
-use crate::integrator::{IntegratorError, Pending, Problem, Segment, SegmentObserver, Stats, Stop, integrate};
+use crate::integrator::{
+    IntegratorError, Pending, Problem, Segment, SegmentObserver, Stats, Stop, integrate_with_events,
+};
 
 /// Times, feet and states at the events of a completed step (foot A at
 /// `x = 0`, time 0 at the starting section).
@@ -254,13 +256,16 @@ fn run_phase<const N: usize, F: HybridFlow<N>>(
     stats: &mut Stats,
 ) -> Result<Stop<N>, StepFailure> {
     let q0 = body(&y0);
-    check_entry(p, t0, &q0)?;
+    let prob = F::problem(*p);
+    // The guards at the start, checked here and handed to the integrator,
+    // which starts from them.
+    let g0 = prob.events(t0, &y0);
+    check_entry(p, t0, &q0, &g0)?;
     let feet = p.feet();
     flow.phase_start(p.phase, feet, t0, &q0);
-    let prob = F::problem(*p);
-    let stop =
-        integrate(&prob, t0, y0, opts.limits.t_max, h0, &opts.integrator, stats, Sink { flow, phase: p.phase, feet })
-            .map_err(|e| {
+    let sink = Sink { flow, phase: p.phase, feet };
+    let stop = integrate_with_events(&prob, t0, y0, Some(g0), opts.limits.t_max, h0, &opts.integrator, stats, sink)
+        .map_err(|e| {
             let t = match e {
                 IntegratorError::StepSizeTooSmall { t, .. }
                 | IntegratorError::TooManySteps { t, .. }

@@ -179,9 +179,9 @@ pub(crate) fn event_failure(phase: Phase, k: usize) -> FailureReason {
 
 /// Guards that must hold when a phase starts; the events can only see a
 /// crossing from the allowed side, so a guard already violated at the
-/// start is reported here.
-pub(crate) fn check_entry(p: &PhaseProblem<'_>, t: f64, q: &Body<f64>) -> Result<(), StepFailure> {
-    let g = p.events(t, &(*q).into());
+/// start is reported here. `g` holds the phase's event values at `(t, q)`
+/// ([`Problem::events`]).
+pub(crate) fn check_entry(p: &PhaseProblem<'_>, t: f64, q: &Body<f64>, g: &[f64; 5]) -> Result<(), StepFailure> {
     let f = |r| Err(fail(r, p.phase, t, *q));
     if g[EV_FELL] <= 0.0 {
         return f(FailureReason::Fell);
