@@ -437,9 +437,15 @@ const D7: f64 = 69997945.0 / 29380423.0;
 // Step-size control (Hairer's DOPRI5).
 const DP5_BETA: f64 = 0.04;
 
+/// Whether every component is finite. `|v| <= f64::MAX` is false for
+/// infinities and NaN; folded with `&` (no early exit) it is one
+/// comparison per component, which the compiler does two at a time, and
+/// it needs no integer constants (`f64::is_finite` compares the bits with
+/// two, which the step loop reloaded for every component once it had no
+/// registers to spare for them).
 #[inline]
 fn all_finite<const N: usize>(y: &[f64; N]) -> bool {
-    y.iter().all(|v| v.is_finite())
+    y.iter().fold(true, |ok, v| ok & (v.abs() <= f64::MAX))
 }
 
 impl IntegratorOptions {
@@ -1417,6 +1423,34 @@ mod tests {
             assert!((a.y[2 * i] - (w * a.t).sin() / w).abs() < 1e-8, "oscillator {i}");
         }
         assert_eq!(&a.y[10..], &y0[10..]);
+    }
+
+    #[test]
+    fn all_finite_is_is_finite_of_every_component() {
+        // Against the standard library's `f64::is_finite`, one special value
+        // at a time in every position of otherwise finite states.
+        let specials = [
+            0.0,
+            -0.0,
+            f64::MIN_POSITIVE / 4.0,
+            -f64::MIN_POSITIVE,
+            f64::MAX,
+            f64::MIN,
+            1.5,
+            f64::INFINITY,
+            f64::NEG_INFINITY,
+            f64::NAN,
+            -f64::NAN,
+            f64::from_bits(0x7ff0_0000_0000_0001),
+        ];
+        for v in specials {
+            for i in 0..7 {
+                let mut y = [0.25; 7];
+                y[i] = v;
+                assert_eq!(all_finite(&y), v.is_finite(), "{v:e} at {i}");
+            }
+        }
+        assert!(all_finite(&[0.0; 0]));
     }
 
     #[test]
