@@ -481,35 +481,13 @@ impl<const N: usize> Pair<N> for Dop853 {
         opts: &IntegratorOptions,
         nd: usize,
     ) -> f64 {
-        // Hairer's DOP853 norm: the 5th-order estimate, damped where the
-        // 3rd-order one is much smaller, |h| e5^2 / sqrt(n (e5^2 + 0.01 e3^2)).
-        let (mut e5, mut e3) = (0.0, 0.0);
-        for i in 0..nd {
-            let sc = opts.atol + opts.rtol * y[i].abs().max(y_new[i].abs());
-            let a = (E5[0] * k1[i]
-                + E5[5] * k[4][i]
-                + E5[6] * k[5][i]
-                + E5[7] * k[6][i]
-                + E5[8] * k[7][i]
-                + E5[9] * k[8][i]
-                + E5[10] * k[9][i]
-                + E5[11] * k[10][i])
-                / sc;
-            let b = (E3[0] * k1[i]
-                + E3[5] * k[4][i]
-                + E3[6] * k[5][i]
-                + E3[7] * k[6][i]
-                + E3[8] * k[7][i]
-                + E3[9] * k[8][i]
-                + E3[10] * k[9][i]
-                + E3[11] * k[10][i])
-                / sc;
-            e5 += a * a;
-            e3 += b * b;
+        #[cfg(target_arch = "x86_64")]
+        if isa::wide() {
+            // SAFETY: `isa::wide` has checked at run time that the
+            // processor has the features `error_x86_64_v3` is built for.
+            return unsafe { error_x86_64_v3(h, k1, k, y, y_new, opts.atol, opts.rtol, nd) };
         }
-        let deno = e5 + 0.01 * e3;
-        let deno = if deno > 0.0 { deno } else { 1.0 };
-        h.abs() * e5 / (deno * nd as f64).sqrt()
+        error_kernel(h, k1, k, y, y_new, opts.atol, opts.rtol, nd)
     }
     #[inline]
     #[allow(clippy::too_many_arguments)]
@@ -549,6 +527,87 @@ impl<const N: usize> Pair<N> for Dop853 {
         }
         dense_kernel(p, t, y, k1, h, y_new, k_new, k, stats)
     }
+}
+
+x86_64_v3_kernel! {
+    /// [`error_kernel`] built for x86-64-v3 (see [`trial_x86_64_v3`]).
+    #[allow(clippy::too_many_arguments)]
+    fn error_x86_64_v3<const N: usize>(
+        h: f64,
+        k1: &[f64; N],
+        k: &[[f64; N]; 11],
+        y: &[f64; N],
+        y_new: &[f64; N],
+        atol: f64,
+        rtol: f64,
+        nd: usize,
+    ) -> f64 {
+        error_kernel(h, k1, k, y, y_new, atol, rtol, nd)
+    }
+}
+
+/// Hairer's DOP853 error norm of a trial step over the leading `nd`
+/// components: the 5th-order estimate, damped where the 3rd-order one is
+/// much smaller, `|h| e5^2 / sqrt(nd (e5^2 + 0.01 e3^2))`.
+///
+/// The scaled estimates of the first `min(N, 8)` components (a number
+/// known when compiling) are formed first, in a loop the compiler runs
+/// several components at a time, and summed in order after; where `nd`
+/// is larger, the rest follow one at a time. Each component's operations
+/// and the order of the sums are those of one loop, so the bits are too.
+#[inline(always)]
+#[allow(clippy::too_many_arguments)]
+fn error_kernel<const N: usize>(
+    h: f64,
+    k1: &[f64; N],
+    k: &[[f64; N]; 11],
+    y: &[f64; N],
+    y_new: &[f64; N],
+    atol: f64,
+    rtol: f64,
+    nd: usize,
+) -> f64 {
+    let scaled = |i: usize| {
+        let sc = atol + rtol * y[i].abs().max(y_new[i].abs());
+        let a = (E5[0] * k1[i]
+            + E5[5] * k[4][i]
+            + E5[6] * k[5][i]
+            + E5[7] * k[6][i]
+            + E5[8] * k[7][i]
+            + E5[9] * k[8][i]
+            + E5[10] * k[9][i]
+            + E5[11] * k[10][i])
+            / sc;
+        let b = (E3[0] * k1[i]
+            + E3[5] * k[4][i]
+            + E3[6] * k[5][i]
+            + E3[7] * k[6][i]
+            + E3[8] * k[7][i]
+            + E3[9] * k[8][i]
+            + E3[10] * k[9][i]
+            + E3[11] * k[10][i])
+            / sc;
+        (a, b)
+    };
+    const W: usize = 8;
+    let head = N.min(W);
+    let (mut a, mut b) = ([0.0; W], [0.0; W]);
+    for i in 0..head {
+        (a[i], b[i]) = scaled(i);
+    }
+    let (mut e5, mut e3) = (0.0, 0.0);
+    for i in 0..nd.min(head) {
+        e5 += a[i] * a[i];
+        e3 += b[i] * b[i];
+    }
+    for i in head..nd {
+        let (a, b) = scaled(i);
+        e5 += a * a;
+        e3 += b * b;
+    }
+    let deno = e5 + 0.01 * e3;
+    let deno = if deno > 0.0 { deno } else { 1.0 };
+    h.abs() * e5 / (deno * nd as f64).sqrt()
 }
 
 x86_64_v3_kernel! {
@@ -770,4 +829,77 @@ fn dense_kernel<const N: usize, const M: usize, P: Problem<N, M>>(
                 + D[3][15] * x[2][i]);
     }
     r
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Hairer's DOP853 error norm as one loop over the components (its
+    /// definition, and this module's code before the loop was split).
+    #[allow(clippy::too_many_arguments)]
+    fn error_one_loop<const N: usize>(
+        h: f64,
+        k1: &[f64; N],
+        k: &[[f64; N]; 11],
+        y: &[f64; N],
+        y_new: &[f64; N],
+        atol: f64,
+        rtol: f64,
+        nd: usize,
+    ) -> f64 {
+        let (mut e5, mut e3) = (0.0, 0.0);
+        for i in 0..nd {
+            let sc = atol + rtol * y[i].abs().max(y_new[i].abs());
+            let (mut a, mut b) = (E5[0] * k1[i], E3[0] * k1[i]);
+            for s in 5..12 {
+                a += E5[s] * k[s - 1][i];
+                b += E3[s] * k[s - 1][i];
+            }
+            let (a, b) = (a / sc, b / sc);
+            e5 += a * a;
+            e3 += b * b;
+        }
+        let deno = e5 + 0.01 * e3;
+        let deno = if deno > 0.0 { deno } else { 1.0 };
+        h.abs() * e5 / (deno * nd as f64).sqrt()
+    }
+
+    fn check<const N: usize>(seed: u64) {
+        // Pseudo-random stages and states over several decades.
+        let mut s = seed;
+        let mut next = || {
+            s = s.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            let u = (s >> 11) as f64 / (1u64 << 53) as f64;
+            (u - 0.5) * 10f64.powi(((s >> 3) % 7) as i32 - 3)
+        };
+        let mut arr = || std::array::from_fn::<f64, N, _>(|_| next());
+        let (k1, y, y_new) = (arr(), arr(), arr());
+        let k: [[f64; N]; 11] = std::array::from_fn(|_| arr());
+        let h = next();
+        let opts = IntegratorOptions { rtol: 1e-8, atol: 1e-10, ..Default::default() };
+        for nd in 1..=N {
+            let want = error_one_loop(h, &k1, &k, &y, &y_new, opts.atol, opts.rtol, nd);
+            let got = error_kernel(h, &k1, &k, &y, &y_new, opts.atol, opts.rtol, nd);
+            // Through the pair, on the instruction set `isa::wide` chose.
+            let via = <Dop853 as Pair<N>>::error(h, &k1, &k, &k1, &y, &y_new, &opts, nd);
+            assert_eq!(want.to_bits(), got.to_bits(), "N = {N}, nd = {nd}: {want:e} against {got:e}");
+            assert_eq!(want.to_bits(), via.to_bits(), "N = {N}, nd = {nd} through Pair::error");
+        }
+    }
+
+    #[test]
+    fn the_split_error_norm_is_the_one_loop_norm_to_the_bit() {
+        // The first min(N, 8) components are formed apart from the sum: the
+        // walk's 6 states, the variational flow's 42 (6 in the norm), and
+        // sizes around the split.
+        for seed in 1..20 {
+            check::<1>(seed);
+            check::<6>(seed);
+            check::<8>(seed);
+            check::<9>(seed);
+            check::<12>(seed);
+            check::<42>(seed);
+        }
+    }
 }
