@@ -89,6 +89,23 @@ impl Direction {
     }
 }
 
+/// The largest factor by which the step size may grow after the first
+/// accepted step of an integration that started from [`initial_step`]'s
+/// estimate (SUNDIALS' CVODE and ARKODE use the same bound, their
+/// `etamx1`); every later step grows by at most the pair's own factor (6
+/// for DOP853, 10 for DOPRI5). The estimate is Hairer's, which is
+/// cautious where `atol` is much below `rtol |y|` (components near zero
+/// set the norm): on the Table II step at rtol 1e-8, atol 1e-10 its first
+/// step is small enough that the per-step bound costs a whole integration
+/// step (DOP853: 14 → 13 steps, 182 → 170 evaluations; the state and event
+/// times as close to a 1e-13 step as before, `examples/step_accuracy`).
+/// Over the `eval_census` example's 324 starts at rtol 1e-8 the cold steps
+/// take 2.2% fewer evaluations with atol 1e-10 and the same with atol 1e-8
+/// and 1e-9, where the bound does not bind after the first step (nor at
+/// rtol = atol = 1e-10 or 1e-6 on the Table II step). A handed-in first
+/// step (a warm start) grows by the pair's factor, as every later step.
+pub const FIRST_FAC_MAX: f64 = 1e4;
+
 /// Safety factor of the in-step dip test: a guard is sampled inside a step
 /// when its smaller end value (oriented towards the crossing) is below
 /// `DIP_SAFETY * |g''| h^2 / 8`, the largest dip below the chord of a
@@ -547,7 +564,8 @@ trait Pair<const N: usize> {
     /// Whether the continuous extension uses all eight coefficient vectors.
     const HIGH: bool;
     /// Step-size controller: `h_new = h / fac`, `fac = err^EXPO1 /
-    /// err_old^BETA / SAFE` clamped to `[1 / FAC_MAX, 1 / FAC_MIN]`.
+    /// err_old^BETA / SAFE` clamped to `[1 / FAC_MAX, 1 / FAC_MIN]`
+    /// (`1 / FIRST_FAC_MAX` for the first step from an estimate).
     const EXPO1: f64;
     /// Safety factor of the controller: the step aims at an error estimate
     /// of about `SAFE^(1 / EXPO1)`.
@@ -940,11 +958,14 @@ where
     }
     let mut g_prev = g0.unwrap_or_else(|| p.events(t, &y));
     stats.event_evals += 1;
-    let mut h = match (opts.fixed_step, h0) {
-        (Some(hf), _) => hf,
-        (None, Some(h)) if h > 0.0 && h.is_finite() => h.min(opts.h_max),
-        _ => initial_step(p, t, &y, &k1, opts, stats),
+    let (mut h, estimated) = match (opts.fixed_step, h0) {
+        (Some(hf), _) => (hf, false),
+        (None, Some(h)) if h > 0.0 && h.is_finite() => (h.min(opts.h_max), false),
+        _ => (initial_step(p, t, &y, &k1, opts, stats), true),
     };
+    // The smallest step-size factor `fac` of the next accepted step: after
+    // a first step from the estimate, growth up to FIRST_FAC_MAX.
+    let mut fac_lo = if estimated { 1.0 / FIRST_FAC_MAX } else { 1.0 / A::FAC_MAX };
     // log2 of the previous accepted error (PI control).
     let mut log_facold: f64 = fast_log2(1e-4);
     let mut reject = false;
@@ -1052,8 +1073,9 @@ where
             } else {
                 // err^EXPO1 / facold^BETA / SAFE (Hairer's DOPRI5 and DOP853).
                 let log_err = fast_log2(err.max(1e-300));
-                let fac = (fast_exp2(A::EXPO1 * log_err - A::BETA * log_facold) / A::SAFE)
-                    .clamp(1.0 / A::FAC_MAX, 1.0 / A::FAC_MIN);
+                let fac =
+                    (fast_exp2(A::EXPO1 * log_err - A::BETA * log_facold) / A::SAFE).clamp(fac_lo, 1.0 / A::FAC_MIN);
+                fac_lo = 1.0 / A::FAC_MAX;
                 log_facold = log_err.max(fast_log2(1e-4));
                 let mut hn = h / fac;
                 if reject {
@@ -1551,6 +1573,43 @@ mod tests {
                 let per_step = if method == Method::Dopri5 { 6 } else { 12 };
                 assert_eq!(st.rhs_evals, per_step * (st.accepted + st.rejected) + 2, "{method:?}");
             }
+        }
+    }
+
+    /// After a first step from the field's estimate ([`initial_step`]) the
+    /// step may grow by up to [`FIRST_FAC_MAX`], every later step by the
+    /// pair's `FAC_MAX`, and a handed-in first step (a warm start) by
+    /// `FAC_MAX` too. With atol far below rtol |y| and a component starting
+    /// at zero the estimate is cautious, so the first growth exceeds
+    /// `FAC_MAX` (with the per-step bound alone this fails). Expected
+    /// solution: (sin t, cos t), to within the tolerance's order.
+    #[test]
+    fn the_first_step_from_the_estimate_may_grow_more_than_later_ones() {
+        for method in METHODS {
+            let fac_max = match method {
+                Method::Dopri5 => <Dopri5 as Pair<2>>::FAC_MAX,
+                Method::Dop853 => <Dop853 as Pair<2>>::FAC_MAX,
+            };
+            let opts = IntegratorOptions { rtol: 1e-6, atol: 1e-12, h_max: 100.0, method, ..Default::default() };
+            let run = |h0: Option<f64>| {
+                let mut hs = Vec::new();
+                let mut st = Stats::default();
+                let stop =
+                    integrate(&Free, 0.0, [0.0, 1.0], 30.0, h0, &opts, &mut st, |s: &Segment<2>| hs.push(s.h)).unwrap();
+                let err = (stop.y[0] - 30f64.sin()).abs().max((stop.y[1] - 30f64.cos()).abs());
+                // Growth factors between accepted steps, the last (cut at
+                // t_end) left out.
+                let growth: Vec<f64> = hs.windows(2).map(|w| w[1] / w[0]).take(hs.len().saturating_sub(2)).collect();
+                (growth, err)
+            };
+            let (cold, err) = run(None);
+            assert!(cold.len() >= 3, "{method:?}: {cold:?}");
+            assert!(cold[0] > 1.5 * fac_max && cold[0] <= FIRST_FAC_MAX, "{method:?}: first growth {}", cold[0]);
+            assert!(cold[1..].iter().all(|&g| g <= fac_max * (1.0 + 1e-12)), "{method:?}: {cold:?}");
+            assert!(err < 1e-4, "{method:?}: error {err:e}");
+            let (warm, err) = run(Some(1e-3));
+            assert!(warm.iter().all(|&g| g <= fac_max * (1.0 + 1e-12)), "{method:?}: {warm:?}");
+            assert!(err < 1e-4, "{method:?}: error {err:e}");
         }
     }
 
