@@ -963,9 +963,6 @@ where
         (None, Some(h)) if h > 0.0 && h.is_finite() => (h.min(opts.h_max), false),
         _ => (initial_step(p, t, &y, &k1, opts, stats), true),
     };
-    // The smallest step-size factor `fac` of the next accepted step: after
-    // a first step from the estimate, growth up to FIRST_FAC_MAX.
-    let mut fac_lo = if estimated { 1.0 / FIRST_FAC_MAX } else { 1.0 / A::FAC_MAX };
     // log2 of the previous accepted error (PI control).
     let mut log_facold: f64 = fast_log2(1e-4);
     let mut reject = false;
@@ -1073,9 +1070,11 @@ where
             } else {
                 // err^EXPO1 / facold^BETA / SAFE (Hairer's DOPRI5 and DOP853).
                 let log_err = fast_log2(err.max(1e-300));
+                // The first accepted step (no `h_first` yet) from the
+                // estimate may grow by up to FIRST_FAC_MAX.
+                let fac_lo = if estimated && h_first.is_none() { 1.0 / FIRST_FAC_MAX } else { 1.0 / A::FAC_MAX };
                 let fac =
                     (fast_exp2(A::EXPO1 * log_err - A::BETA * log_facold) / A::SAFE).clamp(fac_lo, 1.0 / A::FAC_MIN);
-                fac_lo = 1.0 / A::FAC_MAX;
                 log_facold = log_err.max(fast_log2(1e-4));
                 let mut hn = h / fac;
                 if reject {
